@@ -1,0 +1,42 @@
+# Quick start: `make demo` (the main job) and `make test` (the whole suite).
+# Each creates .venv and installs what it needs on first use.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+PIP    := $(BIN)/python -m pip --disable-pip-version-check
+
+.PHONY: demo test reproduce benchmark lint clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(PIP) install --upgrade pip
+
+# The demo needs the package and the render extra (pygame, Pillow for GIFs).
+$(VENV)/.demo: pyproject.toml | $(BIN)/python
+	$(PIP) install -e ".[render]"
+	touch $@
+
+# The tests also need the train extra (stable-baselines3; torch from its CPU build,
+# which `pip install torch==2.13.0` takes from the machine's local index) and dev.
+$(VENV)/.test: pyproject.toml | $(BIN)/python
+	$(PIP) install torch==2.13.0
+	$(PIP) install -e ".[train,render,dev]"
+	touch $@ $(VENV)/.demo
+
+demo: $(VENV)/.demo
+	$(BIN)/python -m pendubot_gym.evaluate --all
+
+test: $(VENV)/.test
+	SDL_VIDEODRIVER=dummy $(BIN)/python -m pytest -q -ra
+
+reproduce: $(VENV)/.demo
+	$(BIN)/python -m pendubot_gym.reproduce
+
+benchmark: $(VENV)/.demo
+	$(BIN)/python benchmarks/step_throughput.py
+
+lint: $(VENV)/.test
+	$(BIN)/ruff check .
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache

@@ -1,0 +1,29 @@
+"""pendubot_gym: Gymnasium environments for underactuated robots.
+
+Importing the package registers its environments with Gymnasium::
+
+    import gymnasium as gym
+    import pendubot_gym
+
+    env = gym.make("PendubotSwingUp-v0")
+    policy = pendubot_gym.reference_policy(env)
+"""
+
+from gymnasium.envs.registration import register, registry
+
+__version__ = "0.1.0"
+
+#: Environment ids registered by this package, with their episode length (steps).
+ENV_IDS = ("PendubotSwingUp-v0",)
+
+if "PendubotSwingUp-v0" not in registry:
+    register(
+        id="PendubotSwingUp-v0",
+        entry_point="pendubot_gym.envs.swingup:PendubotSwingUpEnv",
+        max_episode_steps=2000,
+    )
+
+from pendubot_gym.control.reference import reference_policy  # noqa: E402
+from pendubot_gym.evaluation import evaluate_policy  # noqa: E402
+
+__all__ = ["ENV_IDS", "__version__", "evaluate_policy", "reference_policy"]

@@ -1,0 +1,92 @@
+"""Collocated partial feedback linearisation swing-up (Block & Spong eqs. 9-12)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from pendubot_gym.control.policy import Controller
+from pendubot_gym.models import pendubot as pb
+from pendubot_gym.models.pendubot import (
+    _bias_terms,
+    _friction_terms,
+    _gravity_terms,
+    _mass_terms,
+)
+
+__all__ = [
+    "PFLSwingUp",
+    "collocated_pfl_torque",
+    "mid_trajectory",
+    "step_trajectory",
+]
+
+
+def collocated_pfl_torque(params: pb.PendubotParams, x, v):
+    """Torque that makes ddq1 = v on the model ``params`` (eqs. 9-11).
+
+    Row 2 of (1) gives ddq2 = -(d21 v + h2 + phi2 - f2) / d22; row 1 then gives
+    tau = d11 v + d12 ddq2 + h1 + phi1 - f1 (the paper's dbar11 v + cbar dq + phibar1).
+    ``x`` (..., 4), ``v`` (...) in rad/s^2; returns torques (...).
+    """
+    x = np.asarray(x, dtype=np.float64)
+    q1, q2, dq1, dq2 = x[..., 0], x[..., 1], x[..., 2], x[..., 3]
+    p = params
+    d11, d12, d22 = _mass_terms(p.theta1, p.theta2, p.theta3, q2)
+    h1, h2 = _bias_terms(p.theta3, q2, dq1, dq2)
+    phi1, phi2 = _gravity_terms(p.theta4, p.theta5, p.g, q1, q2)
+    f1, f2 = _friction_terms(p.b1, p.b2, p.fc1, p.fc2, dq1, dq2)
+    ddq2 = -(d12 * v + h2 + phi2 - f2) / d22
+    return d11 * v + d12 * ddq2 + h1 + phi1 - f1
+
+
+Trajectory = Callable[[float], tuple[float, float, float]]
+
+
+def mid_trajectory(amplitude: float = 1.4, omega: float = 5.0) -> Trajectory:
+    """The paper's mid swing-up: q1d = 1.4 sin(5t) - pi/2 for t < 2 pi / 5, then -pi/2.
+
+    Returns t -> (q1d, dq1d, ddq1d).
+    """
+    t_end = 2.0 * math.pi / omega
+
+    def traj(t: float):
+        if t < t_end:
+            s, c = math.sin(omega * t), math.cos(omega * t)
+            return (amplitude * s - math.pi / 2, amplitude * omega * c,
+                    -amplitude * omega**2 * s)
+        return -math.pi / 2, 0.0, 0.0
+
+    return traj
+
+
+def step_trajectory(q1d: float = math.pi / 2) -> Trajectory:
+    """A step of the link-1 reference to ``q1d`` (the paper's top swing-up, which is fragile)."""
+
+    def traj(t: float):
+        return q1d, 0.0, 0.0
+
+    return traj
+
+
+class PFLSwingUp(Controller):
+    """Collocated PFL with the outer loop v = ddq1d + Kd (dq1d - dq1) + Kp (q1d - q1).
+
+    The position error is wrapped to [-pi, pi). Defaults are the paper's mid
+    swing-up: :func:`mid_trajectory`, Kp = 32, Kd = 4.85 (Figure 6).
+    """
+
+    def __init__(self, params: pb.PendubotParams, dt: float, torque_limit: float,
+                 trajectory: Trajectory | None = None, Kp: float = 32.0, Kd: float = 4.85, **kw):
+        super().__init__(dt, torque_limit, **kw)
+        self.params = params
+        self.trajectory = mid_trajectory() if trajectory is None else trajectory
+        self.Kp, self.Kd = float(Kp), float(Kd)
+
+    def torque(self, x, memory) -> float:
+        q1d, dq1d, ddq1d = self.trajectory(memory[0])
+        e = (q1d - x[0] + math.pi) % (2 * math.pi) - math.pi
+        v = ddq1d + self.Kd * (dq1d - x[2]) + self.Kp * e
+        return float(collocated_pfl_torque(self.params, x, v))

@@ -1,0 +1,110 @@
+"""Drawing of planar link chains with pygame (the optional ``render`` extra)."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+
+import numpy as np
+
+__all__ = ["ChainRenderer", "import_pygame"]
+
+
+def import_pygame():
+    """Import pygame, or raise a DependencyNotInstalled that says how to get it."""
+    os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
+    try:
+        import pygame
+    except ImportError as e:  # pragma: no cover - depends on the install
+        from gymnasium.error import DependencyNotInstalled
+
+        raise DependencyNotInstalled(
+            'pygame is not installed: pip install "pendubot_gym[render]"'
+        ) from e
+    return pygame
+
+
+class ChainRenderer:
+    """Draws a chain of links through given joint positions, with a ghost target pose.
+
+    Args:
+        render_mode: ``"human"`` (a window, at ``fps``) or ``"rgb_array"``.
+        extent: half-width of the shown square, in the model's length unit.
+        size: window / image size in pixels.
+        fps: frames per second of the ``"human"`` window.
+        title: window caption.
+    """
+
+    BACKGROUND = (255, 255, 255)
+    LINK = (0, 96, 160)
+    TARGET = (200, 200, 200)
+    JOINT = (30, 30, 30)
+    TEXT = (20, 20, 20)
+
+    def __init__(self, render_mode: str, extent: float, size: int = 500, fps: float = 50.0,
+                 title: str = "pendubot_gym") -> None:
+        self.pygame = import_pygame()
+        self.render_mode = render_mode
+        self.extent = float(extent)
+        self.size = int(size)
+        self.fps = float(fps)
+        self.title = title
+        self.window = None
+        self.clock = None
+        self.font = None
+
+    def _to_px(self, p) -> tuple[int, int]:
+        s = self.size / (2.0 * self.extent)
+        return int(round(self.size / 2 + p[0] * s)), int(round(self.size / 2 - p[1] * s))
+
+    def draw(self, joints: Sequence, target: Sequence | None = None,
+             text: Sequence[str] = (), extra_points: Sequence = ()) -> np.ndarray | None:
+        """Draw one frame.
+
+        Args:
+            joints: points (k, 2) from the base joint to the tip.
+            target: points (k, 2) of the target pose, drawn as a ghost.
+            text: lines written at the top left.
+            extra_points: further points (m, 2) drawn as dots (a ball, ...).
+
+        Returns:
+            The frame (size, size, 3) uint8 for ``"rgb_array"``, else None.
+        """
+        pg = self.pygame
+        if self.font is None:
+            pg.font.init()
+            self.font = pg.font.Font(None, max(14, self.size // 22))
+        if self.render_mode == "human" and self.window is None:
+            pg.display.init()
+            pg.display.set_caption(self.title)
+            self.window = pg.display.set_mode((self.size, self.size))
+            self.clock = pg.time.Clock()
+        surf = pg.Surface((self.size, self.size))
+        surf.fill(self.BACKGROUND)
+        width = max(3, self.size // 60)
+        cy = self._to_px((0.0, 0.0))[1]
+        pg.draw.line(surf, (160, 160, 160), (0, cy), (self.size, cy), 1)
+        if target is not None:
+            pts = [self._to_px(p) for p in target]
+            pg.draw.lines(surf, self.TARGET, False, pts, width)
+        pts = [self._to_px(p) for p in joints]
+        pg.draw.lines(surf, self.LINK, False, pts, width)
+        for p in pts[:-1]:
+            pg.draw.circle(surf, self.JOINT, p, width)
+        pg.draw.circle(surf, self.LINK, pts[-1], width)
+        for p in extra_points:
+            pg.draw.circle(surf, (200, 60, 30), self._to_px(p), 2 * width)
+        for i, line in enumerate(text):
+            surf.blit(self.font.render(line, True, self.TEXT), (8, 6 + i * (self.size // 20)))
+        if self.render_mode == "human":
+            self.window.blit(surf, (0, 0))
+            pg.event.pump()
+            pg.display.flip()
+            self.clock.tick(self.fps)
+            return None
+        return np.transpose(np.array(pg.surfarray.pixels3d(surf)), axes=(1, 0, 2)).copy()
+
+    def close(self) -> None:
+        if self.window is not None:
+            self.pygame.display.quit()
+            self.window = None

@@ -1,0 +1,278 @@
+"""PendubotSwingUp-v0: swing the Pendubot up from hanging and balance it."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from pendubot_gym.analysis.metrics import swingup_metrics
+from pendubot_gym.models import pendubot as pb
+from pendubot_gym.sim import Simulator
+
+__all__ = ["PendubotSwingUpEnv", "resolve_target"]
+
+#: Observation bounds of the joint velocities (rad/s); the true state is never clipped.
+VELOCITY_BOUNDS = (8.0 * np.pi, 16.0 * np.pi)
+#: A joint speed (rad/s) beyond which the episode ends with ``info["diverged"]``.
+DIVERGENCE_SPEED = 200.0
+#: Balancing region (Block & Spong catch region plus a speed bound).
+REGION_Q1, REGION_Q2, REGION_DQ = 0.1, 0.2, 1.0
+#: Time (s) the state must stay in the region at the end for success.
+SUCCESS_HOLD = 2.0
+
+
+def resolve_target(target: str | float) -> float:
+    """The q1 (rad) of a target: ``"top"`` (pi/2), ``"mid"`` (-pi/2) or a number."""
+    if isinstance(target, str):
+        if target == "top":
+            return np.pi / 2
+        if target == "mid":
+            return -np.pi / 2
+        raise ValueError(f'target must be "top", "mid" or a q1 in rad, got {target!r}')
+    if isinstance(target, bool) or not isinstance(target, (int, float, np.floating, np.integer)):
+        raise ValueError(f'target must be "top", "mid" or a q1 in rad, got {target!r}')
+    if not math.isfinite(target):
+        raise ValueError(f"target q1 must be finite, got {target!r}")
+    return float(target)
+
+
+class PendubotSwingUpEnv(gym.Env):
+    """Swing the Pendubot up from hanging to an equilibrium with link 2 up and balance it there.
+
+    ## Description
+
+    The Pendubot of Block & Spong (1995): two links in a vertical plane, a motor
+    at the shoulder (joint 1), the elbow (joint 2) free. The task of their paper:
+    bring the arm from the hanging position to an unstable equilibrium, the
+    *top* (q1 = pi/2, q2 = 0), the *mid* (q1 = -pi/2, q2 = pi, link 1 down and
+    link 2 up) or any point of the equilibrium manifold (link 2 vertical up,
+    link 1 at q1, held by the torque theta4 g cos q1), and balance it there.
+    Angles: q1 from the horizontal, counter-clockwise; q2 relative to link 1.
+
+    ## Action Space
+
+    ``Box(-1, 1, (1,), float32)``: the shoulder torque as a fraction of the
+    torque limit (clipped to [-1, 1]). The applied torque is ``info["torque"]``
+    (in the preset's unit: volts for ``"block_spong"``).
+
+    ## Observation Space
+
+    ``Box(float32, (6,))``: ``(cos q1, sin q1, cos q2, sin q2, dq1, dq2)``. The
+    velocities are clipped to +-8 pi and +-16 pi rad/s in the observation only.
+
+    ## Rewards
+
+    Per step, with wrapped errors ``e1 = q1 - q1*``, ``e2 = q2 - q2*`` (rad),
+    the normalised action ``a`` and joint speeds (rad/s)::
+
+        r = -(e1^2 + e2^2) / (2 pi^2) - 0.001 (dq1^2 + dq2^2) - 0.01 a^2 + 1[in region]
+
+    The first term lies in [0, 1]; balancing earns about +1 per step, a
+    hanging arm about -0.25 (top target). Region: |e1| < 0.1, |e2| < 0.2,
+    |dq1|, |dq2| < 1.
+
+    ## Starting State
+
+    Hanging at rest, ``(-pi/2, 0, 0, 0)``, plus uniform noise of +-0.05 rad on
+    the angles and +-0.05 rad/s on the velocities from the env's ``np_random``.
+    ``reset(options={"state": x0})`` starts from exactly ``x0``.
+
+    ## Episode End
+
+    Truncation by the TimeLimit (2000 steps = 10 s at the default period). The
+    episode terminates only if a joint speed exceeds 200 rad/s (or the state is
+    no longer finite): ``info["diverged"] = True``.
+
+    ``info`` after every reset and step: ``state`` (float64 copy of the true
+    state), ``time`` (s), ``torque`` (applied), ``in_region``, ``is_success``
+    (in the region for the last 2 s; meaningful on the last step),
+    ``swingup_time`` (s, when the state entered the region for good, NaN while
+    outside), ``diverged``.
+
+    ## Arguments
+
+    ``gym.make("PendubotSwingUp-v0", params="block_spong", target="top",
+    dt=0.005, substeps=None, torque_limit=None, render_mode=None,
+    max_episode_steps=2000)``. ``params``: a preset name, a
+    :class:`~pendubot_gym.models.PendubotParams` or a dict of overrides on
+    ``"block_spong"``. ``dt``: control period (s), the torque held over it;
+    ``substeps``: RK4 steps per period (default: steps of at most 1 ms);
+    ``torque_limit``: overrides the preset's.
+
+    ## Version History
+
+    * v0: initial release.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
+    #: Side of the rendered square in pixels.
+    render_size = 400
+
+    def __init__(self, params: pb.PendubotParams | str | dict | None = None,
+                 target: str | float = "top", dt: float = 0.005, substeps: int | None = None,
+                 torque_limit: float | None = None, render_mode: str | None = None) -> None:
+        params = pb.as_params(params, default="block_spong")
+        if torque_limit is not None:
+            params = params.with_limit(float(torque_limit))
+        if not math.isfinite(params.torque_limit):
+            raise ValueError("torque_limit must be finite: give torque_limit= or a preset that has one")
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
+        #: The plant's parameters.
+        self.params = params
+        #: The parameters a model-based controller is given (equal to the plant's here).
+        self.nominal_params = params
+        self.torque_limit = float(params.torque_limit)
+        self.dt = float(dt)
+        self.substeps = int(substeps) if substeps is not None else max(1, math.ceil(dt / 1e-3 - 1e-9))
+        self.target_q1 = resolve_target(target)
+        self.target_state, self.target_torque = pb.equilibrium(params, self.target_q1)
+        if abs(self.target_torque) > self.torque_limit:
+            raise ValueError(
+                f"target q1 = {self.target_q1:.3f} needs a holding torque of {self.target_torque:.3f}, "
+                f"beyond the torque limit {self.torque_limit}"
+            )
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / self.dt)}
+
+        v1, v2 = VELOCITY_BOUNDS
+        high = np.array([1.0, 1.0, 1.0, 1.0, v1, v2], dtype=np.float32)
+        self.observation_space = spaces.Box(-high, high, dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+
+        self._sim = Simulator(pb.state_derivative, params.vector, self.dt, self.substeps,
+                              self.target_state * 0.0)
+        self._steps = 0
+        self._streak = 0
+        self._torque = 0.0
+        self._hold_steps = int(round(SUCCESS_HOLD / self.dt))
+        self._renderer = None
+
+    # ------------------------------------------------------------------
+    def _obs(self, x: np.ndarray) -> np.ndarray:
+        q1, q2, dq1, dq2 = x.tolist()
+        v1, v2 = VELOCITY_BOUNDS
+        return np.array(
+            [math.cos(q1), math.sin(q1), math.cos(q2), math.sin(q2),
+             min(max(dq1, -v1), v1), min(max(dq2, -v2), v2)],
+            dtype=np.float32,
+        )
+
+    def _errors(self, q1: float, q2: float) -> tuple[float, float]:
+        t1, t2 = self.target_state[0], self.target_state[1]
+        e1 = (q1 - t1 + math.pi) % (2 * math.pi) - math.pi
+        e2 = (q2 - t2 + math.pi) % (2 * math.pi) - math.pi
+        return e1, e2
+
+    def _info(self, x: np.ndarray, in_region: bool, diverged: bool = False) -> dict[str, Any]:
+        return {
+            "state": x.copy(),
+            "time": self._steps * self.dt,
+            "torque": self._torque,
+            "in_region": in_region,
+            "is_success": self._streak >= self._hold_steps,
+            "swingup_time": (self._steps - self._streak) * self.dt if self._streak else math.nan,
+            "diverged": diverged,
+        }
+
+    def _in_region(self, x: np.ndarray) -> bool:
+        e1, e2 = self._errors(x[0], x[1])
+        return (abs(e1) < REGION_Q1 and abs(e2) < REGION_Q2
+                and abs(x[2]) < REGION_DQ and abs(x[3]) < REGION_DQ)
+
+    # ------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        options = options or {}
+        unknown = set(options) - {"state"}
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; supported: 'state'")
+        if options.get("state") is not None:
+            x0 = np.array(options["state"], dtype=np.float64)
+            if x0.shape != (4,):
+                raise ValueError(f'options["state"] must have shape (4,) (q1, q2, dq1, dq2), got {x0.shape}')
+            if not np.all(np.isfinite(x0)):
+                raise ValueError(f'options["state"] must be finite, got {x0}')
+        else:
+            x0 = np.array([-np.pi / 2, 0.0, 0.0, 0.0]) + self.np_random.uniform(-0.05, 0.05, size=4)
+        self._sim.set_state(x0)
+        self._steps = 0
+        self._torque = 0.0
+        x = self._sim.x
+        in_region = self._in_region(x)
+        self._streak = 1 if in_region else 0
+        if self.render_mode == "human":
+            self.render()
+        return self._obs(x), self._info(x, in_region)
+
+    def step(self, action):
+        try:
+            a = float(np.asarray(action, dtype=np.float64).reshape(1)[0])
+        except (TypeError, ValueError):
+            raise ValueError(f"action must be a single number (shape (1,)), got {action!r}") from None
+        if not math.isfinite(a):
+            raise ValueError(f"action must be finite, got {action!r}")
+        a = min(max(a, -1.0), 1.0)
+        self._torque = a * self.torque_limit
+        x = self._sim.step(self._torque)
+        self._steps += 1
+        q1, q2, dq1, dq2 = x.tolist()
+        diverged = not (math.isfinite(q1) and math.isfinite(q2)
+                        and abs(dq1) <= DIVERGENCE_SPEED and abs(dq2) <= DIVERGENCE_SPEED)
+        if diverged:
+            # Keep the observation finite: stop the arm where it is, at the speed bound.
+            x[:] = np.nan_to_num(x, nan=0.0, posinf=DIVERGENCE_SPEED, neginf=-DIVERGENCE_SPEED)
+            np.clip(x[2:], -DIVERGENCE_SPEED, DIVERGENCE_SPEED, out=x[2:])
+            q1, q2, dq1, dq2 = x.tolist()
+        e1, e2 = self._errors(q1, q2)
+        in_region = (abs(e1) < REGION_Q1 and abs(e2) < REGION_Q2
+                     and abs(dq1) < REGION_DQ and abs(dq2) < REGION_DQ)
+        self._streak = self._streak + 1 if in_region else 0
+        reward = (-(e1 * e1 + e2 * e2) / (2.0 * math.pi**2) - 0.001 * (dq1 * dq1 + dq2 * dq2)
+                  - 0.01 * a * a + (1.0 if in_region else 0.0))
+        if self.render_mode == "human":
+            self.render()
+        return self._obs(x), reward, diverged, False, self._info(x, in_region, diverged)
+
+    def episode_metrics(self, states, torques, info) -> dict[str, float]:
+        """The swing-up criteria of one episode (see :func:`~pendubot_gym.analysis.metrics.swingup_metrics`).
+
+        ``states`` (N, 4) at the start of each step, ``torques`` (N,), ``info`` the last
+        step's; ``swingup_time`` is NaN for an unsuccessful episode.
+        """
+        out = {"swingup_time": float(info["swingup_time"]) if info["is_success"] else math.nan}
+        out.update(swingup_metrics(np.asarray(states)[:, 2:], torques, self.dt))
+        return out
+
+    # ------------------------------------------------------------------
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; "
+                            'use gym.make("PendubotSwingUp-v0", render_mode="rgb_array")')
+            return None
+        if self._renderer is None:
+            from pendubot_gym.envs.rendering import ChainRenderer
+
+            p = self.params
+            self._renderer = ChainRenderer(self.render_mode, extent=1.15 * (p.l1 + p.l2), size=self.render_size,
+                                           fps=self.metadata["render_fps"],
+                                           title="PendubotSwingUp-v0")
+        p, x = self.params, self._sim.x
+        joints = [(0.0, 0.0), pb.elbow_position(p, x[:2]), pb.tip_position(p, x[:2])]
+        xt = self.target_state
+        target = [(0.0, 0.0), pb.elbow_position(p, xt[:2]), pb.tip_position(p, xt[:2])]
+        unit = p.units.split(",")[0].strip()
+        unit = "N m" if unit == "SI" else unit
+        text = [f"t = {self._steps * self.dt:5.2f} s", f"u = {self._torque:+6.2f} {unit}"]
+        return self._renderer.draw(joints, target, text)
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

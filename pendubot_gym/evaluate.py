@@ -1,0 +1,202 @@
+"""Evaluate a policy on an env and print and save the task's metrics.
+
+    python -m pendubot_gym.evaluate --env PendubotSwingUp-v0 [--policy reference]
+        [--episodes N] [--seed S] [--env-kwargs JSON] [--json PATH] [--gif PATH]
+    python -m pendubot_gym.evaluate --all [--out runs/demo] [--episodes N]
+
+``--all`` evaluates the reference policy on every registered env (and each of
+its demo variants), prints one table, and writes ``results.json`` and one GIF
+per variant under ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import sys
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+import pendubot_gym
+from pendubot_gym.control.reference import reference_policy
+from pendubot_gym.evaluation import EvaluationResult, evaluate_policy, run_episode
+from pendubot_gym.io import atomic_path, write_json_atomic
+
+log = logging.getLogger(__name__)
+
+#: What ``--all`` runs: per env id, the variants (a label and make kwargs).
+DEMO_VARIANTS: dict[str, list[tuple[str, dict]]] = {
+    "PendubotSwingUp-v0": [("top", {"target": "top"}), ("mid", {"target": "mid"})],
+}
+
+
+class ZeroPolicy:
+    """Always the zero action (a baseline)."""
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        obs = np.asarray(observation)
+        shape = (1,) if obs.ndim == 1 else (obs.shape[0], 1)
+        return np.zeros(shape, dtype=np.float32), state
+
+
+class RandomPolicy:
+    """Uniform random actions in [-1, 1] from a seeded generator (a baseline)."""
+
+    def __init__(self, seed: int = 0):
+        self.rng = np.random.default_rng(seed)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        obs = np.asarray(observation)
+        shape = (1,) if obs.ndim == 1 else (obs.shape[0], 1)
+        return self.rng.uniform(-1, 1, size=shape).astype(np.float32), state
+
+
+def make_policy(name: str, env: gym.Env, seed: int = 0):
+    """A policy by name: ``reference``, ``zero`` or ``random``."""
+    if name == "reference":
+        return reference_policy(env)
+    if name == "zero":
+        return ZeroPolicy()
+    if name == "random":
+        return RandomPolicy(seed)
+    raise ValueError(f"unknown policy {name!r}; choose reference, zero or random")
+
+
+def write_gif(frames, path: str | Path, fps: float) -> Path:
+    """Write RGB frames (H, W, 3) uint8 as a looping GIF, atomically."""
+    try:
+        from PIL import Image
+    except ImportError as e:  # pragma: no cover - depends on the install
+        raise RuntimeError('writing a GIF needs Pillow: pip install "pendubot_gym[render]"') from e
+    images = [Image.fromarray(f).convert("P", palette=Image.Palette.ADAPTIVE, colors=32)
+              for f in frames]
+    with atomic_path(path) as tmp:
+        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
+                       duration=int(round(1000 / fps)), loop=0, optimize=True)
+    return Path(path)
+
+
+def record_gif(env_id: str, env_kwargs: dict, policy_name: str, path: str | Path,
+               seed: int = 0, fps: float = 25.0, size: int = 320) -> Path:
+    """Render one episode of a policy to a GIF at ``fps`` frames per second."""
+    env = gym.make(env_id, render_mode="rgb_array", **env_kwargs)
+    try:
+        policy = make_policy(policy_name, env, seed)
+        base = env.unwrapped
+        base.render_size = size
+        ep = run_episode(policy, env, seed=seed, render=True)
+        frames = ep["frames"]
+        skip = max(1, round(1.0 / (fps * base.dt)))
+        frames = frames[::skip]
+        return write_gif(frames, path, fps=1.0 / (skip * base.dt))
+    finally:
+        env.close()
+
+
+def _fmt(v, digits=2) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "-"
+    return f"{v:.{digits}f}"
+
+
+TABLE_COLUMNS = [
+    ("swingup_time", "t_up [s]"), ("max_abs_torque", "max|u|"), ("energy", "energy"),
+    ("torque_cost", "int u^2"), ("torque_smoothness", "std du"), ("velocity_cost", "int dq^2"),
+]
+
+
+def format_table(results: list[tuple[str, EvaluationResult]]) -> str:
+    """One table: env, policy, episodes, success (95 % CI) and the metrics (mean / median)."""
+    head = f"{'env':<28} {'policy':<10} {'ep':>4} {'success (95% CI)':>20}"
+    for _, title in TABLE_COLUMNS:
+        head += f" {title + ' mean/med':>20}"
+    lines = [head, "-" * len(head)]
+    for label, r in results:
+        s = r.summary()
+        lo, hi = s["success_ci95"]
+        row = f"{label:<28} {r.policy:<10} {s['episodes']:>4} " \
+              f"{100 * s['success_rate']:>6.1f}% [{100 * lo:4.0f},{100 * hi:4.0f}]%"
+        for key, _ in TABLE_COLUMNS:
+            m = s.get(key, {"mean": None, "median": None})
+            row += f" {_fmt(m['mean']) + ' / ' + _fmt(m['median']):>20}"
+        lines.append(row)
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m pendubot_gym.evaluate",
+                                 description="Evaluate a policy on a pendubot_gym env.")
+    ap.add_argument("--env", help="env id, e.g. PendubotSwingUp-v0")
+    ap.add_argument("--all", action="store_true",
+                    help="the reference policy on every registered env (the demo)")
+    ap.add_argument("--policy", default="reference", help="reference (default), zero or random")
+    ap.add_argument("--episodes", type=int, default=100, help="episodes per env (default 100)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
+    ap.add_argument("--env-kwargs", default="{}", help='gym.make kwargs as JSON, e.g. \'{"target": "mid"}\'')
+    ap.add_argument("--json", metavar="PATH", help="write results (summary and per-episode rows)")
+    ap.add_argument("--gif", metavar="PATH", help="write an animation of the first episode")
+    ap.add_argument("--out", default="runs/demo", help="output folder of --all (default runs/demo)")
+    ap.add_argument("--no-gif", action="store_true", help="with --all: skip the animations")
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING)
+
+    if args.episodes < 1:
+        ap.error("--episodes must be at least 1")
+    try:
+        env_kwargs = json.loads(args.env_kwargs)
+    except json.JSONDecodeError as e:
+        ap.error(f"--env-kwargs is not valid JSON: {e}")
+    if not isinstance(env_kwargs, dict):
+        ap.error("--env-kwargs must be a JSON object")
+
+    if args.all == bool(args.env):
+        ap.error("give either --env ID or --all")
+    if args.all:
+        runs = [(env_id, label, kw) for env_id in pendubot_gym.ENV_IDS
+                for label, kw in DEMO_VARIANTS.get(env_id, [("default", {})])]
+        out = Path(args.out)
+        json_path = Path(args.json) if args.json else out / "results.json"
+    else:
+        if args.env not in gym.registry:
+            ap.error(f"unknown env id {args.env!r}; registered: {', '.join(pendubot_gym.ENV_IDS)}")
+        runs = [(args.env, "", env_kwargs)]
+        out = None
+        json_path = Path(args.json) if args.json else None
+
+    results, written = [], []
+    t0 = time.perf_counter()
+    for env_id, label, kw in runs:
+        env = gym.make(env_id, **kw)
+        try:
+            policy = make_policy(args.policy, env, args.seed)
+            r = evaluate_policy(policy, env, n_episodes=args.episodes, seed=args.seed,
+                                env_kwargs=kw, policy_name=args.policy, progress=True)
+        finally:
+            env.close()
+        results.append((f"{env_id}" + (f" ({label})" if label else ""), r))
+        gif = None
+        if args.all and not args.no_gif:
+            gif = out / f"{env_id}-{label}.gif"
+        elif args.gif:
+            gif = Path(args.gif)
+        if gif is not None:
+            written.append(record_gif(env_id, kw, args.policy, gif, seed=args.seed))
+
+    print(format_table(results))
+    print(f"({time.perf_counter() - t0:.1f} s)")
+    if json_path is not None:
+        data = {"pendubot_gym": pendubot_gym.__version__,
+                "results": [{"label": lab, **r.to_dict()} for lab, r in results]}
+        written.insert(0, write_json_atomic(json_path, data))
+    for path in written:
+        print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,36 @@
+"""``python -m pendubot_gym.reproduce [--json PATH]``: the papers' numbers, recomputed."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from pendubot_gym.analysis.reproduce import reproduction_table
+from pendubot_gym.io import write_json_atomic
+
+
+def format_table(rows) -> str:
+    head = f"{'paper':<20} {'where':<22} {'quantity':<16} {'published':>11} {'ours':>13} {'diff':>10}  ok"
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        lines.append(f"{r.paper:<20} {r.where:<22} {r.quantity:<16} {r.published:>11.{r.decimals}f} "
+                     f"{r.ours:>13.{r.decimals + 2}f} {r.difference:>10.1e}  {'yes' if r.ok else 'NO'}")
+    n_ok = sum(r.ok for r in rows)
+    lines.append(f"{n_ok} of {len(rows)} published numbers reproduced to their printed precision")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m pendubot_gym.reproduce", description=__doc__)
+    ap.add_argument("--json", metavar="PATH", help="also write the table as JSON to PATH")
+    args = ap.parse_args(argv)
+    rows = reproduction_table()
+    print(format_table(rows))
+    if args.json:
+        path = write_json_atomic(args.json, [r.as_dict() for r in rows])
+        print(f"wrote {path}")
+    return 0 if all(r.ok for r in rows) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,93 @@
+"""Fixed-step RK4 integration with substeps and a zero-order-hold input.
+
+One implementation for every env: :func:`rk4_integrator` compiles, once per
+model, a numba kernel around the model's element-wise ``state_derivative(x, u,
+p, out)`` (see :func:`pendubot_gym.models.pendubot.state_derivative`). The
+kernel advances the state in place and allocates nothing; the caller owns a
+work array of shape (5, n).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from functools import cache
+
+import numba
+import numpy as np
+
+__all__ = ["Simulator", "rk4_integrator"]
+
+
+@cache
+def rk4_integrator(state_derivative: Callable) -> Callable:
+    """A compiled ``integrate(x, u, p, h, n_sub, work)``.
+
+    Advances ``x`` (n,) in place by ``n_sub`` classical RK4 steps of length ``h``
+    (s) with the input ``u`` held constant (zero-order hold). ``p`` is the
+    model's parameter vector, ``work`` a float64 scratch array (5, n).
+    """
+    deriv = numba.njit(state_derivative)
+
+    @numba.njit
+    def integrate(x, u, p, h, n_sub, work):  # pragma: no cover - compiled
+        k1, k2, k3, k4, xt = work[0], work[1], work[2], work[3], work[4]
+        n = x.shape[0]
+        for _ in range(n_sub):
+            deriv(x, u, p, k1)
+            for i in range(n):
+                xt[i] = x[i] + 0.5 * h * k1[i]
+            deriv(xt, u, p, k2)
+            for i in range(n):
+                xt[i] = x[i] + 0.5 * h * k2[i]
+            deriv(xt, u, p, k3)
+            for i in range(n):
+                xt[i] = x[i] + h * k3[i]
+            deriv(xt, u, p, k4)
+            for i in range(n):
+                x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+    return integrate
+
+
+class Simulator:
+    """Holds a model's state and advances it by control periods.
+
+    Args:
+        state_derivative: the model's element-wise kernel ``f(x, u, p, out)``.
+        params_vector: the model's parameter vector (float64).
+        dt: control period (s); the input is held over it.
+        substeps: RK4 steps per control period.
+        x0: initial state.
+    """
+
+    def __init__(self, state_derivative: Callable, params_vector: np.ndarray, dt: float,
+                 substeps: int, x0) -> None:
+        if not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be a positive finite number of seconds, got {dt!r}")
+        if int(substeps) != substeps or substeps < 1:
+            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+        self._integrate = rk4_integrator(state_derivative)
+        self.p = np.ascontiguousarray(params_vector, dtype=np.float64)
+        self.dt = float(dt)
+        self.substeps = int(substeps)
+        self.h = self.dt / self.substeps
+        self.x = np.array(x0, dtype=np.float64)
+        self._work = np.zeros((5, self.x.shape[0]))
+
+    def set_state(self, x) -> None:
+        """Overwrite the state in place."""
+        self.x[:] = x
+
+    def step(self, u: float) -> np.ndarray:
+        """Advance by one control period with input ``u``; returns the state (no copy)."""
+        self._integrate(self.x, float(u), self.p, self.h, self.substeps, self._work)
+        return self.x
+
+    def rollout(self, us) -> np.ndarray:
+        """States after each input of ``us`` (N,): array (N + 1, n), the first the current."""
+        us = np.asarray(us, dtype=np.float64).reshape(-1)
+        out = np.empty((us.shape[0] + 1, self.x.shape[0]))
+        out[0] = self.x
+        for k, u in enumerate(us):
+            out[k + 1] = self.step(u)
+        return out
