@@ -72,7 +72,7 @@ class PendubotSwingUpEnv(gym.Env):
         r = -(e1^2 + e2^2) / (2 pi^2) - 0.001 (dq1^2 + dq2^2) - 0.01 a^2 + 1[in region]
 
     The first term lies in [0, 1]; balancing earns about +1 per step, a
-    hanging arm about -0.25 (top target). Region: |e1| < 0.1, |e2| < 0.2,
+    hanging arm about -0.5 (top target). Region: |e1| < 0.1, |e2| < 0.2,
     |dq1|, |dq2| < 1.
 
     ## Starting State
@@ -90,7 +90,7 @@ class PendubotSwingUpEnv(gym.Env):
     ``info`` after every reset and step: ``state`` (float64 copy of the true
     state), ``time`` (s), ``torque`` (applied), ``in_region``, ``is_success``
     (in the region for the last 2 s; meaningful on the last step),
-    ``swingup_time`` (s, when the state entered the region for good, NaN while
+    ``swingup_time`` (s, when the state entered the region for good; None while
     outside), ``diverged``.
 
     ## Arguments
@@ -149,7 +149,7 @@ class PendubotSwingUpEnv(gym.Env):
         self._sim = Simulator(pb.state_derivative, params.vector, self.dt, self.substeps,
                               self.target_state * 0.0)
         self._steps = 0
-        self._streak = 0
+        self._entered: int | None = None  # step index at which the current stay in the region began
         self._torque = 0.0
         self._hold_steps = int(round(SUCCESS_HOLD / self.dt))
         self._renderer = None
@@ -176,8 +176,8 @@ class PendubotSwingUpEnv(gym.Env):
             "time": self._steps * self.dt,
             "torque": self._torque,
             "in_region": in_region,
-            "is_success": self._streak >= self._hold_steps,
-            "swingup_time": (self._steps - self._streak) * self.dt if self._streak else math.nan,
+            "is_success": self._entered is not None and self._steps - self._entered >= self._hold_steps,
+            "swingup_time": None if self._entered is None else self._entered * self.dt,
             "diverged": diverged,
         }
 
@@ -194,7 +194,10 @@ class PendubotSwingUpEnv(gym.Env):
         if unknown:
             raise ValueError(f"unknown reset option(s) {sorted(unknown)}; supported: 'state'")
         if options.get("state") is not None:
-            x0 = np.array(options["state"], dtype=np.float64)
+            try:
+                x0 = np.array(options["state"], dtype=np.float64)
+            except (TypeError, ValueError):
+                raise ValueError(f'options["state"] must be 4 numbers, got {options["state"]!r}') from None
             if x0.shape != (4,):
                 raise ValueError(f'options["state"] must have shape (4,) (q1, q2, dq1, dq2), got {x0.shape}')
             if not np.all(np.isfinite(x0)):
@@ -206,7 +209,7 @@ class PendubotSwingUpEnv(gym.Env):
         self._torque = 0.0
         x = self._sim.x
         in_region = self._in_region(x)
-        self._streak = 1 if in_region else 0
+        self._entered = 0 if in_region else None
         if self.render_mode == "human":
             self.render()
         return self._obs(x), self._info(x, in_region)
@@ -233,7 +236,10 @@ class PendubotSwingUpEnv(gym.Env):
         e1, e2 = self._errors(q1, q2)
         in_region = (abs(e1) < REGION_Q1 and abs(e2) < REGION_Q2
                      and abs(dq1) < REGION_DQ and abs(dq2) < REGION_DQ)
-        self._streak = self._streak + 1 if in_region else 0
+        if not in_region:
+            self._entered = None
+        elif self._entered is None:
+            self._entered = self._steps
         reward = (-(e1 * e1 + e2 * e2) / (2.0 * math.pi**2) - 0.001 * (dq1 * dq1 + dq2 * dq2)
                   - 0.01 * a * a + (1.0 if in_region else 0.0))
         if self.render_mode == "human":
@@ -246,7 +252,8 @@ class PendubotSwingUpEnv(gym.Env):
         ``states`` (N, 4) at the start of each step, ``torques`` (N,), ``info`` the last
         step's; ``swingup_time`` is NaN for an unsuccessful episode.
         """
-        out = {"swingup_time": float(info["swingup_time"]) if info["is_success"] else math.nan}
+        up = info["swingup_time"]
+        out = {"swingup_time": float(up) if info["is_success"] and up is not None else math.nan}
         out.update(swingup_metrics(np.asarray(states)[:, 2:], torques, self.dt))
         return out
 
