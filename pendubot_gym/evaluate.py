@@ -134,7 +134,8 @@ def main(argv=None) -> int:
     ap.add_argument("--env", help="env id, e.g. PendubotSwingUp-v0")
     ap.add_argument("--all", action="store_true",
                     help="the reference policy on every registered env (the demo)")
-    ap.add_argument("--policy", default="reference", help="reference (default), zero or random")
+    ap.add_argument("--policy", default="reference", choices=["reference", "zero", "random"],
+                    help="reference (the paper's controller, default), zero or random")
     ap.add_argument("--episodes", type=int, default=100, help="episodes per env (default 100)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
     ap.add_argument("--env-kwargs", default="{}", help='gym.make kwargs as JSON, e.g. \'{"target": "mid"}\'')

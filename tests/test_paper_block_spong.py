@@ -52,7 +52,7 @@ def test_reproduce_table_all_ok():
     assert all(r.ok for r in rows), [r for r in rows if not r.ok]
 
 
-def test_lqr_gains_solve_their_riccati_equations():
+def test_lqr_gains_stabilise_and_lqrd_tends_to_lqr():
     A, B = paper_model("block_spong_inch", np.pi / 2)
     B = B.reshape(4, 1)
     Q, R = np.diag([1.0, 0, 1, 0]), np.eye(1)

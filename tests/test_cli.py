@@ -1,0 +1,63 @@
+"""The command-line tools run, write what they say, and reject bad input."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from pendubot_gym import evaluate, reproduce
+
+
+def test_evaluate_env_writes_json_and_gif(tmp_path, capsys):
+    out = tmp_path / "r.json"
+    gif = tmp_path / "a.gif"
+    assert evaluate.main(["--env", "PendubotSwingUp-v0", "--episodes", "2", "--seed", "3",
+                          "--json", str(out), "--gif", str(gif)]) == 0
+    text = capsys.readouterr().out
+    assert "PendubotSwingUp-v0" in text and f"wrote {out}" in text and f"wrote {gif}" in text
+    data = json.loads(out.read_text())
+    res = data["results"][0]
+    assert res["env_id"] == "PendubotSwingUp-v0" and res["policy"] == "reference"
+    assert [e["seed"] for e in res["episodes"]] == [3, 4]
+    for key in ("success_rate", "success_ci95", "swingup_time", "max_abs_torque", "energy",
+                "torque_cost", "torque_smoothness", "velocity_cost"):
+        assert key in res["summary"]
+    assert set(res["summary"]["energy"]) >= {"mean", "median"}
+    assert gif.read_bytes()[:6] in (b"GIF89a", b"GIF87a")
+    assert not list(tmp_path.glob(".*.tmp"))  # atomic writes leave no temporaries
+
+
+def test_evaluate_all_writes_demo_outputs(tmp_path, capsys):
+    assert evaluate.main(["--all", "--episodes", "1", "--out", str(tmp_path)]) == 0
+    text = capsys.readouterr().out
+    data = json.loads((tmp_path / "results.json").read_text())
+    labels = [r["label"] for r in data["results"]]
+    assert labels == ["PendubotSwingUp-v0 (top)", "PendubotSwingUp-v0 (mid)"]
+    assert (tmp_path / "PendubotSwingUp-v0-top.gif").exists()
+    assert (tmp_path / "PendubotSwingUp-v0-mid.gif").exists()
+    assert "success" in text
+
+
+@pytest.mark.parametrize("args,msg", [
+    (["--env", "Nope-v0"], "unknown env id"),
+    (["--env", "PendubotSwingUp-v0", "--episodes", "0"], "--episodes"),
+    (["--env", "PendubotSwingUp-v0", "--env-kwargs", "{bad"], "JSON"),
+    ([], "either --env"),
+    (["--env", "PendubotSwingUp-v0", "--policy", "magic"], "invalid choice"),
+])
+def test_evaluate_rejects_bad_input(args, msg):
+    proc = subprocess.run([sys.executable, "-m", "pendubot_gym.evaluate", *args],
+                          capture_output=True, text=True)
+    assert proc.returncode != 0
+    assert msg in proc.stderr
+
+
+def test_reproduce_prints_and_writes(tmp_path, capsys):
+    out = tmp_path / "rep.json"
+    assert reproduce.main(["--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "20 of 20 published numbers reproduced" in text
+    rows = json.loads(out.read_text())
+    assert all(r["ok"] for r in rows)
+    assert {r["quantity"] for r in rows} >= {"K_top[q1]", "K_mid[dq2]", "B[dq1']"}
