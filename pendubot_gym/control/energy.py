@@ -1,25 +1,34 @@
-"""Energy-based swing-up of the Pendubot (Fantoni, Lozano & Spong, IEEE TAC 45(4), 2000).
+"""Energy-based swing-up of the Pendubot, after Fantoni, Lozano & Spong (IEEE TAC 45(4), 2000).
 
-The Lyapunov function
+Write the first row of the dynamics as ``ddq1 = f(x) + b(q) u`` with
+``b = d22 / det D >= 1 / theta1`` and ``f = (d12 (h2 + phi2) - d22 (h1 + phi1)) / det D``
+(``h`` the Coriolis terms, ``phi`` gravity). With ``E`` the total energy
+(``dE/dt = u dq1`` without friction), ``E*`` the energy of the target
+equilibrium (link 1 at q1*, link 2 up, at rest) and the Lyapunov function
 
-    V = kE/2 (E - E*)^2 + kD/2 dq1^2 + kP/2 (q1 - q1*)^2
+    V = kD * integral_0^(E - E*) psi(s) ds + kD/2 dq1^2 + kP/2 (q1 - q1*)^2,
 
-with E the total energy (dE/dt = tau dq1 without friction) and E* the energy of
-the target equilibrium (link 1 at q1*, link 2 up, at rest) has
+the law
 
-    dV/dt = dq1 [kE (E - E*) tau + kD ddq1 + kP (q1 - q1*)].
+    u = -(wd dq1 + wp (q1 - q1*) + f) / (psi(E - E*) + b),    wd = kV/kD, wp = kP/kD,
 
-Choosing tau so that the bracket equals -kV dq1, with ddq1 from the dynamics
-ddq1 = (d22 (tau - h1 - phi1) + d12 (h2 + phi2)) / det D, gives
+gives ``dV/dt = -kV dq1^2 <= 0``: link 1 comes to rest at q1* while the energy
+goes to E*, so link 2 swings on the homoclinic orbit of the upright position
+and passes through the catch region of the balancing controller.
 
-    tau = (-kV dq1 - kP (q1 - q1*) + kD (d22 (h1 + phi1) - d12 (h2 + phi2)) / det D)
-          / (kE (E - E*) + kD d22 / det D),
+With ``psi(s) = (kE / kD) s`` this is the law of Fantoni et al. We saturate it
+from below, ``psi(s) = max(lam s, -beta / theta1)`` with ``beta < 1``: the
+denominator then stays above ``(1 - beta) / theta1`` for every state (no
+condition on kD / kE is needed), far below the target energy the law is an
+amplified collocated PD on q1 that pumps energy at full torque, and near the
+target energy it is the original law with a high energy weight. Without the
+saturation the law converged too slowly: 10 % of 100 noisy starts balanced
+within 10 s on the Block & Spong model, against 100 % with it.
 
-so dV/dt = -kV dq1^2 <= 0: the arm is driven to the set where link 1 rests at
-q1* and the energy equals E*, i.e. link 2 swings on the homoclinic orbit of
-the upright position, which passes through the catch region of the balancing
-controller. The denominator stays positive when kD / kE > (E* - E_min) theta1
-(E_min the hanging energy), since d22 / det D >= 1 / theta1.
+Gains scale with the model: ``w0 = sqrt(E_top / theta1)`` with
+``E_top = (theta4 + theta5) g`` (the energy of the top position above
+horizontal links), ``wd = wd_ratio w0``, ``wp = wp_ratio w0^2``,
+``lam = lam_ratio / (theta1 E_top)``.
 """
 
 from __future__ import annotations
@@ -30,28 +39,39 @@ from pendubot_gym.control.policy import Controller
 from pendubot_gym.models import pendubot as pb
 from pendubot_gym.models.pendubot import _bias_terms, _gravity_terms, _mass_terms
 
-__all__ = ["EnergySwingUp"]
+__all__ = ["MID_GAINS", "TOP_GAINS", "EnergySwingUp"]
+
+#: (wd_ratio, wp_ratio, lam_ratio, beta) tuned for the top on the Block & Spong
+#: model (100 of 100 noisy starts; also 100 % on the RealAIGym arm at 6 N m).
+TOP_GAINS = (0.75, 0.309, 41.35, 0.70)
+#: The same for the mid position, used after the paper's PFL trajectory.
+MID_GAINS = (2.485, 1.235, 41.35, 0.85)
 
 
 class EnergySwingUp(Controller):
-    """Fantoni-Lozano-Spong energy swing-up towards the equilibrium with link 1 at ``q1_target``.
+    """Saturated energy law towards the equilibrium with link 1 at ``q1_target``.
 
-    Gains are given relative to the model so that one set fits arms of any size:
-    ``kD = kd_ratio * kE * (E* - E_min) * theta1`` (``kd_ratio`` > 1 keeps the
-    law well defined everywhere) and kP, kV as given, with kE = 1.
+    Args:
+        params: the nominal model.
+        q1_target: q1 of the target equilibrium (link 2 up).
+        gains: ``(wd_ratio, wp_ratio, lam_ratio, beta)``, see the module docstring.
     """
 
     def __init__(self, params: pb.PendubotParams, dt: float, torque_limit: float,
-                 q1_target: float = math.pi / 2, kP: float = 1.0, kV: float = 0.5,
-                 kd_ratio: float = 1.2, **kw):
+                 q1_target: float = math.pi / 2, gains: tuple = TOP_GAINS, **kw):
         super().__init__(dt, torque_limit, **kw)
+        wd_ratio, wp_ratio, lam_ratio, beta = (float(g) for g in gains)
+        if not 0 <= beta < 1:
+            raise ValueError(f"beta must lie in [0, 1), got {beta}")
         self.params = params
         self.x_target, _ = pb.equilibrium(params, q1_target)
         self.E_target = float(pb.total_energy(params, self.x_target))
-        E_min = -(params.theta4 + params.theta5) * params.g
-        self.kE = 1.0
-        self.kD = kd_ratio * self.kE * (self.E_target - E_min) * params.theta1
-        self.kP, self.kV = float(kP), float(kV)
+        E_top = (params.theta4 + params.theta5) * params.g
+        w0 = math.sqrt(E_top / params.theta1)
+        self.wd = wd_ratio * w0
+        self.wp = wp_ratio * w0**2
+        self.lam = lam_ratio / (params.theta1 * E_top)
+        self.psi_min = -beta / params.theta1
 
     def torque(self, x, memory=None) -> float:
         p = self.params
@@ -60,9 +80,9 @@ class EnergySwingUp(Controller):
         h1, h2 = _bias_terms(p.theta3, q2, dq1, dq2)
         phi1, phi2 = _gravity_terms(p.theta4, p.theta5, p.g, q1, q2)
         det = d11 * d22 - d12 * d12
-        E = 0.5 * (d11 * dq1 * dq1 + 2.0 * d12 * dq1 * dq2 + d22 * dq2 * dq2) + \
-            p.g * (p.theta4 * math.sin(q1) + p.theta5 * math.sin(q1 + q2))
+        f = (d12 * (h2 + phi2) - d22 * (h1 + phi1)) / det
+        b = d22 / det
+        E = float(pb.total_energy(p, x))
+        psi = max(self.lam * (E - self.E_target), self.psi_min)
         e1 = (q1 - self.x_target[0] + math.pi) % (2 * math.pi) - math.pi
-        num = -self.kV * dq1 - self.kP * e1 + self.kD * (d22 * (h1 + phi1) - d12 * (h2 + phi2)) / det
-        den = self.kE * (E - self.E_target) + self.kD * d22 / det
-        return float(num / den)
+        return float(-(self.wd * dq1 + self.wp * e1 + f) / (psi + b))

@@ -17,6 +17,7 @@ from pendubot_gym.models.pendubot import (
 )
 
 __all__ = [
+    "MID_TRAJECTORY_END",
     "PFLSwingUp",
     "collocated_pfl_torque",
     "mid_trajectory",
@@ -43,6 +44,9 @@ def collocated_pfl_torque(params: pb.PendubotParams, x, v):
 
 
 Trajectory = Callable[[float], tuple[float, float, float]]
+
+#: End of the paper's mid swing-up trajectory, 2 pi / 5 s.
+MID_TRAJECTORY_END = 2.0 * math.pi / 5.0
 
 
 def mid_trajectory(amplitude: float = 1.4, omega: float = 5.0) -> Trajectory:

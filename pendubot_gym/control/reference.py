@@ -7,38 +7,53 @@ import math
 import gymnasium as gym
 
 from pendubot_gym.control.balance import LQRBalance
-from pendubot_gym.control.energy import EnergySwingUp
-from pendubot_gym.control.pfl import PFLSwingUp
+from pendubot_gym.control.energy import MID_GAINS, TOP_GAINS, EnergySwingUp
+from pendubot_gym.control.pfl import MID_TRAJECTORY_END, PFLSwingUp
 from pendubot_gym.control.policy import Controller
-from pendubot_gym.control.supervisor import SwitchingController
+from pendubot_gym.control.supervisor import SwitchingController, TimedHandover
 
 __all__ = ["reference_policy", "swingup_reference"]
 
 
+SWINGUPS = ("pfl_mid", "pfl_mid_energy", "energy")
+
+
 def swingup_reference(params, target_q1: float, dt: float, torque_limit: float,
-                      swingup: str | None = None) -> SwitchingController:
+                      swingup: str | None = None, exit_windows=(0.5, 0.8)) -> SwitchingController:
     """Swing-up plus balancing for the equilibrium with link 1 at ``target_q1``.
 
-    ``swingup``: ``"pfl_mid"`` (the paper's mid trajectory with collocated PFL,
-    Kp = 32, Kd = 4.85), ``"energy"`` (Fantoni, Lozano & Spong), or None: the
-    paper's recipe for the mid position, the energy law for every other target.
-    Balancing: LQR on the nominal linear model at the target (the paper's
-    weights, discrete at ``dt``), with the holding torque as feedforward, and the
-    paper's switching rule.
+    ``swingup``:
+
+    * ``"pfl_mid"``: the paper's mid recipe alone (collocated PFL on the
+      trajectory q1d = 1.4 sin 5t - pi/2, then q1d = -pi/2; Kp = 32, Kd = 4.85).
+      It rarely catches (see the README): link 1 is still moving when the
+      trajectory ends and link 2 is left with the wrong energy.
+    * ``"pfl_mid_energy"``: the paper's trajectory for its first 2 pi / 5 s, then
+      the energy law towards the mid position, which corrects the energy.
+    * ``"energy"``: the energy law from the start (:class:`EnergySwingUp`).
+    * None (default): ``"pfl_mid_energy"`` for the mid target, ``"energy"`` otherwise.
+
+    Balancing: LQR on the nominal model linearised at the target (the paper's
+    weights, "LQRD" at ``dt``) with the holding torque as feedforward, behind the
+    paper's switching rule (``exit_windows``: see :class:`SwitchingController`).
     """
     is_mid = abs(math.remainder(target_q1 + math.pi / 2, 2 * math.pi)) < 1e-9
     if swingup is None:
-        swingup = "pfl_mid" if is_mid else "energy"
+        swingup = "pfl_mid_energy" if is_mid else "energy"
+    if swingup not in SWINGUPS:
+        raise ValueError(f"swingup must be one of {SWINGUPS} or None, got {swingup!r}")
+    if swingup.startswith("pfl_mid") and not is_mid:
+        raise ValueError("the paper's PFL trajectory swings up to the mid position only")
     if swingup == "pfl_mid":
-        if not is_mid:
-            raise ValueError("the paper's PFL trajectory swings up to the mid position only")
         up: Controller = PFLSwingUp(params, dt, torque_limit)
-    elif swingup == "energy":
-        up = EnergySwingUp(params, dt, torque_limit, q1_target=target_q1)
+    elif swingup == "pfl_mid_energy":
+        up = TimedHandover(PFLSwingUp(params, dt, torque_limit),
+                           EnergySwingUp(params, dt, torque_limit, target_q1, MID_GAINS),
+                           MID_TRAJECTORY_END)
     else:
-        raise ValueError(f'swingup must be "pfl_mid", "energy" or None, got {swingup!r}')
+        up = EnergySwingUp(params, dt, torque_limit, target_q1, TOP_GAINS)
     balance = LQRBalance(params, target_q1, dt, torque_limit)
-    return SwitchingController(up, balance)
+    return SwitchingController(up, balance, exit_windows=exit_windows)
 
 
 def reference_policy(env: gym.Env, **kwargs) -> Controller:

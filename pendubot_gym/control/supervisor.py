@@ -1,4 +1,4 @@
-"""The paper's switching supervisor from swing-up to balancing control."""
+"""Switching between controllers: the paper's supervisor and a timed hand-over."""
 
 from __future__ import annotations
 
@@ -7,26 +7,35 @@ import numpy as np
 from pendubot_gym.control.balance import LQRBalance
 from pendubot_gym.control.policy import Controller
 
-__all__ = ["SwitchingController"]
+__all__ = ["PAPER_RULE", "SwitchingController", "TimedHandover"]
+
+#: ``exit_windows`` value that gives the paper's memoryless switching rule.
+PAPER_RULE = None
 
 
 class SwitchingController(Controller):
-    """Block & Spong's switch ("Combining and implementing the controllers").
+    """Block & Spong's switch from swing-up to balancing ("Combining ... the controllers").
 
-    Balancing control is used when |x1 - xr1| < ``q1_window`` (0.1 rad),
+    *Catch*: balancing starts when |x1 - xr1| < ``q1_window`` (0.1 rad),
     |x3 - xr3| < ``q2_window`` (0.2 rad, wrapped) and the balancing output is
-    within ``output_fraction`` (90 %) of the torque limit; the swing-up control
-    otherwise. With ``latch=True`` the supervisor stays in balancing mode once
-    it has switched (unless the state leaves the windows again); with
-    ``latch=False`` the output condition is checked at every step, as printed.
+    within ``output_fraction`` (90 %) of the torque limit.
 
-    Memory: (time, mode) with mode 1 while balancing.
+    ``exit_windows=None`` is the paper's rule as printed: the catch condition is
+    evaluated at every step, so a balancing output beyond 90 % of the limit
+    hands the arm back to the swing-up. With ``exit_windows=(e1, e2)`` (default
+    (0.5, 0.8) rad) the supervisor stays in balancing mode after a catch until
+    the angle errors leave those wider windows; on 100 noisy starts both rules
+    balance the nominal arm, but the latched one is less sensitive to model
+    errors and reaches the region earlier.
+
+    Memory: (time, mode), mode 1 while balancing.
     """
 
     memory_size = 2
 
     def __init__(self, swingup: Controller, balance: LQRBalance, q1_window: float = 0.1,
-                 q2_window: float = 0.2, output_fraction: float = 0.9, latch: bool = False):
+                 q2_window: float = 0.2, output_fraction: float = 0.9,
+                 exit_windows: tuple[float, float] | None = (0.5, 0.8)):
         super().__init__(balance.dt, balance.torque_limit, balance.state_from_obs)
         if abs(swingup.dt - balance.dt) > 1e-12:
             raise ValueError("swing-up and balancing controllers must share one control period")
@@ -35,14 +44,32 @@ class SwitchingController(Controller):
         self.q1_window = float(q1_window)
         self.q2_window = float(q2_window)
         self.output_limit = float(output_fraction) * self.torque_limit
-        self.latch = bool(latch)
+        self.exit_windows = None if exit_windows is None else tuple(float(e) for e in exit_windows)
 
     def torque(self, x: np.ndarray, memory: np.ndarray) -> float:
         e = self.balance.error(x)
-        if abs(e[0]) < self.q1_window and abs(e[1]) < self.q2_window:
+        if memory[1] == 1.0 and self.exit_windows is not None:
+            if abs(e[0]) <= self.exit_windows[0] and abs(e[1]) <= self.exit_windows[1]:
+                return self.balance.torque(x)
+            memory[1] = 0.0
+        elif abs(e[0]) < self.q1_window and abs(e[1]) < self.q2_window:
             u = self.balance.torque(x)
-            if (self.latch and memory[1] == 1.0) or abs(u) < self.output_limit:
+            if abs(u) < self.output_limit:
                 memory[1] = 1.0
                 return u
         memory[1] = 0.0
         return self.swingup.torque(x, memory)
+
+
+class TimedHandover(Controller):
+    """``first`` until ``t_switch`` seconds into the episode, ``second`` afterwards."""
+
+    memory_size = 2
+
+    def __init__(self, first: Controller, second: Controller, t_switch: float):
+        super().__init__(first.dt, first.torque_limit, first.state_from_obs)
+        self.first, self.second, self.t_switch = first, second, float(t_switch)
+
+    def torque(self, x: np.ndarray, memory: np.ndarray) -> float:
+        ctrl = self.first if memory[0] < self.t_switch - 1e-12 else self.second
+        return ctrl.torque(x, memory)
