@@ -24,6 +24,23 @@ def test_reference_swings_up_and_balances_in_95_of_100_episodes(target):
             assert r["swingup_time"] <= 8.0
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("target", [0.3, 1.2, 2.6, -0.6, -2.0])
+def test_reference_reaches_other_points_of_the_manifold(target):
+    env = gym.make(ID, target=target)
+    result = evaluate_policy(reference_policy(env), env, n_episodes=40, seed=100)
+    assert result.success_rate >= 0.95, result.summary()
+
+
+def test_paper_mid_recipe_alone_rarely_catches():
+    # ERRATA and our measurement: the printed trajectory leaves link 2 with the
+    # wrong energy; the reference adds the energy law after the trajectory.
+    env = gym.make(ID, target="mid")
+    paper = evaluate_policy(reference_policy(env, swingup="pfl_mid"), env, n_episodes=20)
+    ours = evaluate_policy(reference_policy(env), env, n_episodes=20)
+    assert paper.success_rate <= 0.25 and ours.success_rate == 1.0
+
+
 def test_reference_policy_is_built_from_the_nominal_model():
     env = gym.make(ID, params="realaigym", target="mid")
     pol = reference_policy(env)

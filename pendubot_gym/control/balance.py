@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from pendubot_gym.control.lqr import lqr_gain, lqrd_gain
 from pendubot_gym.control.policy import Controller
 from pendubot_gym.models import pendubot as pb
 
-__all__ = ["BALANCE_Q", "BALANCE_R", "LQRBalance", "balance_gain"]
+__all__ = ["BALANCE_Q", "BALANCE_R", "LQRBalance", "ManifoldBalance", "balance_gain"]
 
 #: The paper's weights, Q = diag(1, 0, 1, 0) in its order [q1, dq1, q2, dq2], R = 1.
 BALANCE_Q = np.diag([1.0, 1.0, 0.0, 0.0])
@@ -41,10 +43,62 @@ class LQRBalance(Controller):
         self.x_eq, self.u_eq = pb.equilibrium(params, q1)
         self.K = balance_gain(params, q1, dt) if K is None else np.asarray(K, float).reshape(4)
 
-    def error(self, x: np.ndarray) -> np.ndarray:
+    def error(self, x: np.ndarray, memory=None) -> np.ndarray:
         e = x - self.x_eq
         e[:2] = pb.wrap_angle(e[:2])
         return e
 
     def torque(self, x, memory=None) -> float:
         return float(self.u_eq - self.K @ self.error(x))
+
+
+class ManifoldBalance(LQRBalance):
+    """Balance, then move the balanced pose along the equilibrium manifold to ``q1_target``.
+
+    After the catch at ``q1_start`` (the top or the mid position) the reference
+    equilibrium travels to ``q1_target`` on a smooth (cosine) profile at a peak
+    speed of ``speed`` rad/s; at every instant the controller is the LQR of the
+    equilibrium it is at (gains precomputed on a grid of 0.01 rad and
+    interpolated: gain scheduling, Block & Spong Figure 7) with that
+    equilibrium's holding torque as feedforward.
+
+    ``memory[2]`` holds the time of the catch (set by :class:`SwitchingController`).
+    """
+
+    def __init__(self, params: pb.PendubotParams, q1_start: float, q1_target: float, dt: float,
+                 torque_limit: float, speed: float = 0.5, **kw):
+        super().__init__(params, q1_start, dt, torque_limit, **kw)
+        self.params = params
+        self.q1_start, self.q1_target = float(q1_start), float(q1_target)
+        delta = self.q1_target - self.q1_start
+        self.duration = 0.5 * math.pi * abs(delta) / speed
+        n = max(2, math.ceil(abs(delta) / 0.01) + 1)
+        self.grid = np.linspace(self.q1_start, self.q1_target, n)
+        self.gains = np.array([balance_gain(params, q, dt) for q in self.grid])
+
+    def reference(self, memory) -> float:
+        """q1 of the reference equilibrium at this step."""
+        if memory is None or memory[1] != 1.0:
+            return self.q1_start
+        s = min(max((memory[0] - memory[2]) / self.duration, 0.0), 1.0) if self.duration else 1.0
+        return self.q1_start + (self.q1_target - self.q1_start) * 0.5 * (1.0 - math.cos(math.pi * s))
+
+    def _at(self, q1: float):
+        x_eq, u_eq = pb.equilibrium(self.params, q1)
+        if self.grid[0] == self.grid[-1]:
+            return x_eq, u_eq, self.gains[0]
+        K = np.array([np.interp(q1, self.grid, self.gains[:, i]) if self.grid[0] < self.grid[-1]
+                      else np.interp(q1, self.grid[::-1], self.gains[::-1, i]) for i in range(4)])
+        return x_eq, u_eq, K
+
+    def error(self, x: np.ndarray, memory=None) -> np.ndarray:
+        x_eq, _, _ = self._at(self.reference(memory))
+        e = x - x_eq
+        e[:2] = pb.wrap_angle(e[:2])
+        return e
+
+    def torque(self, x, memory=None) -> float:
+        x_eq, u_eq, K = self._at(self.reference(memory))
+        e = x - x_eq
+        e[:2] = pb.wrap_angle(e[:2])
+        return float(u_eq - K @ e)

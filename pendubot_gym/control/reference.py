@@ -6,7 +6,7 @@ import math
 
 import gymnasium as gym
 
-from pendubot_gym.control.balance import LQRBalance
+from pendubot_gym.control.balance import LQRBalance, ManifoldBalance
 from pendubot_gym.control.energy import MID_GAINS, TOP_GAINS, EnergySwingUp
 from pendubot_gym.control.pfl import MID_TRAJECTORY_END, PFLSwingUp
 from pendubot_gym.control.policy import Controller
@@ -33,26 +33,40 @@ def swingup_reference(params, target_q1: float, dt: float, torque_limit: float,
     * ``"energy"``: the energy law from the start (:class:`EnergySwingUp`).
     * None (default): ``"pfl_mid_energy"`` for the mid target, ``"energy"`` otherwise.
 
+    A target other than the top or the mid position is reached by swinging up
+    to the top (for q1 in (0, pi)) or the mid position (q1 in (-pi, 0)) and then
+    moving the balanced pose along the equilibrium manifold with gain-scheduled
+    LQR (:class:`~pendubot_gym.control.balance.ManifoldBalance`).
+
     Balancing: LQR on the nominal model linearised at the target (the paper's
     weights, "LQRD" at ``dt``) with the holding torque as feedforward, behind the
     paper's switching rule (``exit_windows``: see :class:`SwitchingController`).
     """
-    is_mid = abs(math.remainder(target_q1 + math.pi / 2, 2 * math.pi)) < 1e-9
+    q1t = math.remainder(target_q1, 2 * math.pi)
+    is_top = abs(q1t - math.pi / 2) < 1e-9
+    is_mid = abs(q1t + math.pi / 2) < 1e-9
+    # Other targets: swing up to the top (q1 in (0, pi)) or the mid position
+    # (q1 in (-pi, 0)), then move along the equilibrium manifold.
+    base = math.pi / 2 if (is_top or (not is_mid and q1t > 0)) else -math.pi / 2
+    to_mid = base < 0
     if swingup is None:
-        swingup = "pfl_mid_energy" if is_mid else "energy"
+        swingup = "pfl_mid_energy" if to_mid else "energy"
     if swingup not in SWINGUPS:
         raise ValueError(f"swingup must be one of {SWINGUPS} or None, got {swingup!r}")
-    if swingup.startswith("pfl_mid") and not is_mid:
+    if swingup.startswith("pfl_mid") and not to_mid:
         raise ValueError("the paper's PFL trajectory swings up to the mid position only")
     if swingup == "pfl_mid":
         up: Controller = PFLSwingUp(params, dt, torque_limit)
     elif swingup == "pfl_mid_energy":
         up = TimedHandover(PFLSwingUp(params, dt, torque_limit),
-                           EnergySwingUp(params, dt, torque_limit, target_q1, MID_GAINS),
+                           EnergySwingUp(params, dt, torque_limit, base, MID_GAINS),
                            MID_TRAJECTORY_END)
     else:
-        up = EnergySwingUp(params, dt, torque_limit, target_q1, TOP_GAINS)
-    balance = LQRBalance(params, target_q1, dt, torque_limit)
+        up = EnergySwingUp(params, dt, torque_limit, base, MID_GAINS if to_mid else TOP_GAINS)
+    if is_top or is_mid:
+        balance: LQRBalance = LQRBalance(params, q1t, dt, torque_limit)
+    else:
+        balance = ManifoldBalance(params, base, q1t, dt, torque_limit)
     return SwitchingController(up, balance, exit_windows=exit_windows)
 
 

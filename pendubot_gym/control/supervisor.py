@@ -28,10 +28,10 @@ class SwitchingController(Controller):
     balance the nominal arm, but the latched one is less sensitive to model
     errors and reaches the region earlier.
 
-    Memory: (time, mode), mode 1 while balancing.
+    Memory: (time, mode, catch time), mode 1 while balancing.
     """
 
-    memory_size = 2
+    memory_size = 3
 
     def __init__(self, swingup: Controller, balance: LQRBalance, q1_window: float = 0.1,
                  q2_window: float = 0.2, output_fraction: float = 0.9,
@@ -47,15 +47,17 @@ class SwitchingController(Controller):
         self.exit_windows = None if exit_windows is None else tuple(float(e) for e in exit_windows)
 
     def torque(self, x: np.ndarray, memory: np.ndarray) -> float:
-        e = self.balance.error(x)
+        e = self.balance.error(x, memory)
         if memory[1] == 1.0 and self.exit_windows is not None:
             if abs(e[0]) <= self.exit_windows[0] and abs(e[1]) <= self.exit_windows[1]:
-                return self.balance.torque(x)
+                return self.balance.torque(x, memory)
             memory[1] = 0.0
         elif abs(e[0]) < self.q1_window and abs(e[1]) < self.q2_window:
-            u = self.balance.torque(x)
-            if abs(u) < self.output_limit:
+            if memory[1] != 1.0:
+                memory[2] = memory[0]
                 memory[1] = 1.0
+            u = self.balance.torque(x, memory)
+            if abs(u) < self.output_limit:
                 return u
         memory[1] = 0.0
         return self.swingup.torque(x, memory)
