@@ -54,11 +54,16 @@ def main(argv=None) -> int:
     peer = steps_per_second("Acrobot-v1", args.steps, args.repeats)
     base = gym.make("PendubotSwingUp-v0").unwrapped
     result = {
-        "PendubotSwingUp-v0": ours, "Acrobot-v1": peer, "ratio": ours / peer,
+        "PendubotSwingUp-v0": ours,
+        "Acrobot-v1": peer,
+        "ratio": ours / peer,
         "pendubot_integration": f"{base.substeps} RK4 substeps per {base.dt * 1e3:g} ms step",
         "acrobot_integration": "1 RK4 step per 200 ms step",
-        "python": sys.version.split()[0], "numpy": np.__version__, "gymnasium": gym.__version__,
-        "pendubot_gym": pendubot_gym.__version__, "machine": platform.machine(),
+        "python": sys.version.split()[0],
+        "numpy": np.__version__,
+        "gymnasium": gym.__version__,
+        "pendubot_gym": pendubot_gym.__version__,
+        "machine": platform.machine(),
     }
     print(f"PendubotSwingUp-v0: {ours:10.0f} steps/s  ({result['pendubot_integration']})")
     print(f"Acrobot-v1:         {peer:10.0f} steps/s  ({result['acrobot_integration']})")

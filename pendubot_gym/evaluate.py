@@ -73,16 +73,31 @@ def write_gif(frames, path: str | Path, fps: float) -> Path:
         from PIL import Image
     except ImportError as e:  # pragma: no cover - depends on the install
         raise RuntimeError('writing a GIF needs Pillow: pip install "pendubot_gym[render]"') from e
-    images = [Image.fromarray(f).convert("P", palette=Image.Palette.ADAPTIVE, colors=32)
-              for f in frames]
+    images = [
+        Image.fromarray(f).convert("P", palette=Image.Palette.ADAPTIVE, colors=32) for f in frames
+    ]
     with atomic_path(path) as tmp:
-        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
-                       duration=int(round(1000 / fps)), loop=0, optimize=True)
+        images[0].save(
+            tmp,
+            format="GIF",
+            save_all=True,
+            append_images=images[1:],
+            duration=int(round(1000 / fps)),
+            loop=0,
+            optimize=True,
+        )
     return Path(path)
 
 
-def record_gif(env_id: str, env_kwargs: dict, policy_name: str, path: str | Path,
-               seed: int = 0, fps: float = 25.0, size: int = 320) -> Path:
+def record_gif(
+    env_id: str,
+    env_kwargs: dict,
+    policy_name: str,
+    path: str | Path,
+    seed: int = 0,
+    fps: float = 25.0,
+    size: int = 320,
+) -> Path:
     """Render one episode of a policy to a GIF at ``fps`` frames per second."""
     env = gym.make(env_id, render_mode="rgb_array", **env_kwargs)
     try:
@@ -105,8 +120,12 @@ def _fmt(v, digits=2) -> str:
 
 
 TABLE_COLUMNS = [
-    ("swingup_time", "t_up [s]"), ("max_abs_torque", "max|u|"), ("energy", "energy"),
-    ("torque_cost", "int u^2"), ("torque_smoothness", "std du"), ("velocity_cost", "int dq^2"),
+    ("swingup_time", "t_up [s]"),
+    ("max_abs_torque", "max|u|"),
+    ("energy", "energy"),
+    ("torque_cost", "int u^2"),
+    ("torque_smoothness", "std du"),
+    ("velocity_cost", "int dq^2"),
 ]
 
 
@@ -119,8 +138,10 @@ def format_table(results: list[tuple[str, EvaluationResult]]) -> str:
     for label, r in results:
         s = r.summary()
         lo, hi = s["success_ci95"]
-        row = f"{label:<28} {r.policy:<10} {s['episodes']:>4} " \
-              f"{100 * s['success_rate']:>6.1f}% [{100 * lo:4.0f},{100 * hi:4.0f}]%"
+        row = (
+            f"{label:<28} {r.policy:<10} {s['episodes']:>4} "
+            f"{100 * s['success_rate']:>6.1f}% [{100 * lo:4.0f},{100 * hi:4.0f}]%"
+        )
         for key, _ in TABLE_COLUMNS:
             m = s.get(key, {"mean": None, "median": None})
             row += f" {_fmt(m['mean']) + ' / ' + _fmt(m['median']):>20}"
@@ -129,16 +150,25 @@ def format_table(results: list[tuple[str, EvaluationResult]]) -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m pendubot_gym.evaluate",
-                                 description="Evaluate a policy on a pendubot_gym env.")
+    ap = argparse.ArgumentParser(
+        prog="python -m pendubot_gym.evaluate",
+        description="Evaluate a policy on a pendubot_gym env.",
+    )
     ap.add_argument("--env", help="env id, e.g. PendubotSwingUp-v0")
-    ap.add_argument("--all", action="store_true",
-                    help="the reference policy on every registered env (the demo)")
-    ap.add_argument("--policy", default="reference", choices=["reference", "zero", "random"],
-                    help="reference (the paper's controller, default), zero or random")
+    ap.add_argument(
+        "--all", action="store_true", help="the reference policy on every registered env (the demo)"
+    )
+    ap.add_argument(
+        "--policy",
+        default="reference",
+        choices=["reference", "zero", "random"],
+        help="reference (the paper's controller, default), zero or random",
+    )
     ap.add_argument("--episodes", type=int, default=100, help="episodes per env (default 100)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
-    ap.add_argument("--env-kwargs", default="{}", help='gym.make kwargs as JSON, e.g. \'{"target": "mid"}\'')
+    ap.add_argument(
+        "--env-kwargs", default="{}", help='gym.make kwargs as JSON, e.g. \'{"target": "mid"}\''
+    )
     ap.add_argument("--json", metavar="PATH", help="write results (summary and per-episode rows)")
     ap.add_argument("--gif", metavar="PATH", help="write an animation of the first episode")
     ap.add_argument("--out", default="runs/demo", help="output folder of --all (default runs/demo)")
@@ -158,8 +188,11 @@ def main(argv=None) -> int:
     if args.all == bool(args.env):
         ap.error("give either --env ID or --all")
     if args.all:
-        runs = [(env_id, label, kw) for env_id in pendubot_gym.ENV_IDS
-                for label, kw in DEMO_VARIANTS.get(env_id, [("default", {})])]
+        runs = [
+            (env_id, label, kw)
+            for env_id in pendubot_gym.ENV_IDS
+            for label, kw in DEMO_VARIANTS.get(env_id, [("default", {})])
+        ]
         out = Path(args.out)
         json_path = Path(args.json) if args.json else out / "results.json"
     else:
@@ -175,8 +208,15 @@ def main(argv=None) -> int:
         env = gym.make(env_id, **kw)
         try:
             policy = make_policy(args.policy, env, args.seed)
-            r = evaluate_policy(policy, env, n_episodes=args.episodes, seed=args.seed,
-                                env_kwargs=kw, policy_name=args.policy, progress=True)
+            r = evaluate_policy(
+                policy,
+                env,
+                n_episodes=args.episodes,
+                seed=args.seed,
+                env_kwargs=kw,
+                policy_name=args.policy,
+                progress=True,
+            )
         finally:
             env.close()
         results.append((f"{env_id}" + (f" ({label})" if label else ""), r))
@@ -191,8 +231,10 @@ def main(argv=None) -> int:
     print(format_table(results))
     print(f"({time.perf_counter() - t0:.1f} s)")
     if json_path is not None:
-        data = {"pendubot_gym": pendubot_gym.__version__,
-                "results": [{"label": lab, **r.to_dict()} for lab, r in results]}
+        data = {
+            "pendubot_gym": pendubot_gym.__version__,
+            "results": [{"label": lab, **r.to_dict()} for lab, r in results],
+        }
         written.insert(0, write_json_atomic(json_path, data))
     for path in written:
         print(f"wrote {path}")

@@ -37,7 +37,9 @@ class EvaluationResult:
 
     @property
     def success_rate(self) -> float:
-        return float(np.mean([e["is_success"] for e in self.episodes])) if self.episodes else math.nan
+        return (
+            float(np.mean([e["is_success"] for e in self.episodes])) if self.episodes else math.nan
+        )
 
     def summary(self) -> dict[str, Any]:
         n = len(self.episodes)
@@ -48,8 +50,11 @@ class EvaluationResult:
             "success_ci95": list(wilson_interval(k, n)) if n else None,
             "return": summarize(e["return"] for e in self.episodes),
         }
-        keys = [key for key in (self.episodes[0] if self.episodes else {})
-                if key not in ("seed", "is_success", "return", "length", "diverged")]
+        keys = [
+            key
+            for key in (self.episodes[0] if self.episodes else {})
+            if key not in ("seed", "is_success", "return", "length", "diverged")
+        ]
         for key in keys:
             out[key] = summarize(e[key] for e in self.episodes)
         return out
@@ -67,8 +72,9 @@ class EvaluationResult:
         }
 
 
-def run_episode(policy, env: gym.Env, seed: int | None = None, options: dict | None = None,
-                render: bool = False) -> dict[str, Any]:
+def run_episode(
+    policy, env: gym.Env, seed: int | None = None, options: dict | None = None, render: bool = False
+) -> dict[str, Any]:
     """One episode of ``policy`` (the ``predict`` contract) on ``env``.
 
     Returns a dict with ``is_success``, ``return``, ``length``, ``diverged``,
@@ -82,8 +88,9 @@ def run_episode(policy, env: gym.Env, seed: int | None = None, options: dict | N
     if render:
         frames.append(env.render())
     while not done:
-        action, state = policy.predict(obs, state=state, episode_start=np.array([start]),
-                                       deterministic=True)
+        action, state = policy.predict(
+            obs, state=state, episode_start=np.array([start]), deterministic=True
+        )
         start = False
         states.append(info["state"])
         obs, reward, terminated, truncated, info = env.step(action)
@@ -104,9 +111,15 @@ def run_episode(policy, env: gym.Env, seed: int | None = None, options: dict | N
     }
 
 
-def evaluate_policy(policy, env: gym.Env | str, n_episodes: int = 100, seed: int = 0,
-                    env_kwargs: dict | None = None, policy_name: str | None = None,
-                    progress: bool = False) -> EvaluationResult:
+def evaluate_policy(
+    policy,
+    env: gym.Env | str,
+    n_episodes: int = 100,
+    seed: int = 0,
+    env_kwargs: dict | None = None,
+    policy_name: str | None = None,
+    progress: bool = False,
+) -> EvaluationResult:
     """Evaluate ``policy`` on ``n_episodes`` episodes seeded ``seed, seed + 1, ...``.
 
     Args:
@@ -128,8 +141,9 @@ def evaluate_policy(policy, env: gym.Env | str, n_episodes: int = 100, seed: int
         if not hasattr(policy, "predict") and callable(policy):
             policy = policy(env_obj)
         env_id = env_obj.spec.id if env_obj.spec is not None else type(env_obj.unwrapped).__name__
-        result = EvaluationResult(env_id=env_id, env_kwargs=env_kwargs,
-                                  policy=policy_name or type(policy).__name__)
+        result = EvaluationResult(
+            env_id=env_id, env_kwargs=env_kwargs, policy=policy_name or type(policy).__name__
+        )
         metrics_fn = getattr(env_obj.unwrapped, "episode_metrics", None)
         episodes = range(n_episodes)
         if progress:
@@ -138,8 +152,13 @@ def evaluate_policy(policy, env: gym.Env | str, n_episodes: int = 100, seed: int
             episodes = tqdm(episodes, desc=f"{env_id} {result.policy}", unit="ep", leave=False)
         for i in episodes:
             ep = run_episode(policy, env_obj, seed=seed + i)
-            row = {"seed": seed + i, "is_success": ep["is_success"], "return": ep["return"],
-                   "length": ep["length"], "diverged": ep["diverged"]}
+            row = {
+                "seed": seed + i,
+                "is_success": ep["is_success"],
+                "return": ep["return"],
+                "length": ep["length"],
+                "diverged": ep["diverged"],
+            }
             if metrics_fn is not None:
                 row.update(metrics_fn(ep["states"], ep["torques"], ep["info"]))
             result.episodes.append(row)

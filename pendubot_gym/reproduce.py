@@ -10,11 +10,16 @@ from pendubot_gym.io import write_json_atomic
 
 
 def format_table(rows) -> str:
-    head = f"{'paper':<20} {'where':<22} {'quantity':<16} {'published':>11} {'ours':>13} {'diff':>10}  ok"
+    head = (
+        f"{'paper':<20} {'where':<22} {'quantity':<16} {'published':>11} {'ours':>13} "
+        f"{'diff':>10}  ok"
+    )
     lines = [head, "-" * len(head)]
     for r in rows:
-        lines.append(f"{r.paper:<20} {r.where:<22} {r.quantity:<16} {r.published:>11.{r.decimals}f} "
-                     f"{r.ours:>13.{r.decimals + 2}f} {r.difference:>10.1e}  {'yes' if r.ok else 'NO'}")
+        lines.append(
+            f"{r.paper:<20} {r.where:<22} {r.quantity:<16} {r.published:>11.{r.decimals}f} "
+            f"{r.ours:>13.{r.decimals + 2}f} {r.difference:>10.1e}  {'yes' if r.ok else 'NO'}"
+        )
     n_ok = sum(r.ok for r in rows)
     lines.append(f"{n_ok} of {len(rows)} published numbers reproduced to their printed precision")
     return "\n".join(lines)

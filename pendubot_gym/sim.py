@@ -60,8 +60,9 @@ class Simulator:
         x0: initial state.
     """
 
-    def __init__(self, state_derivative: Callable, params_vector: np.ndarray, dt: float,
-                 substeps: int, x0) -> None:
+    def __init__(
+        self, state_derivative: Callable, params_vector: np.ndarray, dt: float, substeps: int, x0
+    ) -> None:
         if not (np.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a positive finite number of seconds, got {dt!r}")
         if int(substeps) != substeps or substeps < 1:

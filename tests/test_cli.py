@@ -12,16 +12,39 @@ from pendubot_gym import evaluate, reproduce
 def test_evaluate_env_writes_json_and_gif(tmp_path, capsys):
     out = tmp_path / "r.json"
     gif = tmp_path / "a.gif"
-    assert evaluate.main(["--env", "PendubotSwingUp-v0", "--episodes", "2", "--seed", "3",
-                          "--json", str(out), "--gif", str(gif)]) == 0
+    assert (
+        evaluate.main(
+            [
+                "--env",
+                "PendubotSwingUp-v0",
+                "--episodes",
+                "2",
+                "--seed",
+                "3",
+                "--json",
+                str(out),
+                "--gif",
+                str(gif),
+            ]
+        )
+        == 0
+    )
     text = capsys.readouterr().out
     assert "PendubotSwingUp-v0" in text and f"wrote {out}" in text and f"wrote {gif}" in text
     data = json.loads(out.read_text())
     res = data["results"][0]
     assert res["env_id"] == "PendubotSwingUp-v0" and res["policy"] == "reference"
     assert [e["seed"] for e in res["episodes"]] == [3, 4]
-    for key in ("success_rate", "success_ci95", "swingup_time", "max_abs_torque", "energy",
-                "torque_cost", "torque_smoothness", "velocity_cost"):
+    for key in (
+        "success_rate",
+        "success_ci95",
+        "swingup_time",
+        "max_abs_torque",
+        "energy",
+        "torque_cost",
+        "torque_smoothness",
+        "velocity_cost",
+    ):
         assert key in res["summary"]
     assert set(res["summary"]["energy"]) >= {"mean", "median"}
     assert gif.read_bytes()[:6] in (b"GIF89a", b"GIF87a")
@@ -39,16 +62,20 @@ def test_evaluate_all_writes_demo_outputs(tmp_path, capsys):
     assert "success" in text
 
 
-@pytest.mark.parametrize("args,msg", [
-    (["--env", "Nope-v0"], "unknown env id"),
-    (["--env", "PendubotSwingUp-v0", "--episodes", "0"], "--episodes"),
-    (["--env", "PendubotSwingUp-v0", "--env-kwargs", "{bad"], "JSON"),
-    ([], "either --env"),
-    (["--env", "PendubotSwingUp-v0", "--policy", "magic"], "invalid choice"),
-])
+@pytest.mark.parametrize(
+    "args,msg",
+    [
+        (["--env", "Nope-v0"], "unknown env id"),
+        (["--env", "PendubotSwingUp-v0", "--episodes", "0"], "--episodes"),
+        (["--env", "PendubotSwingUp-v0", "--env-kwargs", "{bad"], "JSON"),
+        ([], "either --env"),
+        (["--env", "PendubotSwingUp-v0", "--policy", "magic"], "invalid choice"),
+    ],
+)
 def test_evaluate_rejects_bad_input(args, msg):
-    proc = subprocess.run([sys.executable, "-m", "pendubot_gym.evaluate", *args],
-                          capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, "-m", "pendubot_gym.evaluate", *args], capture_output=True, text=True
+    )
     assert proc.returncode != 0
     assert msg in proc.stderr
 

@@ -52,8 +52,9 @@ def test_observation_is_the_state_and_action_scales_torque():
     x0 = np.array([0.3, -1.2, 0.5, -2.0])
     obs, info = env.reset(options={"state": x0})
     np.testing.assert_array_equal(info["state"], x0)
-    np.testing.assert_allclose(obs, [math.cos(0.3), math.sin(0.3), math.cos(-1.2), math.sin(-1.2), 0.5, -2.0],
-                               rtol=1e-6)
+    np.testing.assert_allclose(
+        obs, [math.cos(0.3), math.sin(0.3), math.cos(-1.2), math.sin(-1.2), 0.5, -2.0], rtol=1e-6
+    )
     obs, r, *_, info = env.step(np.array([0.5], dtype=np.float32))
     assert info["torque"] == pytest.approx(5.0)
     obs, r, *_, info = env.step(np.array([3.0], dtype=np.float32))
@@ -116,11 +117,18 @@ def test_unknown_reset_option_raises():
         gym.make(ID).reset(options={"sate": [0, 0, 0, 0]})
 
 
-@pytest.mark.parametrize("kwargs,match", [
-    ({"target": "side"}, "target"), ({"target": math.nan}, "target"), ({"dt": -0.01}, "dt"),
-    ({"params": "nope"}, "preset"), ({"params": {"theta1": -1}}, "theta1"),
-    ({"torque_limit": 2.0, "target": 0.0}, "holding torque"), ({"render_mode": "ascii"}, "render_mode"),
-])
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        ({"target": "side"}, "target"),
+        ({"target": math.nan}, "target"),
+        ({"dt": -0.01}, "dt"),
+        ({"params": "nope"}, "preset"),
+        ({"params": {"theta1": -1}}, "theta1"),
+        ({"torque_limit": 2.0, "target": 0.0}, "holding torque"),
+        ({"render_mode": "ascii"}, "render_mode"),
+    ],
+)
 def test_bad_make_kwargs_raise(kwargs, match):
     with pytest.raises(ValueError, match=match):
         gym.make(ID, **kwargs)
@@ -203,8 +211,10 @@ def test_make_without_torch_or_pygame_imports():
     import subprocess
     import sys
 
-    code = ("import sys, gymnasium as gym, pendubot_gym; e = gym.make('PendubotSwingUp-v0'); "
-            "e.reset(seed=0); e.step(e.action_space.sample()); "
-            "print('torch' in sys.modules, 'pygame' in sys.modules)")
+    code = (
+        "import sys, gymnasium as gym, pendubot_gym; e = gym.make('PendubotSwingUp-v0'); "
+        "e.reset(seed=0); e.step(e.action_space.sample()); "
+        "print('torch' in sys.modules, 'pygame' in sys.modules)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False"]

@@ -1,4 +1,4 @@
-"""Pendubot model: parameters, kinematics, linearisation, checked against independent computations."""
+"""Pendubot model: parameters, kinematics, linearisation, against independent computations."""
 
 import math
 
@@ -32,10 +32,22 @@ def test_block_spong_metre_and_inch_sets_agree_in_volts():
     assert m.theta4 == pytest.approx(i.theta4 / 0.0254, rel=2e-3)
 
 
-@pytest.mark.parametrize("field,value", [
-    ("m1", 0.0), ("m2", -1.0), ("l1", 0.0), ("l2", -0.3), ("I1", 0.0), ("I2", -1e-3),
-    ("lc1", 0.5), ("lc2", 0.31), ("mb", -0.1), ("b1", -1.0), ("m1", math.nan),
-])
+@pytest.mark.parametrize(
+    "field,value",
+    [
+        ("m1", 0.0),
+        ("m2", -1.0),
+        ("l1", 0.0),
+        ("l2", -0.3),
+        ("I1", 0.0),
+        ("I2", -1e-3),
+        ("lc1", 0.5),
+        ("lc2", 0.31),
+        ("mb", -0.1),
+        ("b1", -1.0),
+        ("m1", math.nan),
+    ],
+)
 def test_invalid_physical_parameters_name_the_field(field, value):
     kw = dict(m1=1.0, m2=1.5, l1=0.2, l2=0.3, lc1=0.1, lc2=0.15, I1=0.01, I2=0.01)
     kw[field] = value
@@ -43,10 +55,19 @@ def test_invalid_physical_parameters_name_the_field(field, value):
         pb.PhysicalParams(**kw)
 
 
-@pytest.mark.parametrize("field,value", [
-    ("theta1", 0.0), ("theta2", -0.1), ("theta4", 0.0), ("theta5", math.inf), ("l1", 0.0),
-    ("theta3", 0.05), ("torque_limit", 0.0), ("g", -9.81),
-])
+@pytest.mark.parametrize(
+    "field,value",
+    [
+        ("theta1", 0.0),
+        ("theta2", -0.1),
+        ("theta4", 0.0),
+        ("theta5", math.inf),
+        ("l1", 0.0),
+        ("theta3", 0.05),
+        ("torque_limit", 0.0),
+        ("g", -9.81),
+    ],
+)
 def test_invalid_five_parameters_name_the_field(field, value):
     with pytest.raises(ValueError, match=field):
         P("block_spong").replace(**{field: value})
@@ -69,7 +90,9 @@ def test_ball_adds_a_point_mass_at_the_tip():
     rng = np.random.default_rng(0)
     x = np.concatenate([rng.uniform(-3, 3, (20, 2)), rng.normal(0, 2, (20, 2))], axis=1)
     h = 1e-6
-    v_tip = (pb.tip_position(p, x[:, :2] + h * x[:, 2:]) - pb.tip_position(p, x[:, :2] - h * x[:, 2:])) / (2 * h)
+    v_tip = (
+        pb.tip_position(p, x[:, :2] + h * x[:, 2:]) - pb.tip_position(p, x[:, :2] - h * x[:, 2:])
+    ) / (2 * h)
     y_tip = pb.tip_position(p, x[:, :2])[:, 1]
     mb = p.physical.mb
     expected = pb.total_energy(light, x) + 0.5 * mb * (v_tip**2).sum(-1) + mb * p.g * y_tip
@@ -88,14 +111,18 @@ def test_tip_velocity_is_the_derivative_of_tip_position():
     rng = np.random.default_rng(2)
     x = np.concatenate([rng.uniform(-3, 3, (10, 2)), rng.normal(0, 3, (10, 2))], axis=1)
     h = 1e-6
-    fd = (pb.tip_position(p, x[:, :2] + h * x[:, 2:]) - pb.tip_position(p, x[:, :2] - h * x[:, 2:])) / (2 * h)
+    fd = (
+        pb.tip_position(p, x[:, :2] + h * x[:, 2:]) - pb.tip_position(p, x[:, :2] - h * x[:, 2:])
+    ) / (2 * h)
     np.testing.assert_allclose(pb.tip_velocity(p, x), fd, atol=1e-7)
 
 
 def test_kinematics_of_known_poses():
     p = P("block_spong")
     np.testing.assert_allclose(pb.tip_position(p, [np.pi / 2, 0.0]), [0, p.l1 + p.l2], atol=1e-12)
-    np.testing.assert_allclose(pb.tip_position(p, [-np.pi / 2, np.pi]), [0, -p.l1 + p.l2], atol=1e-12)
+    np.testing.assert_allclose(
+        pb.tip_position(p, [-np.pi / 2, np.pi]), [0, -p.l1 + p.l2], atol=1e-12
+    )
     np.testing.assert_allclose(pb.elbow_position(p, [0.0, 1.0]), [p.l1, 0], atol=1e-12)
 
 
@@ -125,13 +152,19 @@ def test_equations_of_motion_from_the_lagrangian():
             return pb.kinetic_energy(p, np.concatenate([q_, dq_]))
 
         def dT_ddq(q_, dq_):
-            return np.array([(T(q_, dq_ + h * e) - T(q_, dq_ - h * e)) / (2 * h) for e in np.eye(2)])
+            return np.array(
+                [(T(q_, dq_ + h * e) - T(q_, dq_ - h * e)) / (2 * h) for e in np.eye(2)]
+            )
 
         # d/dt dT/d(dq) along the motion, by a central difference in time.
         ddt = (dT_ddq(q + h * dq, dq + h * ddq) - dT_ddq(q - h * dq, dq - h * ddq)) / (2 * h)
         dT_dq = np.array([(T(q + h * e, dq) - T(q - h * e, dq)) / (2 * h) for e in np.eye(2)])
-        dV_dq = np.array([(pb.potential_energy(p, q + h * e) - pb.potential_energy(p, q - h * e)) / (2 * h)
-                          for e in np.eye(2)])
+        dV_dq = np.array(
+            [
+                (pb.potential_energy(p, q + h * e) - pb.potential_energy(p, q - h * e)) / (2 * h)
+                for e in np.eye(2)
+            ]
+        )
         np.testing.assert_allclose(ddt - dT_dq + dV_dq, [tau, 0.0], atol=1e-4)
 
 
@@ -145,8 +178,12 @@ def test_equilibria_and_linearisation_by_finite_differences(preset, q1):
     np.testing.assert_allclose(pb.dynamics(p, x_eq, u_eq), 0.0, atol=1e-12)
     A, B = pb.linearize(p, x_eq, u_eq)
     h = 1e-6
-    A_fd = np.column_stack([(pb.dynamics(p, x_eq + h * e, u_eq) - pb.dynamics(p, x_eq - h * e, u_eq)) / (2 * h)
-                            for e in np.eye(4)])
+    A_fd = np.column_stack(
+        [
+            (pb.dynamics(p, x_eq + h * e, u_eq) - pb.dynamics(p, x_eq - h * e, u_eq)) / (2 * h)
+            for e in np.eye(4)
+        ]
+    )
     B_fd = (pb.dynamics(p, x_eq, u_eq + h) - pb.dynamics(p, x_eq, u_eq - h)) / (2 * h)
     scale = max(1.0, np.abs(A).max())
     np.testing.assert_allclose(A, A_fd, atol=1e-8 * scale)

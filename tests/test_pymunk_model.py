@@ -84,7 +84,8 @@ def test_ball_changes_the_dynamics_as_pymunk_says():
     light = params.physical.without_ball().to_params()
     x = np.array([0.3, -1.0, 2.0, -1.0])
     ours = pb.forward_dynamics(params, x, 5.0) - pb.forward_dynamics(light, x, 5.0)
-    ref = (pymunk_accelerations(params.physical, x, 5.0)
-           - pymunk_accelerations(params.physical.without_ball(), x, 5.0))
+    ref = pymunk_accelerations(params.physical, x, 5.0) - pymunk_accelerations(
+        params.physical.without_ball(), x, 5.0
+    )
     assert np.linalg.norm(ours) > 0.1
     np.testing.assert_allclose(ours, ref, rtol=1e-2, atol=1e-3)

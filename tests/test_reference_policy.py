@@ -1,4 +1,4 @@
-"""The reference policy of PendubotSwingUp-v0: success over 100 seeded episodes, and its contract."""
+"""The reference policy of PendubotSwingUp-v0: success over seeded episodes, and its contract."""
 
 import gymnasium as gym
 import numpy as np

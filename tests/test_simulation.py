@@ -49,7 +49,12 @@ def test_friction_dissipates_what_the_energy_balance_says():
     X = sim.rollout(us)
     work = np.sum(us * np.diff(X[:, 0]))
     dq = X[:, 2:]
-    power = p.b1 * dq[:, 0] ** 2 + p.b2 * dq[:, 1] ** 2 + p.fc1 * np.abs(dq[:, 0]) + p.fc2 * np.abs(dq[:, 1])
+    power = (
+        p.b1 * dq[:, 0] ** 2
+        + p.b2 * dq[:, 1] ** 2
+        + p.fc1 * np.abs(dq[:, 0])
+        + p.fc2 * np.abs(dq[:, 1])
+    )
     dissipated = np.trapezoid(power, dx=1e-4)
     dE = pb.total_energy(p, X[-1]) - pb.total_energy(p, X[0])
     assert dissipated > 0.05
@@ -62,8 +67,9 @@ def test_rk4_matches_a_fine_adaptive_ode_solution():
     u = 1.5
     sim = Simulator(pb.state_derivative, p.vector, 0.005, 5, x0)
     X = sim.rollout(np.full(400, u))  # 2 s
-    ref = solve_ivp(lambda t, x: pb.dynamics(p, x, u), (0, 2.0), x0, rtol=1e-12, atol=1e-12,
-                    method="DOP853")
+    ref = solve_ivp(
+        lambda t, x: pb.dynamics(p, x, u), (0, 2.0), x0, rtol=1e-12, atol=1e-12, method="DOP853"
+    )
     np.testing.assert_allclose(X[-1], ref.y[:, -1], atol=1e-6)
 
 

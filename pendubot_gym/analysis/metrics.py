@@ -10,7 +10,11 @@ __all__ = ["SWINGUP_METRICS", "swingup_metrics", "summarize"]
 
 #: Names of the metrics :func:`swingup_metrics` returns, besides success.
 SWINGUP_METRICS = (
-    "swingup_time", "max_abs_torque", "energy", "torque_cost", "torque_smoothness",
+    "swingup_time",
+    "max_abs_torque",
+    "energy",
+    "torque_cost",
+    "torque_smoothness",
     "velocity_cost",
 )
 

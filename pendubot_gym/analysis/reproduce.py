@@ -71,14 +71,38 @@ def block_spong_rows() -> list[Row]:
         for i in range(4):
             for j in range(4):
                 if pub["A"][i][j] not in (0, 1):
-                    rows.append(Row(BLOCK_SPONG, f"linear model {pose.title()}",
-                                    f"A[{names[i]}', {names[j]}]", pub["A"][i][j], float(A[i, j]), 4))
+                    rows.append(
+                        Row(
+                            BLOCK_SPONG,
+                            f"linear model {pose.title()}",
+                            f"A[{names[i]}', {names[j]}]",
+                            pub["A"][i][j],
+                            float(A[i, j]),
+                            4,
+                        )
+                    )
         for i in (1, 3):
-            rows.append(Row(BLOCK_SPONG, f"linear model {pose.title()}", f"B[{names[i]}']",
-                            pub["B"][i], float(B[i]), 4))
+            rows.append(
+                Row(
+                    BLOCK_SPONG,
+                    f"linear model {pose.title()}",
+                    f"B[{names[i]}']",
+                    pub["B"][i],
+                    float(B[i]),
+                    4,
+                )
+            )
         for i in range(4):
-            rows.append(Row(BLOCK_SPONG, "LQRD, Ts = 5 ms", f"K_{pose}[{names[i]}]",
-                            pub["K"][i], float(K[i]), 2))
+            rows.append(
+                Row(
+                    BLOCK_SPONG,
+                    "LQRD, Ts = 5 ms",
+                    f"K_{pose}[{names[i]}]",
+                    pub["K"][i],
+                    float(K[i]),
+                    2,
+                )
+            )
     return rows
 
 

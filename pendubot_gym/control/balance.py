@@ -17,8 +17,9 @@ BALANCE_Q = np.diag([1.0, 1.0, 0.0, 0.0])
 BALANCE_R = np.array([[1.0]])
 
 
-def balance_gain(params: pb.PendubotParams, q1: float, dt: float | None = 0.005,
-                 Q=BALANCE_Q, R=BALANCE_R) -> np.ndarray:
+def balance_gain(
+    params: pb.PendubotParams, q1: float, dt: float | None = 0.005, Q=BALANCE_Q, R=BALANCE_R
+) -> np.ndarray:
     """LQR gain K (4,) at the equilibrium with link 1 at ``q1`` (our state order).
 
     ``dt`` given: the discrete gain of MATLAB's ``lqrd`` on the zero-order-hold
@@ -37,8 +38,9 @@ class LQRBalance(Controller):
     ``K`` defaults to :func:`balance_gain` at the env's control period.
     """
 
-    def __init__(self, params: pb.PendubotParams, q1: float, dt: float, torque_limit: float,
-                 K=None, **kw):
+    def __init__(
+        self, params: pb.PendubotParams, q1: float, dt: float, torque_limit: float, K=None, **kw
+    ):
         super().__init__(dt, torque_limit, **kw)
         self.x_eq, self.u_eq = pb.equilibrium(params, q1)
         self.K = balance_gain(params, q1, dt) if K is None else np.asarray(K, float).reshape(4)
@@ -65,8 +67,16 @@ class ManifoldBalance(LQRBalance):
     ``memory[2]`` holds the time of the catch (set by :class:`SwitchingController`).
     """
 
-    def __init__(self, params: pb.PendubotParams, q1_start: float, q1_target: float, dt: float,
-                 torque_limit: float, speed: float = 0.5, **kw):
+    def __init__(
+        self,
+        params: pb.PendubotParams,
+        q1_start: float,
+        q1_target: float,
+        dt: float,
+        torque_limit: float,
+        speed: float = 0.5,
+        **kw,
+    ):
         super().__init__(params, q1_start, dt, torque_limit, **kw)
         self.params = params
         self.q1_start, self.q1_target = float(q1_start), float(q1_target)
@@ -81,14 +91,22 @@ class ManifoldBalance(LQRBalance):
         if memory is None or memory[1] != 1.0:
             return self.q1_start
         s = min(max((memory[0] - memory[2]) / self.duration, 0.0), 1.0) if self.duration else 1.0
-        return self.q1_start + (self.q1_target - self.q1_start) * 0.5 * (1.0 - math.cos(math.pi * s))
+        return self.q1_start + (self.q1_target - self.q1_start) * 0.5 * (
+            1.0 - math.cos(math.pi * s)
+        )
 
     def _at(self, q1: float):
         x_eq, u_eq = pb.equilibrium(self.params, q1)
         if self.grid[0] == self.grid[-1]:
             return x_eq, u_eq, self.gains[0]
-        K = np.array([np.interp(q1, self.grid, self.gains[:, i]) if self.grid[0] < self.grid[-1]
-                      else np.interp(q1, self.grid[::-1], self.gains[::-1, i]) for i in range(4)])
+        K = np.array(
+            [
+                np.interp(q1, self.grid, self.gains[:, i])
+                if self.grid[0] < self.grid[-1]
+                else np.interp(q1, self.grid[::-1], self.gains[::-1, i])
+                for i in range(4)
+            ]
+        )
         return x_eq, u_eq, K
 
     def error(self, x: np.ndarray, memory=None) -> np.ndarray:

@@ -57,8 +57,15 @@ class EnergySwingUp(Controller):
         gains: ``(wd_ratio, wp_ratio, lam_ratio, beta)``, see the module docstring.
     """
 
-    def __init__(self, params: pb.PendubotParams, dt: float, torque_limit: float,
-                 q1_target: float = math.pi / 2, gains: tuple = TOP_GAINS, **kw):
+    def __init__(
+        self,
+        params: pb.PendubotParams,
+        dt: float,
+        torque_limit: float,
+        q1_target: float = math.pi / 2,
+        gains: tuple = TOP_GAINS,
+        **kw,
+    ):
         super().__init__(dt, torque_limit, **kw)
         wd_ratio, wp_ratio, lam_ratio, beta = (float(g) for g in gains)
         if not 0 <= beta < 1:

@@ -62,10 +62,10 @@ def lqrd_gain(A, B, Q, R, dt: float) -> np.ndarray:
     # of e^{M't} W e^{Mt} over [0, dt] is F' G.
     big = np.zeros((2 * (n + m), 2 * (n + m)))
     big[: n + m, : n + m] = -M.T
-    big[: n + m, n + m:] = W
-    big[n + m:, n + m:] = M
+    big[: n + m, n + m :] = W
+    big[n + m :, n + m :] = M
     E = sla.expm(big * dt)
-    F, G = E[n + m:, n + m:], E[: n + m, n + m:]
+    F, G = E[n + m :, n + m :], E[: n + m, n + m :]
     Wd = F.T @ G
     Wd = 0.5 * (Wd + Wd.T)
     Ad, Bd = F[:n, :n], F[:n, n:]

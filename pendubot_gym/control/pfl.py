@@ -59,8 +59,7 @@ def mid_trajectory(amplitude: float = 1.4, omega: float = 5.0) -> Trajectory:
     def traj(t: float):
         if t < t_end:
             s, c = math.sin(omega * t), math.cos(omega * t)
-            return (amplitude * s - math.pi / 2, amplitude * omega * c,
-                    -amplitude * omega**2 * s)
+            return (amplitude * s - math.pi / 2, amplitude * omega * c, -amplitude * omega**2 * s)
         return -math.pi / 2, 0.0, 0.0
 
     return traj
@@ -82,8 +81,16 @@ class PFLSwingUp(Controller):
     swing-up: :func:`mid_trajectory`, Kp = 32, Kd = 4.85 (Figure 6).
     """
 
-    def __init__(self, params: pb.PendubotParams, dt: float, torque_limit: float,
-                 trajectory: Trajectory | None = None, Kp: float = 32.0, Kd: float = 4.85, **kw):
+    def __init__(
+        self,
+        params: pb.PendubotParams,
+        dt: float,
+        torque_limit: float,
+        trajectory: Trajectory | None = None,
+        Kp: float = 32.0,
+        Kd: float = 4.85,
+        **kw,
+    ):
         super().__init__(dt, torque_limit, **kw)
         self.params = params
         self.trajectory = mid_trajectory() if trajectory is None else trajectory

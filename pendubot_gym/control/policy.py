@@ -75,7 +75,9 @@ class Controller:
         if episode_start is not None:
             starts = np.asarray(episode_start, dtype=bool).reshape(-1)
             if starts.shape[0] != n:
-                raise ValueError(f"episode_start has {starts.shape[0]} entries for {n} observations")
+                raise ValueError(
+                    f"episode_start has {starts.shape[0]} entries for {n} observations"
+                )
             memory[starts] = self.initial_memory()
         actions = np.empty((n, 1), dtype=np.float32)
         for i in range(n):

@@ -18,8 +18,14 @@ __all__ = ["reference_policy", "swingup_reference"]
 SWINGUPS = ("pfl_mid", "pfl_mid_energy", "energy")
 
 
-def swingup_reference(params, target_q1: float, dt: float, torque_limit: float,
-                      swingup: str | None = None, exit_windows=(0.5, 0.8)) -> SwitchingController:
+def swingup_reference(
+    params,
+    target_q1: float,
+    dt: float,
+    torque_limit: float,
+    swingup: str | None = None,
+    exit_windows=(0.5, 0.8),
+) -> SwitchingController:
     """Swing-up plus balancing for the equilibrium with link 1 at ``target_q1``.
 
     ``swingup``:
@@ -58,9 +64,11 @@ def swingup_reference(params, target_q1: float, dt: float, torque_limit: float,
     if swingup == "pfl_mid":
         up: Controller = PFLSwingUp(params, dt, torque_limit)
     elif swingup == "pfl_mid_energy":
-        up = TimedHandover(PFLSwingUp(params, dt, torque_limit),
-                           EnergySwingUp(params, dt, torque_limit, base, MID_GAINS),
-                           MID_TRAJECTORY_END)
+        up = TimedHandover(
+            PFLSwingUp(params, dt, torque_limit),
+            EnergySwingUp(params, dt, torque_limit, base, MID_GAINS),
+            MID_TRAJECTORY_END,
+        )
     else:
         up = EnergySwingUp(params, dt, torque_limit, base, MID_GAINS if to_mid else TOP_GAINS)
     if is_top or is_mid:
@@ -81,6 +89,7 @@ def reference_policy(env: gym.Env, **kwargs) -> Controller:
 
     base = env.unwrapped
     if isinstance(base, PendubotSwingUpEnv):
-        return swingup_reference(base.nominal_params, base.target_q1, base.dt,
-                                 base.torque_limit, **kwargs)
+        return swingup_reference(
+            base.nominal_params, base.target_q1, base.dt, base.torque_limit, **kwargs
+        )
     raise ValueError(f"no reference policy for {type(base).__name__}")

@@ -33,9 +33,15 @@ class SwitchingController(Controller):
 
     memory_size = 3
 
-    def __init__(self, swingup: Controller, balance: LQRBalance, q1_window: float = 0.1,
-                 q2_window: float = 0.2, output_fraction: float = 0.9,
-                 exit_windows: tuple[float, float] | None = (0.5, 0.8)):
+    def __init__(
+        self,
+        swingup: Controller,
+        balance: LQRBalance,
+        q1_window: float = 0.1,
+        q2_window: float = 0.2,
+        output_fraction: float = 0.9,
+        exit_windows: tuple[float, float] | None = (0.5, 0.8),
+    ):
         super().__init__(balance.dt, balance.torque_limit, balance.state_from_obs)
         if abs(swingup.dt - balance.dt) > 1e-12:
             raise ValueError("swing-up and balancing controllers must share one control period")

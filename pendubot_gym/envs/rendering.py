@@ -41,8 +41,14 @@ class ChainRenderer:
     JOINT = (30, 30, 30)
     TEXT = (20, 20, 20)
 
-    def __init__(self, render_mode: str, extent: float, size: int = 500, fps: float = 50.0,
-                 title: str = "pendubot_gym") -> None:
+    def __init__(
+        self,
+        render_mode: str,
+        extent: float,
+        size: int = 500,
+        fps: float = 50.0,
+        title: str = "pendubot_gym",
+    ) -> None:
         self.pygame = import_pygame()
         self.render_mode = render_mode
         self.extent = float(extent)
@@ -57,8 +63,13 @@ class ChainRenderer:
         s = self.size / (2.0 * self.extent)
         return int(round(self.size / 2 + p[0] * s)), int(round(self.size / 2 - p[1] * s))
 
-    def draw(self, joints: Sequence, target: Sequence | None = None,
-             text: Sequence[str] = (), extra_points: Sequence = ()) -> np.ndarray | None:
+    def draw(
+        self,
+        joints: Sequence,
+        target: Sequence | None = None,
+        text: Sequence[str] = (),
+        extra_points: Sequence = (),
+    ) -> np.ndarray | None:
         """Draw one frame.
 
         Args:

@@ -112,30 +112,43 @@ class PendubotSwingUpEnv(gym.Env):
     #: Side of the rendered square in pixels.
     render_size = 400
 
-    def __init__(self, params: pb.PendubotParams | str | dict | None = None,
-                 target: str | float = "top", dt: float = 0.005, substeps: int | None = None,
-                 torque_limit: float | None = None, render_mode: str | None = None) -> None:
+    def __init__(
+        self,
+        params: pb.PendubotParams | str | dict | None = None,
+        target: str | float = "top",
+        dt: float = 0.005,
+        substeps: int | None = None,
+        torque_limit: float | None = None,
+        render_mode: str | None = None,
+    ) -> None:
         params = pb.as_params(params, default="block_spong")
         if torque_limit is not None:
             params = params.with_limit(float(torque_limit))
         if not math.isfinite(params.torque_limit):
-            raise ValueError("torque_limit must be finite: give torque_limit= or a preset that has one")
+            raise ValueError(
+                "torque_limit must be finite: give torque_limit= or a preset that has one"
+            )
         if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
+            )
         #: The plant's parameters.
         self.params = params
         #: The parameters a model-based controller is given (equal to the plant's here).
         self.nominal_params = params
         self.torque_limit = float(params.torque_limit)
         self.dt = float(dt)
-        self.substeps = int(substeps) if substeps is not None else max(1, math.ceil(dt / 1e-3 - 1e-9))
+        self.substeps = (
+            int(substeps) if substeps is not None else max(1, math.ceil(dt / 1e-3 - 1e-9))
+        )
         self.target_q1 = resolve_target(target)
         self.target_state, self.target_torque = pb.equilibrium(params, self.target_q1)
         if abs(self.target_torque) > self.torque_limit:
             raise ValueError(
-                f"target q1 = {self.target_q1:.3f} needs a holding torque of {self.target_torque:.3f}, "
+                f"target q1 = {self.target_q1:.3f} needs a holding torque of "
+                f"{self.target_torque:.3f}, "
                 f"beyond the torque limit {self.torque_limit}"
             )
         self.render_mode = render_mode
@@ -146,8 +159,9 @@ class PendubotSwingUpEnv(gym.Env):
         self.observation_space = spaces.Box(-high, high, dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
 
-        self._sim = Simulator(pb.state_derivative, params.vector, self.dt, self.substeps,
-                              self.target_state * 0.0)
+        self._sim = Simulator(
+            pb.state_derivative, params.vector, self.dt, self.substeps, self.target_state * 0.0
+        )
         self._steps = 0
         self._entered: int | None = None  # step index at which the current stay in the region began
         self._torque = 0.0
@@ -159,8 +173,14 @@ class PendubotSwingUpEnv(gym.Env):
         q1, q2, dq1, dq2 = x.tolist()
         v1, v2 = VELOCITY_BOUNDS
         return np.array(
-            [math.cos(q1), math.sin(q1), math.cos(q2), math.sin(q2),
-             min(max(dq1, -v1), v1), min(max(dq2, -v2), v2)],
+            [
+                math.cos(q1),
+                math.sin(q1),
+                math.cos(q2),
+                math.sin(q2),
+                min(max(dq1, -v1), v1),
+                min(max(dq2, -v2), v2),
+            ],
             dtype=np.float32,
         )
 
@@ -176,15 +196,20 @@ class PendubotSwingUpEnv(gym.Env):
             "time": self._steps * self.dt,
             "torque": self._torque,
             "in_region": in_region,
-            "is_success": self._entered is not None and self._steps - self._entered >= self._hold_steps,
+            "is_success": self._entered is not None
+            and self._steps - self._entered >= self._hold_steps,
             "swingup_time": None if self._entered is None else self._entered * self.dt,
             "diverged": diverged,
         }
 
     def _in_region(self, x: np.ndarray) -> bool:
         e1, e2 = self._errors(x[0], x[1])
-        return (abs(e1) < REGION_Q1 and abs(e2) < REGION_Q2
-                and abs(x[2]) < REGION_DQ and abs(x[3]) < REGION_DQ)
+        return (
+            abs(e1) < REGION_Q1
+            and abs(e2) < REGION_Q2
+            and abs(x[2]) < REGION_DQ
+            and abs(x[3]) < REGION_DQ
+        )
 
     # ------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -197,9 +222,13 @@ class PendubotSwingUpEnv(gym.Env):
             try:
                 x0 = np.array(options["state"], dtype=np.float64)
             except (TypeError, ValueError):
-                raise ValueError(f'options["state"] must be 4 numbers, got {options["state"]!r}') from None
+                raise ValueError(
+                    f'options["state"] must be 4 numbers, got {options["state"]!r}'
+                ) from None
             if x0.shape != (4,):
-                raise ValueError(f'options["state"] must have shape (4,) (q1, q2, dq1, dq2), got {x0.shape}')
+                raise ValueError(
+                    f'options["state"] must have shape (4,) (q1, q2, dq1, dq2), got {x0.shape}'
+                )
             if not np.all(np.isfinite(x0)):
                 raise ValueError(f'options["state"] must be finite, got {x0}')
         else:
@@ -218,7 +247,9 @@ class PendubotSwingUpEnv(gym.Env):
         try:
             a = float(np.asarray(action, dtype=np.float64).reshape(1)[0])
         except (TypeError, ValueError):
-            raise ValueError(f"action must be a single number (shape (1,)), got {action!r}") from None
+            raise ValueError(
+                f"action must be a single number (shape (1,)), got {action!r}"
+            ) from None
         if not math.isfinite(a):
             raise ValueError(f"action must be finite, got {action!r}")
         a = min(max(a, -1.0), 1.0)
@@ -226,28 +257,40 @@ class PendubotSwingUpEnv(gym.Env):
         x = self._sim.step(self._torque)
         self._steps += 1
         q1, q2, dq1, dq2 = x.tolist()
-        diverged = not (math.isfinite(q1) and math.isfinite(q2)
-                        and abs(dq1) <= DIVERGENCE_SPEED and abs(dq2) <= DIVERGENCE_SPEED)
+        diverged = not (
+            math.isfinite(q1)
+            and math.isfinite(q2)
+            and abs(dq1) <= DIVERGENCE_SPEED
+            and abs(dq2) <= DIVERGENCE_SPEED
+        )
         if diverged:
             # Keep the observation finite: stop the arm where it is, at the speed bound.
             x[:] = np.nan_to_num(x, nan=0.0, posinf=DIVERGENCE_SPEED, neginf=-DIVERGENCE_SPEED)
             np.clip(x[2:], -DIVERGENCE_SPEED, DIVERGENCE_SPEED, out=x[2:])
             q1, q2, dq1, dq2 = x.tolist()
         e1, e2 = self._errors(q1, q2)
-        in_region = (abs(e1) < REGION_Q1 and abs(e2) < REGION_Q2
-                     and abs(dq1) < REGION_DQ and abs(dq2) < REGION_DQ)
+        in_region = (
+            abs(e1) < REGION_Q1
+            and abs(e2) < REGION_Q2
+            and abs(dq1) < REGION_DQ
+            and abs(dq2) < REGION_DQ
+        )
         if not in_region:
             self._entered = None
         elif self._entered is None:
             self._entered = self._steps
-        reward = (-(e1 * e1 + e2 * e2) / (2.0 * math.pi**2) - 0.001 * (dq1 * dq1 + dq2 * dq2)
-                  - 0.01 * a * a + (1.0 if in_region else 0.0))
+        reward = (
+            -(e1 * e1 + e2 * e2) / (2.0 * math.pi**2)
+            - 0.001 * (dq1 * dq1 + dq2 * dq2)
+            - 0.01 * a * a
+            + (1.0 if in_region else 0.0)
+        )
         if self.render_mode == "human":
             self.render()
         return self._obs(x), reward, diverged, False, self._info(x, in_region, diverged)
 
     def episode_metrics(self, states, torques, info) -> dict[str, float]:
-        """The swing-up criteria of one episode (see :func:`~pendubot_gym.analysis.metrics.swingup_metrics`).
+        """The swing-up criteria of one episode (see :func:`~.metrics.swingup_metrics`).
 
         ``states`` (N, 4) at the start of each step, ``torques`` (N,), ``info`` the last
         step's; ``swingup_time`` is NaN for an unsuccessful episode.
@@ -260,16 +303,22 @@ class PendubotSwingUpEnv(gym.Env):
     # ------------------------------------------------------------------
     def render(self):
         if self.render_mode is None:
-            gym.logger.warn("render() called without a render_mode; "
-                            'use gym.make("PendubotSwingUp-v0", render_mode="rgb_array")')
+            gym.logger.warn(
+                "render() called without a render_mode; "
+                'use gym.make("PendubotSwingUp-v0", render_mode="rgb_array")'
+            )
             return None
         if self._renderer is None:
             from pendubot_gym.envs.rendering import ChainRenderer
 
             p = self.params
-            self._renderer = ChainRenderer(self.render_mode, extent=1.15 * (p.l1 + p.l2), size=self.render_size,
-                                           fps=self.metadata["render_fps"],
-                                           title="PendubotSwingUp-v0")
+            self._renderer = ChainRenderer(
+                self.render_mode,
+                extent=1.15 * (p.l1 + p.l2),
+                size=self.render_size,
+                fps=self.metadata["render_fps"],
+                title="PendubotSwingUp-v0",
+            )
         p, x = self.params, self._sim.x
         joints = [(0.0, 0.0), pb.elbow_position(p, x[:2]), pb.tip_position(p, x[:2])]
         xt = self.target_state

@@ -132,7 +132,13 @@ class PhysicalParams:
         ``mb l1`` to theta4 and ``mb l2`` to theta5.
         """
         m1, m2, l1, l2, lc1, lc2, mb = (
-            self.m1, self.m2, self.l1, self.l2, self.lc1, self.lc2, self.mb
+            self.m1,
+            self.m2,
+            self.l1,
+            self.l2,
+            self.lc1,
+            self.lc2,
+            self.mb,
         )
         return PendubotParams(
             theta1=m1 * lc1**2 + (m2 + mb) * l1**2 + self.I1,
@@ -211,8 +217,18 @@ class PendubotParams:
                 f"need theta1*theta2 > theta3**2 ({self.theta1 * self.theta2} <= {self.theta3**2})"
             )
         vec = np.array(
-            [self.theta1, self.theta2, self.theta3, self.theta4, self.theta5,
-             self.g, self.b1, self.b2, self.fc1, self.fc2],
+            [
+                self.theta1,
+                self.theta2,
+                self.theta3,
+                self.theta4,
+                self.theta5,
+                self.g,
+                self.b1,
+                self.b2,
+                self.fc1,
+                self.fc2,
+            ],
             dtype=np.float64,
         )
         vec.setflags(write=False)
@@ -224,7 +240,9 @@ class PendubotParams:
         return self._vector  # type: ignore[attr-defined]
 
     @classmethod
-    def from_physical(cls, name: str = "custom", units: str = "SI", **kwargs: Any) -> PendubotParams:
+    def from_physical(
+        cls, name: str = "custom", units: str = "SI", **kwargs: Any
+    ) -> PendubotParams:
         """Build from the physical parameters of :class:`PhysicalParams` (keyword args)."""
         return PhysicalParams(**kwargs).to_params(name=name, units=units)
 
@@ -271,8 +289,17 @@ def _realaigym() -> PendubotParams:
     m1, m2, l1, l2, r1, r2 = 0.5235, 0.6256, 0.2, 0.3, 0.2, 0.2557
     # The benchmark gives inertias about the joints; ours are about the centres of mass.
     return PendubotParams.from_physical(
-        name="realaigym", m1=m1, m2=m2, l1=l1, l2=l2, lc1=r1, lc2=r2,
-        I1=0.031887 - m1 * r1**2, I2=0.050870 - m2 * r2**2, g=9.81, torque_limit=6.0,
+        name="realaigym",
+        m1=m1,
+        m2=m2,
+        l1=l1,
+        l2=l2,
+        lc1=r1,
+        lc2=r2,
+        I1=0.031887 - m1 * r1**2,
+        I2=0.050870 - m2 * r2**2,
+        g=9.81,
+        torque_limit=6.0,
     )
 
 
@@ -285,22 +312,52 @@ def _realaigym() -> PendubotParams:
 #: pendubot (design C.1, model 1.0), limit 6 N m, no friction.
 PRESETS: dict[str, PendubotParams] = {
     "block_spong": PendubotParams(
-        theta1=0.0799, theta2=0.0244, theta3=0.0205, theta4=0.42126, theta5=0.10630,
-        l1=0.2032, l2=0.3556, g=9.81, torque_limit=10.0, name="block_spong", units="V, m",
+        theta1=0.0799,
+        theta2=0.0244,
+        theta3=0.0205,
+        theta4=0.42126,
+        theta5=0.10630,
+        l1=0.2032,
+        l2=0.3556,
+        g=9.81,
+        torque_limit=10.0,
+        name="block_spong",
+        units="V, m",
     ),
     "block_spong_inch": PendubotParams(
-        theta1=0.0799, theta2=0.0244, theta3=0.0205, theta4=0.0107, theta5=0.0027,
-        l1=8.0, l2=14.0, g=386.0, torque_limit=10.0, name="block_spong_inch", units="V, in",
+        theta1=0.0799,
+        theta2=0.0244,
+        theta3=0.0205,
+        theta4=0.0107,
+        theta5=0.0027,
+        l1=8.0,
+        l2=14.0,
+        g=386.0,
+        torque_limit=10.0,
+        name="block_spong_inch",
+        units="V, in",
     ),
     "shoji": PendubotParams.from_physical(
-        name="shoji", m1=1.0, m2=1.5, l1=0.2, l2=0.3, lc1=0.1, lc2=0.15,
-        I1=1.0 * 0.2**2 / 12, I2=1.5 * 0.3**2 / 12, mb=0.05, g=9.81, torque_limit=20.0,
+        name="shoji",
+        m1=1.0,
+        m2=1.5,
+        l1=0.2,
+        l2=0.3,
+        lc1=0.1,
+        lc2=0.15,
+        I1=1.0 * 0.2**2 / 12,
+        I2=1.5 * 0.3**2 / 12,
+        mb=0.05,
+        g=9.81,
+        torque_limit=20.0,
     ),
     "realaigym": _realaigym(),
 }
 
 
-def as_params(params: PendubotParams | str | dict | None, default: str = "block_spong") -> PendubotParams:
+def as_params(
+    params: PendubotParams | str | dict | None, default: str = "block_spong"
+) -> PendubotParams:
     """Accept a preset name, a :class:`PendubotParams`, or a dict of overrides on ``default``."""
     if params is None:
         return PendubotParams.preset(default)
@@ -311,7 +368,8 @@ def as_params(params: PendubotParams | str | dict | None, default: str = "block_
     if isinstance(params, dict):
         return PendubotParams.preset(default).replace(**params)
     raise ValueError(
-        f"params must be a preset name, a PendubotParams or a dict of overrides, got {type(params).__name__}"
+        "params must be a preset name, a PendubotParams or a dict of overrides, "
+        f"got {type(params).__name__}"
     )
 
 
@@ -461,9 +519,7 @@ def elbow_position(params: PendubotParams, q) -> np.ndarray:
 def tip_position(params: PendubotParams, q) -> np.ndarray:
     """Position of the tip of link 2 relative to joint 1, shape (..., 2)."""
     q1, q2 = _split_q(q)
-    return elbow_position(params, q) + params.l2 * np.stack(
-        [np.cos(q1 + q2), np.sin(q1 + q2)], -1
-    )
+    return elbow_position(params, q) + params.l2 * np.stack([np.cos(q1 + q2), np.sin(q1 + q2)], -1)
 
 
 def tip_velocity(params: PendubotParams, x) -> np.ndarray:
@@ -514,8 +570,10 @@ def linearize(params: PendubotParams, x_eq, u_eq: float | None = None, *, tol: f
     g = params.g
     s1, s12 = np.sin(q1), np.sin(q1 + q2)
     dG = -g * np.array(
-        [[params.theta4 * s1 + params.theta5 * s12, params.theta5 * s12],
-         [params.theta5 * s12, params.theta5 * s12]]
+        [
+            [params.theta4 * s1 + params.theta5 * s12, params.theta5 * s12],
+            [params.theta5 * s12, params.theta5 * s12],
+        ]
     )
     A = np.zeros((4, 4))
     A[:2, 2:] = np.eye(2)
