@@ -27,6 +27,7 @@ demo: $(VENV)/.demo
 	$(BIN)/python -m pendubot_gym.evaluate --all
 
 test: $(VENV)/.test
+	$(BIN)/ruff check .
 	SDL_VIDEODRIVER=dummy $(BIN)/python -m pytest -q -ra
 
 reproduce: $(VENV)/.demo
