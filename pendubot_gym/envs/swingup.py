@@ -10,6 +10,7 @@ import numpy as np
 from gymnasium import spaces
 
 from pendubot_gym.analysis.metrics import swingup_metrics
+from pendubot_gym.envs.hardware import IdealSensor, TorqueActuator, make_sensor
 from pendubot_gym.models import pendubot as pb
 from pendubot_gym.sim import Simulator
 
@@ -103,6 +104,15 @@ class PendubotSwingUpEnv(gym.Env):
     ``substeps``: RK4 steps per period (default: steps of at most 1 ms);
     ``torque_limit``: overrides the preset's.
 
+    What a real rig adds (all off by default; see :mod:`pendubot_gym.envs.hardware`):
+    ``sensor="encoder"`` observes angles quantised by 1024 counts/rev encoders
+    and velocities as the mean of the last three finite differences (the true
+    state stays in ``info["state"]``); ``torque_delay=k`` applies each command
+    k control steps late; ``torque_noise=sigma`` adds N(0, sigma^2) (torque
+    unit) to the applied torque, drawn from the env's ``np_random``; joint
+    friction comes with the parameters (``params={"b1": ..., "fc1": ...}``).
+    ``info["torque"]`` is the applied torque, ``info["torque_command"]`` the command.
+
     ## Version History
 
     * v0: initial release.
@@ -120,6 +130,9 @@ class PendubotSwingUpEnv(gym.Env):
         substeps: int | None = None,
         torque_limit: float | None = None,
         render_mode: str | None = None,
+        sensor: str = "ideal",
+        torque_delay: int = 0,
+        torque_noise: float = 0.0,
     ) -> None:
         params = pb.as_params(params, default="block_spong")
         if torque_limit is not None:
@@ -167,9 +180,14 @@ class PendubotSwingUpEnv(gym.Env):
         self._torque = 0.0
         self._hold_steps = int(round(SUCCESS_HOLD / self.dt))
         self._renderer = None
+        self.sensor = make_sensor(sensor, self.dt)
+        self.actuator = TorqueActuator(self.torque_limit, torque_delay, torque_noise)
+        self._ideal_io = isinstance(self.sensor, IdealSensor) and not (torque_delay or torque_noise)
+        self._command = 0.0
 
     # ------------------------------------------------------------------
     def _obs(self, x: np.ndarray) -> np.ndarray:
+        """Observation of the measured state ``x`` (4,)."""
         q1, q2, dq1, dq2 = x.tolist()
         v1, v2 = VELOCITY_BOUNDS
         return np.array(
@@ -195,6 +213,7 @@ class PendubotSwingUpEnv(gym.Env):
             "state": x.copy(),
             "time": self._steps * self.dt,
             "torque": self._torque,
+            "torque_command": self._command,
             "in_region": in_region,
             "is_success": self._entered is not None
             and self._steps - self._entered >= self._hold_steps,
@@ -235,13 +254,15 @@ class PendubotSwingUpEnv(gym.Env):
             x0 = np.array([-np.pi / 2, 0.0, 0.0, 0.0]) + self.np_random.uniform(-0.05, 0.05, size=4)
         self._sim.set_state(x0)
         self._steps = 0
-        self._torque = 0.0
+        self._torque = self._command = 0.0
         x = self._sim.x
         in_region = self._in_region(x)
         self._entered = 0 if in_region else None
+        self.actuator.reset()
+        q_m, dq_m = self.sensor.reset(x)
         if self.render_mode == "human":
             self.render()
-        return self._obs(x), self._info(x, in_region)
+        return self._obs(np.concatenate([q_m, dq_m])), self._info(x, in_region)
 
     def step(self, action):
         try:
@@ -253,7 +274,11 @@ class PendubotSwingUpEnv(gym.Env):
         if not math.isfinite(a):
             raise ValueError(f"action must be finite, got {action!r}")
         a = min(max(a, -1.0), 1.0)
-        self._torque = a * self.torque_limit
+        self._command = a * self.torque_limit
+        if self._ideal_io:
+            self._torque = self._command
+        else:
+            self._torque = self.actuator.apply(self._command, self.np_random)
         x = self._sim.step(self._torque)
         self._steps += 1
         q1, q2, dq1, dq2 = x.tolist()
@@ -287,7 +312,8 @@ class PendubotSwingUpEnv(gym.Env):
         )
         if self.render_mode == "human":
             self.render()
-        return self._obs(x), reward, diverged, False, self._info(x, in_region, diverged)
+        obs = self._obs(x) if self._ideal_io else self._obs(np.concatenate(self.sensor.measure(x)))
+        return obs, reward, diverged, False, self._info(x, in_region, diverged)
 
     def episode_metrics(self, states, torques, info) -> dict[str, float]:
         """The swing-up criteria of one episode (see :func:`~.metrics.swingup_metrics`).
@@ -332,3 +358,7 @@ class PendubotSwingUpEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+        self.sensor = make_sensor(sensor, self.dt)
+        self.actuator = TorqueActuator(self.torque_limit, torque_delay, torque_noise)
+        self._ideal_io = isinstance(self.sensor, IdealSensor) and not (torque_delay or torque_noise)
+        self._command = 0.0
