@@ -358,7 +358,3 @@ class PendubotSwingUpEnv(gym.Env):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-        self.sensor = make_sensor(sensor, self.dt)
-        self.actuator = TorqueActuator(self.torque_limit, torque_delay, torque_noise)
-        self._ideal_io = isinstance(self.sensor, IdealSensor) and not (torque_delay or torque_noise)
-        self._command = 0.0
