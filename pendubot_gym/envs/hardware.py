@@ -1,4 +1,4 @@
-"""What a real rig adds between the controller and the mechanics: encoders and an imperfect actuator.
+"""What a real rig adds between controller and mechanics: encoders and an imperfect actuator.
 
 Block & Spong's Pendubot reads both joints with 1024 counts/rev optical
 encoders and estimates velocities by finite differences, "the average of the

@@ -53,7 +53,9 @@ __all__ = [
     "potential_energy",
     "state_derivative",
     "tip_position",
+    "tip_mass_terms",
     "tip_velocity",
+    "with_tip_mass",
     "elbow_position",
     "total_energy",
     "wrap_angle",
@@ -131,21 +133,14 @@ class PhysicalParams:
         ``mb l1^2`` to theta1, ``mb l2^2`` to theta2, ``mb l1 l2`` to theta3,
         ``mb l1`` to theta4 and ``mb l2`` to theta5.
         """
-        m1, m2, l1, l2, lc1, lc2, mb = (
-            self.m1,
-            self.m2,
-            self.l1,
-            self.l2,
-            self.lc1,
-            self.lc2,
-            self.mb,
-        )
+        m1, m2, l1, l2, lc1, lc2 = self.m1, self.m2, self.l1, self.l2, self.lc1, self.lc2
+        b1, b2, b3, b4, b5 = tip_mass_terms(self.mb, l1, l2)
         return PendubotParams(
-            theta1=m1 * lc1**2 + (m2 + mb) * l1**2 + self.I1,
-            theta2=m2 * lc2**2 + self.I2 + mb * l2**2,
-            theta3=(m2 * lc2 + mb * l2) * l1,
-            theta4=m1 * lc1 + (m2 + mb) * l1,
-            theta5=m2 * lc2 + mb * l2,
+            theta1=m1 * lc1**2 + m2 * l1**2 + self.I1 + b1,
+            theta2=m2 * lc2**2 + self.I2 + b2,
+            theta3=m2 * lc2 * l1 + b3,
+            theta4=m1 * lc1 + m2 * l1 + b4,
+            theta5=m2 * lc2 + b5,
             l1=l1,
             l2=l2,
             g=self.g,
@@ -179,6 +174,8 @@ class PendubotParams:
         name: preset name, or ``"custom"``.
         units: ``"SI"`` (N m, m), or a description of a preset's units
             (``"V, m"``: the Block & Spong amplifier voltage, 1 V = 0.4807 N m).
+        torque_unit_nm, length_unit_m: the torque unit in N m and the length
+            unit in m (1 for SI; 0.4807 and 0.0254 for ``"block_spong_inch"``).
         physical: the :class:`PhysicalParams` these were built from, if any.
 
     Build from a preset with :meth:`preset`, from physical parameters with
@@ -200,6 +197,8 @@ class PendubotParams:
     torque_limit: float = math.inf
     name: str = "custom"
     units: str = "SI"
+    torque_unit_nm: float = 1.0
+    length_unit_m: float = 1.0
     physical: PhysicalParams | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -207,6 +206,8 @@ class PendubotParams:
             _check_finite_positive(name, getattr(self, name))
         for name in ("g", "b1", "b2", "fc1", "fc2"):
             _check_finite_positive(name, getattr(self, name), allow_zero=True)
+        for name in ("torque_unit_nm", "length_unit_m"):
+            _check_finite_positive(name, getattr(self, name))
         if not (self.torque_limit > 0):
             raise ValueError(f"torque_limit must be > 0, got {self.torque_limit!r}")
         # D(q) is positive definite for every q2 iff theta1 theta2 > theta3^2
@@ -285,6 +286,40 @@ class PendubotParams:
         return self.replace(torque_limit=torque_limit)
 
 
+#: N m per volt of the Block & Spong amplifier input: 1.2 A/V x 0.4006 N m/A.
+VOLT_NM = 1.2 * 0.4006
+
+
+def tip_mass_terms(m: float, l1: float, l2: float) -> tuple[float, float, float, float, float]:
+    """What a point mass ``m`` (kg) at the tip of link 2 adds to theta1..theta5 (SI).
+
+    Its position is l1 e1 + l2 e12, so it adds m l1^2, m l2^2, m l1 l2 to the
+    inertial terms and m l1, m l2 to the gravity terms (Block & Spong eq. 2).
+    """
+    return m * l1**2, m * l2**2, m * l1 * l2, m * l1, m * l2
+
+
+def with_tip_mass(params: PendubotParams, m: float) -> PendubotParams:
+    """The arm with an extra point mass ``m`` (kg) at the tip of link 2, in the preset's units.
+
+    Works for five-parameter presets too (``block_spong``: volts), through
+    ``torque_unit_nm`` and ``length_unit_m``; for physical parameters it adds to the ball.
+    """
+    _check_finite_positive("m", m, allow_zero=True)
+    if params.physical is not None:
+        return params.replace(mb=params.physical.mb + m)
+    tu, lu = params.torque_unit_nm, params.length_unit_m
+    a1, a2, a3, a4, a5 = tip_mass_terms(m, params.l1 * lu, params.l2 * lu)
+    return params.replace(
+        theta1=params.theta1 + a1 / tu,
+        theta2=params.theta2 + a2 / tu,
+        theta3=params.theta3 + a3 / tu,
+        # theta4 g and theta5 g are torques: theta4 [tu s^2 / length unit] = kg m lu / tu.
+        theta4=params.theta4 + a4 * lu / tu,
+        theta5=params.theta5 + a5 * lu / tu,
+    )
+
+
 def _realaigym() -> PendubotParams:
     m1, m2, l1, l2, r1, r2 = 0.5235, 0.6256, 0.2, 0.3, 0.2, 0.2557
     # The benchmark gives inertias about the joints; ours are about the centres of mass.
@@ -323,6 +358,7 @@ PRESETS: dict[str, PendubotParams] = {
         torque_limit=10.0,
         name="block_spong",
         units="V, m",
+        torque_unit_nm=VOLT_NM,
     ),
     "block_spong_inch": PendubotParams(
         theta1=0.0799,
@@ -336,6 +372,8 @@ PRESETS: dict[str, PendubotParams] = {
         torque_limit=10.0,
         name="block_spong_inch",
         units="V, in",
+        torque_unit_nm=VOLT_NM,
+        length_unit_m=0.0254,
     ),
     "shoji": PendubotParams.from_physical(
         name="shoji",
