@@ -1,4 +1,4 @@
-"""``python -m pendubot_gym.lab <experiment> [options]``; ``--help`` after an experiment lists its options."""
+"""``python -m pendubot_gym.lab <experiment> [options]``: the lab experiments as commands."""
 
 from __future__ import annotations
 
