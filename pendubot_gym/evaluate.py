@@ -3,6 +3,8 @@
     python -m pendubot_gym.evaluate --env PendubotSwingUp-v0 [--policy reference]
         [--episodes N] [--seed S] [--env-kwargs JSON] [--json PATH] [--gif PATH]
     python -m pendubot_gym.evaluate --all [--out runs/demo] [--episodes N]
+    python -m pendubot_gym.evaluate --env PendubotSwingUp-v0 --protocol realaigym-v2
+        [--policy reference] [--save-trajectory PATH.csv] [--json PATH]
 
 ``--all`` evaluates the reference policy on every registered env (and each of
 its demo variants), prints one table, and writes ``results.json`` and one GIF
@@ -149,6 +151,46 @@ def format_table(results: list[tuple[str, EvaluationResult]]) -> str:
     return "\n".join(lines)
 
 
+def run_realaigym(args) -> int:
+    """The RealAIGym v2 protocol: one episode, its criteria and score, the published scores."""
+    from pendubot_gym.analysis import realaigym
+
+    out = realaigym.run_protocol(lambda env: make_policy(args.policy, env, args.seed))
+    c = out["criteria"]
+    units = {
+        "swingup_time": "s",
+        "energy": "J",
+        "torque_cost": "N^2 m^2 s",
+        "torque_smoothness": "N m",
+        "velocity_cost": "rad^2/s",
+    }
+    print(f"RealAIGym pendubot simulation v2, policy {args.policy}")
+    print(f"  {'success':<18} {int(c['success'])}")
+    for key in realaigym.CRITERIA:
+        print(
+            f"  {key:<18} {c[key]:10.4f} {units[key]:<10} "
+            f"(normalisation {realaigym.NORMALIZATION[key]:g})"
+        )
+    print(f"  {'RealAI score':<18} {out['score']:10.4f}")
+    print("  published: " + ", ".join(f"{k} {v}" for k, v in realaigym.PUBLISHED_SCORES.items()))
+    if args.save_trajectory:
+        realaigym.write_trajectory_csv(args.save_trajectory, out["T"], out["X"], out["U"])
+        print(f"wrote {args.save_trajectory}")
+    if args.json:
+        path = write_json_atomic(
+            args.json,
+            {
+                "protocol": args.protocol,
+                "policy": args.policy,
+                "criteria": c,
+                "score": out["score"],
+                "published": realaigym.PUBLISHED_SCORES,
+            },
+        )
+        print(f"wrote {path}")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(
         prog="python -m pendubot_gym.evaluate",
@@ -173,6 +215,16 @@ def main(argv=None) -> int:
     ap.add_argument("--gif", metavar="PATH", help="write an animation of the first episode")
     ap.add_argument("--out", default="runs/demo", help="output folder of --all (default runs/demo)")
     ap.add_argument("--no-gif", action="store_true", help="with --all: skip the animations")
+    ap.add_argument(
+        "--protocol",
+        choices=["realaigym-v2"],
+        help="score one episode as the RealAIGym pendubot leaderboard (v2) does",
+    )
+    ap.add_argument(
+        "--save-trajectory",
+        metavar="PATH.csv",
+        help="with --protocol: write time,pos1,pos2,vel1,vel2,tau1,tau2",
+    )
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
 
@@ -187,6 +239,12 @@ def main(argv=None) -> int:
 
     if args.all == bool(args.env):
         ap.error("give either --env ID or --all")
+    if args.protocol:
+        if args.env != "PendubotSwingUp-v0":
+            ap.error("--protocol realaigym-v2 is defined for --env PendubotSwingUp-v0")
+        return run_realaigym(args)
+    if args.save_trajectory:
+        ap.error("--save-trajectory needs --protocol")
     if args.all:
         runs = [
             (env_id, label, kw)

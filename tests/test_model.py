@@ -20,9 +20,10 @@ def test_presets_exist_and_have_limits():
 def test_realaigym_inertias_about_joints():
     # The benchmark gives I about the joints: theta1 = I1_joint + m2 l1^2, theta2 = I2_joint.
     p = P("realaigym")
-    assert p.theta1 == pytest.approx(0.031887 + 0.6256 * 0.2**2, rel=1e-12)
-    assert p.theta2 == pytest.approx(0.050870, rel=1e-12)
-    assert p.theta4 * p.g == pytest.approx((0.5235 * 0.2 + 0.6256 * 0.2) * 9.81)
+    # (The preset carries the leaderboard's full-precision values; these are the design card's.)
+    assert p.theta1 == pytest.approx(0.031887 + 0.6256 * 0.2**2, rel=1e-4)
+    assert p.theta2 == pytest.approx(0.050870, rel=1e-4)
+    assert p.theta4 * p.g == pytest.approx((0.5235 * 0.2 + 0.6256 * 0.2) * 9.81, rel=1e-4)
 
 
 def test_block_spong_metre_and_inch_sets_agree_in_volts():

@@ -321,7 +321,17 @@ def with_tip_mass(params: PendubotParams, m: float) -> PendubotParams:
 
 
 def _realaigym() -> PendubotParams:
-    m1, m2, l1, l2, r1, r2 = 0.5235, 0.6256, 0.2, 0.3, 0.2, 0.2557
+    # The leaderboard's full-precision values (they round to the design card's
+    # m = (0.5235, 0.6256), r2 = 0.2557, I = (0.031887, 0.050870)).
+    m1, m2, l1, l2, r1, r2 = (
+        0.5234602302310271,
+        0.6255677234174437,
+        0.2,
+        0.3,
+        0.2,
+        0.25569305436052964,
+    )
+    I1_joint, I2_joint = 0.031887199591513114, 0.05086984812807257
     # The benchmark gives inertias about the joints; ours are about the centres of mass.
     return PendubotParams.from_physical(
         name="realaigym",
@@ -331,8 +341,8 @@ def _realaigym() -> PendubotParams:
         l2=l2,
         lc1=r1,
         lc2=r2,
-        I1=0.031887 - m1 * r1**2,
-        I2=0.050870 - m2 * r2**2,
+        I1=I1_joint - m1 * r1**2,
+        I2=I2_joint - m2 * r2**2,
         g=9.81,
         torque_limit=6.0,
     )

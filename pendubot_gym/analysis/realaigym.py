@@ -1,0 +1,175 @@
+"""The RealAIGym "simulation v2" pendubot leaderboard protocol, scored as the leaderboard scores it.
+
+Protocol (dfki-ric-underactuated-lab, pendubot simulation leaderboard v2):
+the ``"realaigym"`` arm (design C.1, model 1.0), torque limit 6 N m, no
+friction; RK4 with a 2 ms step (the controller acts every step); 10 s; start
+exactly hanging at rest; goal the top. The leaderboard measures q1 from the
+hanging position: ``pos1 = q1 + pi/2`` in our convention, ``pos2 = q2``.
+
+Criteria, on samples ``T`` (N,), ``X`` (N, 4) and ``U`` (N, 2) where ``U[k]`` is
+applied from ``T[k]`` to ``T[k+1]``:
+
+* swing-up time: the start of the final stretch in which the tip is above
+  0.9 (l1 + l2); the stretch must reach the second-to-last sample (the
+  leaderboard's loop looks no further); success if there is one;
+* energy: ``sum_k |(X[k+1, i] - X[k, i]) U[k, i]|`` over both joints (J);
+* torque cost: ``sum_k U[k]^2 dt`` (N^2 m^2 s);
+* torque smoothness: std of ``diff(U[:, i])``, summed over the joints (N m);
+* velocity cost: ``sum_k |dq[k]|^2 dt`` (rad^2/s);
+
+and the score ``success * (1 - 1/5 sum_i tanh(pi c_i / n_i))`` with
+``n = (20 s, 60 J, 20, 0.1, 400)``.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from pendubot_gym.io import atomic_path
+from pendubot_gym.models import pendubot as pb
+
+__all__ = [
+    "CRITERIA",
+    "NORMALIZATION",
+    "PUBLISHED_SCORES",
+    "criteria",
+    "make_protocol_env",
+    "run_protocol",
+    "score",
+    "swingup_time",
+    "to_realaigym",
+    "write_trajectory_csv",
+]
+
+PROTOCOL = "realaigym-v2"
+DT = 0.002
+DURATION = 10.0
+HEIGHT_FRACTION = 0.9
+CRITERIA = ("swingup_time", "energy", "torque_cost", "torque_smoothness", "velocity_cost")
+NORMALIZATION = {
+    "swingup_time": 20.0,
+    "energy": 60.0,
+    "torque_cost": 20.0,
+    "torque_smoothness": 0.1,
+    "velocity_cost": 400.0,
+}
+#: Published pendubot scores of the v2 leaderboard to compare with.
+PUBLISHED_SCORES = {"best (SAC variant: 1.15 s, 7.67 J)": 0.682, "TVLQR": 0.526, "iLQR-MPC": 0.353}
+
+
+def make_protocol_env(**kwargs) -> gym.Env:
+    """``PendubotSwingUp-v0`` set up as the protocol says (``kwargs``: e.g. ``render_mode``)."""
+    return gym.make(
+        "PendubotSwingUp-v0",
+        params="realaigym",
+        target="top",
+        dt=DT,
+        substeps=1,
+        torque_limit=6.0,
+        max_episode_steps=int(round(DURATION / DT)),
+        **kwargs,
+    )
+
+
+def to_realaigym(X: np.ndarray) -> np.ndarray:
+    """States (N, 4) in our convention to the leaderboard's (q1 = 0 hanging)."""
+    X = np.array(X, dtype=np.float64)
+    X[:, 0] += np.pi / 2
+    return X
+
+
+def swingup_time(T: np.ndarray, tip_height: np.ndarray, threshold: float) -> float:
+    """Start of the final stretch above ``threshold`` (the leaderboard's rule), else ``T[-1]``."""
+    T, up = np.asarray(T), np.asarray(tip_height) > threshold
+    index = len(T) - 1
+    for i in range(len(up) - 2, 0, -1):
+        if not up[i]:
+            break
+        index = i
+    return float(T[index])
+
+
+def criteria(T, X, U, params: pb.PendubotParams | None = None) -> dict[str, float]:
+    """The protocol's criteria and ``success`` from a trajectory in the leaderboard's convention.
+
+    Args:
+        T: times (N,) in s. X: states (N, 4), q1 = 0 hanging. U: torques (N, 2) in N m.
+        params: the arm (default: the ``"realaigym"`` preset), for the tip height.
+    """
+    T = np.asarray(T, dtype=np.float64)
+    X = np.asarray(X, dtype=np.float64)
+    U = np.asarray(U, dtype=np.float64)
+    n = T.shape[0]
+    if T.ndim != 1 or X.shape != (n, 4) or U.shape != (n, 2) or n < 3:
+        raise ValueError(
+            f"need T (N,), X (N, 4), U (N, 2) with N >= 3; got {T.shape}, {X.shape}, {U.shape}"
+        )
+    params = params or pb.PendubotParams.preset("realaigym")
+    q_ours = X[:, :2] - np.array([np.pi / 2, 0.0])
+    height = pb.tip_position(params, q_ours)[:, 1]
+    t_up = swingup_time(T, height, HEIGHT_FRACTION * (params.l1 + params.l2))
+    dt = np.diff(T)
+    return {
+        "success": float(t_up < T[-1]),
+        "swingup_time": t_up,
+        "energy": float(np.sum(np.abs(np.diff(X[:, :2], axis=0) * U[:-1]))),
+        "torque_cost": float(np.sum((U[:-1] ** 2).sum(axis=1) * dt)),
+        "torque_smoothness": float(np.std(np.diff(U[:, 0])) + np.std(np.diff(U[:, 1]))),
+        "velocity_cost": float(np.sum((X[:-1, 2:] ** 2).sum(axis=1) * dt)),
+    }
+
+
+def score(c: dict[str, float]) -> float:
+    """RealAI score ``success * (1 - 1/5 sum tanh(pi c_i / n_i))`` of :func:`criteria`."""
+    penalty = sum(math.tanh(math.pi * c[k] / NORMALIZATION[k]) for k in CRITERIA) / len(CRITERIA)
+    return float(c["success"]) * (1.0 - penalty)
+
+
+def run_protocol(policy_factory) -> dict[str, Any]:
+    """Run one protocol episode of the policy ``policy_factory(env)`` builds.
+
+    Returns ``T`` (N,), ``X`` (N, 4) in the leaderboard's convention, ``U`` (N, 2)
+    (N = 5001 samples: the start and every 2 ms step; ``U[k]`` is the torque
+    the policy chose at ``T[k]``), the criteria and the score.
+    """
+    env = make_protocol_env()
+    try:
+        policy = policy_factory(env)
+        obs, info = env.reset(options={"state": [-np.pi / 2, 0.0, 0.0, 0.0]})
+        T, X, U = [0.0], [info["state"]], []
+        state, start, done = None, True, False
+        while True:
+            action, state = policy.predict(
+                obs, state=state, episode_start=np.array([start]), deterministic=True
+            )
+            start = False
+            tau = float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -1, 1))
+            U.append(tau * env.unwrapped.torque_limit)
+            if done:
+                break
+            obs, _, terminated, truncated, info = env.step(action)
+            T.append(info["time"])
+            X.append(info["state"])
+            done = terminated or truncated
+    finally:
+        env.close()
+    T = np.asarray(T)
+    X = to_realaigym(np.asarray(X))
+    U = np.column_stack([np.asarray(U), np.zeros(len(U))])
+    c = criteria(T, X, U)
+    return {"T": T, "X": X, "U": U, "criteria": c, "score": score(c)}
+
+
+def write_trajectory_csv(path, T, X, U) -> None:
+    """Write ``time,pos1,pos2,vel1,vel2,tau1,tau2`` (the leaderboard's convention), atomically."""
+    with atomic_path(path) as tmp:
+        with open(tmp, "w", newline="", encoding="utf-8") as f:
+            w = csv.writer(f)
+            w.writerow(["time", "pos1", "pos2", "vel1", "vel2", "tau1", "tau2"])
+            for t, x, u in zip(T, X, U, strict=True):
+                w.writerow([f"{t:.6f}", *(f"{v:.12g}" for v in x), *(f"{v:.12g}" for v in u)])
