@@ -1,0 +1,139 @@
+"""Encoders, friction, dead time and torque noise in PendubotSwingUp-v0."""
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import pendubot_gym  # noqa: F401
+from pendubot_gym.envs.hardware import EncoderSensor, TorqueActuator
+from pendubot_gym.models import pendubot as pb
+
+ID = "PendubotSwingUp-v0"
+STEP = 2 * math.pi / 1024
+
+
+def angles(obs):
+    return np.array([math.atan2(obs[1], obs[0]), math.atan2(obs[3], obs[2])])
+
+
+def swing(env, n=400, seed=0, action=0.0):
+    """A smooth free swing from link 1 horizontal: observations and true states."""
+    obs, info = env.reset(seed=seed, options={"state": [0.0, 0.3, 0.0, 0.0]})
+    O, X = [obs], [info["state"]]
+    for _ in range(n):
+        obs, _, _, _, info = env.step(np.array([action], dtype=np.float32))
+        O.append(obs)
+        X.append(info["state"])
+    return np.array(O, dtype=np.float64), np.array(X)
+
+
+def test_encoder_quantises_to_1024_counts_per_revolution():
+    O, X = swing(gym.make(ID, sensor="encoder"))
+    q_meas = np.array([angles(o) for o in O])
+    err = pb.wrap_angle(q_meas - X[:, :2])
+    assert np.abs(err).max() <= STEP / 2 + 1e-6  # float32 observation rounding
+    counts = q_meas / STEP
+    assert np.abs(counts - np.round(counts)).max() < 1e-3
+    assert np.abs(err).max() > STEP / 4  # it does quantise
+
+
+def test_encoder_velocity_is_the_three_sample_difference_of_the_counts():
+    # The mean of the last three finite differences is (q[k] - q[k-3]) / (3 dt): from the
+    # true angles it is within STEP / (3 dt) of the same difference of the quantised ones.
+    env = gym.make(ID, sensor="encoder")
+    dt = env.unwrapped.dt
+    O, X = swing(env)
+    dq_est = O[3:, 4:]
+    dq_true_diff = (X[3:, :2] - X[:-3, :2]) / (3 * dt)
+    assert np.abs(dq_est - dq_true_diff).max() <= STEP / (3 * dt) + 1e-4
+    # ...and close to the true velocity 1.5 steps earlier (the estimate's lag) on this
+    # smooth swing: the quantisation noise of a difference of two readings over 3 dt has
+    # an RMS of STEP / sqrt(6) / (3 dt) = 0.17 rad/s.
+    lagged = 0.5 * (X[1:-2, 2:] + X[2:-1, 2:])
+    rms = np.sqrt(np.mean((dq_est - lagged) ** 2))
+    assert 0.05 < rms < 0.3
+    # The true state is unaffected by the sensor.
+    _, X_ideal = swing(gym.make(ID))
+    np.testing.assert_array_equal(X, X_ideal)
+
+
+def test_encoder_reset_reads_once_and_assumes_rest():
+    s = EncoderSensor(0.005)
+    q, dq = s.reset(np.array([0.001, -0.002, 5.0, 5.0]))
+    np.testing.assert_allclose(q, [0.0, 0.0])
+    np.testing.assert_array_equal(dq, [0.0, 0.0])
+    _, dq = s.measure(np.array([3 * STEP, 0.0, 0.0, 0.0]))
+    np.testing.assert_allclose(dq, [3 * STEP / 0.005 / 3, 0.0])
+
+
+def test_friction_dissipates_energy_without_torque():
+    p_fric = {"b1": 0.002, "b2": 0.001, "fc1": 0.02, "fc2": 0.005}
+    _, X = swing(gym.make(ID, params=p_fric), n=1000)
+    E = pb.total_energy(pb.PendubotParams.preset("block_spong").replace(**p_fric), X)
+    assert np.all(np.diff(E) <= 1e-9)
+    assert E[0] - E[-1] > 0.05 * (
+        E[0] - pb.total_energy(gym.make(ID).unwrapped.params, [-np.pi / 2, 0, 0, 0])
+    )
+    _, X0 = swing(gym.make(ID), n=1000)
+    E0 = pb.total_energy(gym.make(ID).unwrapped.params, X0)
+    assert np.ptp(E0) < 1e-6
+
+
+@pytest.mark.parametrize("k", [1, 3])
+def test_dead_time_shifts_the_torque_by_k_steps(k):
+    env = gym.make(ID, torque_delay=k)
+    env.reset(seed=0)
+    commands = np.linspace(-1, 1, 20)
+    applied = []
+    for a in commands:
+        *_, info = env.step(np.array([a], dtype=np.float32))
+        applied.append(info["torque"])
+        assert info["torque_command"] == pytest.approx(a * 10.0, rel=1e-6)
+    applied = np.array(applied)
+    np.testing.assert_array_equal(applied[:k], 0.0)
+    np.testing.assert_allclose(applied[k:], 10.0 * commands[:-k].astype(np.float32), rtol=1e-6)
+    # The trajectory equals an undelayed run fed the shifted commands.
+    env2 = gym.make(ID)
+    env2.reset(seed=0)
+    for a in np.concatenate([np.zeros(k), commands[:-k]]):
+        *_, info2 = env2.step(np.array([a], dtype=np.float32))
+    np.testing.assert_array_equal(info["state"], info2["state"])
+
+
+def test_torque_noise_is_seeded_and_has_its_std():
+    def run(seed):
+        env = gym.make(ID, torque_noise=0.5)
+        env.reset(seed=seed)
+        return np.array([env.step(np.zeros(1, dtype=np.float32))[4]["torque"] for _ in range(4000)])
+
+    a, b, c = run(1), run(1), run(2)
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, c)
+    assert np.std(a) == pytest.approx(0.5, rel=0.05) and abs(np.mean(a)) < 0.05
+
+
+def test_bad_hardware_kwargs():
+    with pytest.raises(ValueError, match="sensor"):
+        gym.make(ID, sensor="camera")
+    with pytest.raises(ValueError, match="torque_delay"):
+        gym.make(ID, torque_delay=-1)
+    with pytest.raises(ValueError, match="torque_noise"):
+        gym.make(ID, torque_noise=math.nan)
+    with pytest.raises(ValueError, match="torque_delay"):
+        TorqueActuator(1.0, delay_steps=1.5)
+
+
+def test_hardware_is_off_by_default_and_env_checker_passes_with_it():
+    import warnings
+
+    from gymnasium.utils.env_checker import check_env
+
+    base = gym.make(ID).unwrapped
+    assert base.sensor.name == "ideal" and base.actuator.delay_steps == 0
+    assert base.actuator.noise_std == 0.0
+    env = gym.make(ID, sensor="encoder", torque_delay=2, torque_noise=0.1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped, skip_render_check=True)
