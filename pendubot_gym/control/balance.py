@@ -10,7 +10,14 @@ from pendubot_gym.control.lqr import lqr_gain, lqrd_gain
 from pendubot_gym.control.policy import Controller
 from pendubot_gym.models import pendubot as pb
 
-__all__ = ["BALANCE_Q", "BALANCE_R", "LQRBalance", "ManifoldBalance", "balance_gain"]
+__all__ = [
+    "BALANCE_Q",
+    "BALANCE_R",
+    "LQRBalance",
+    "ManifoldBalance",
+    "SteppedBalance",
+    "balance_gain",
+]
 
 #: The paper's weights, Q = diag(1, 0, 1, 0) in its order [q1, dq1, q2, dq2], R = 1.
 BALANCE_Q = np.diag([1.0, 1.0, 0.0, 0.0])
@@ -120,3 +127,35 @@ class ManifoldBalance(LQRBalance):
         e = x - x_eq
         e[:2] = pb.wrap_angle(e[:2])
         return float(u_eq - K @ e)
+
+
+class SteppedBalance(ManifoldBalance):
+    """Block & Spong Figure 7: after the catch, step the balanced pose by ``step`` rad
+    every ``period`` seconds from ``q1_start`` towards ``q1_end`` (then stay there).
+
+    Each pose is balanced by its own LQR (the scheduled gains) with its holding
+    torque theta4 g cos q1 as feedforward.
+    """
+
+    def __init__(
+        self,
+        params: pb.PendubotParams,
+        q1_start: float,
+        q1_end: float,
+        dt: float,
+        torque_limit: float,
+        step: float = math.radians(5.0),
+        period: float = 2.0,
+        **kw,
+    ):
+        super().__init__(params, q1_start, q1_end, dt, torque_limit, **kw)
+        if not (step > 0 and period > 0):
+            raise ValueError(f"step and period must be positive, got {step!r}, {period!r}")
+        self.step, self.period = float(step), float(period)
+        self.n_steps = int(math.floor(abs(q1_end - q1_start) / self.step + 1e-9))
+
+    def reference(self, memory) -> float:
+        if memory is None or memory[1] != 1.0:
+            return self.q1_start
+        k = min(int((memory[0] - memory[2]) // self.period), self.n_steps)
+        return self.q1_start + math.copysign(k * self.step, self.q1_target - self.q1_start)

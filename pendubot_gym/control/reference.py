@@ -25,6 +25,7 @@ def swingup_reference(
     torque_limit: float,
     swingup: str | None = None,
     exit_windows=(0.5, 0.8),
+    balance: LQRBalance | None = None,
 ) -> SwitchingController:
     """Swing-up plus balancing for the equilibrium with link 1 at ``target_q1``.
 
@@ -38,6 +39,9 @@ def swingup_reference(
       the energy law towards the mid position, which corrects the energy.
     * ``"energy"``: the energy law from the start (:class:`EnergySwingUp`).
     * None (default): ``"pfl_mid_energy"`` for the mid target, ``"energy"`` otherwise.
+
+    ``balance`` replaces the balancing controller (it must catch at the top or
+    the mid position, e.g. a :class:`~pendubot_gym.control.balance.SteppedBalance`).
 
     A target other than the top or the mid position is reached by swinging up
     to the top (for q1 in (0, pi)) or the mid position (q1 in (-pi, 0)) and then
@@ -71,8 +75,10 @@ def swingup_reference(
         )
     else:
         up = EnergySwingUp(params, dt, torque_limit, base, MID_GAINS if to_mid else TOP_GAINS)
-    if is_top or is_mid:
-        balance: LQRBalance = LQRBalance(params, q1t, dt, torque_limit)
+    if balance is not None:
+        pass
+    elif is_top or is_mid:
+        balance = LQRBalance(params, q1t, dt, torque_limit)
     else:
         balance = ManifoldBalance(params, base, q1t, dt, torque_limit)
     return SwitchingController(up, balance, exit_windows=exit_windows)

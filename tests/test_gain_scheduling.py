@@ -1,0 +1,71 @@
+"""Balancing anywhere on the equilibrium manifold (Block & Spong Figure 7) and controllability."""
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import pendubot_gym  # noqa: F401
+from pendubot_gym.analysis.controllability import controllability_profile
+from pendubot_gym.control.balance import LQRBalance, SteppedBalance
+from pendubot_gym.evaluation import run_episode
+from pendubot_gym.lab import figure7
+from pendubot_gym.models import pendubot as pb
+
+ID = "PendubotSwingUp-v0"
+
+
+@pytest.mark.parametrize("deg", [-150.0, -120.0, -30.0, 30.0, 135.0])
+def test_scheduled_lqr_holds_five_poses(deg):
+    q1 = math.radians(deg)
+    env = gym.make(ID, target=q1, max_episode_steps=600)
+    base = env.unwrapped
+    ctrl = LQRBalance(base.nominal_params, q1, base.dt, base.torque_limit)
+    x0 = base.target_state + np.array([0.05, -0.05, 0.1, -0.1])
+    ep = run_episode(ctrl, env, options={"state": x0})
+    x_end = ep["info"]["state"]
+    assert ep["is_success"]
+    np.testing.assert_allclose(pb.wrap_angle(x_end[:2] - base.target_state[:2]), 0, atol=5e-3)
+    # At rest the controller supplies exactly the holding torque theta4 g cos q1.
+    assert ep["torques"][-1] == pytest.approx(base.target_torque, abs=1e-2)
+    assert base.target_torque == pytest.approx(0.42126 * 9.81 * math.cos(q1))
+
+
+def test_controllability_is_lost_at_q1_zero_and_pi():
+    p = pb.PendubotParams.preset("block_spong")
+    prof = controllability_profile(p, [0.0, math.pi, -math.pi, math.pi / 2, -math.pi / 2])
+    assert np.all(np.isinf(prof["condition_number"][:3]))
+    assert np.all(prof["pbh_distance"][:3] < 1e-12)
+    assert np.all(prof["pbh_distance"][3:] > 0.2)
+    # The distance to uncontrollability shrinks linearly as the pose approaches q1 = 0.
+    d = controllability_profile(p, np.radians([10.0, 1.0, 0.1, -0.1, -1.0, -10.0]))["pbh_distance"]
+    assert d[0] > d[1] > d[2] and d[5] > d[4] > d[3]
+    assert d[1] / d[2] == pytest.approx(10.0, rel=0.05)
+
+
+def test_figure7_steps_from_mid_hold_each_pose():
+    r = figure7.run_direction("block_spong", -math.pi / 2 + math.radians(30), math.radians(5), 2.0)
+    assert r["catch_time"] is not None and r["catch_time"] < 6.0
+    assert [round(math.degrees(q)) for q in r["held"]] == [-90, -85, -80, -75, -70, -65, -60]
+    assert np.abs(r["U"]).max() <= 10.0
+
+
+def test_stepped_reference_schedule():
+    p = pb.PendubotParams.preset("block_spong")
+    b = SteppedBalance(p, -math.pi / 2, -math.pi / 2 - math.radians(12), 0.005, 10.0)
+    assert b.n_steps == 2
+    mem = np.array([0.0, 1.0, 1.0])  # caught at t = 1 s
+    for t, expected in ((1.0, -90), (2.9, -90), (3.0, -95), (5.5, -100), (30.0, -100)):
+        mem[0] = t
+        assert math.degrees(b.reference(mem)) == pytest.approx(expected)
+    assert b.reference(np.array([5.0, 0.0, 0.0])) == -math.pi / 2  # not balancing yet
+
+
+def test_figure7_command_writes_its_files(tmp_path, capsys):
+    assert figure7.main(["--max-deg", "10", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    for name in ("figure7.png", "controllability.png", "figure7.json"):
+        assert (tmp_path / name).stat().st_size > 1000
+        assert f"wrote {tmp_path}/{name}" in out
+    assert "held poses -90 to -80 deg (3 poses)" in out
