@@ -16,11 +16,11 @@ $(VENV)/.demo: pyproject.toml | $(BIN)/python
 	$(PIP) install -e ".[render]"
 	touch $@
 
-# The tests also need the train extra (stable-baselines3; torch from its CPU build,
+# The tests also need the train, lab and dev extras (stable-baselines3; torch from its CPU build,
 # which `pip install torch==2.13.0` takes from the machine's local index) and dev.
 $(VENV)/.test: pyproject.toml | $(BIN)/python
 	$(PIP) install torch==2.13.0
-	$(PIP) install -e ".[train,render,dev]"
+	$(PIP) install -e ".[train,render,lab,dev]"
 	touch $@ $(VENV)/.demo
 
 demo: $(VENV)/.demo

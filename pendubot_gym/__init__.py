@@ -13,14 +13,15 @@ from gymnasium.envs.registration import register, registry
 
 __version__ = "0.1.0"
 
-#: Environment ids registered by this package, with their episode length (steps).
+#: Environment ids registered by this package.
 ENV_IDS = ("PendubotSwingUp-v0",)
 
 if "PendubotSwingUp-v0" not in registry:
     register(
         id="PendubotSwingUp-v0",
         entry_point="pendubot_gym.envs.swingup:PendubotSwingUpEnv",
-        max_episode_steps=2000,
+        # No step budget here: the env ends its episodes after episode_time = 10 s
+        # at any control period; gym.make(..., max_episode_steps=N) sets one.
     )
 
 from pendubot_gym.control.reference import reference_policy  # noqa: E402

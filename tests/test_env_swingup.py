@@ -26,7 +26,7 @@ def test_check_env_passes_without_warnings():
 
 def test_spaces_defaults_and_time_limit():
     env = gym.make(ID)
-    assert env.spec.max_episode_steps == 2000
+    assert env.spec.max_episode_steps is None  # the env ends episodes after 10 s itself
     assert env.action_space.shape == (1,) and env.action_space.dtype == np.float32
     assert env.observation_space.shape == (6,) and env.observation_space.dtype == np.float32
     assert np.all(np.isfinite(env.observation_space.high))
@@ -218,3 +218,32 @@ def test_make_without_torch_or_pygame_imports():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.split() == ["False", "False"]
+
+
+@pytest.mark.parametrize("dt,steps", [(0.005, 2000), (0.002, 5000), (0.01, 1000)])
+def test_episodes_last_ten_seconds_at_any_control_period(dt, steps):
+    env = gym.make(ID, dt=dt)
+    env.reset(seed=0)
+    n, trunc, info = 0, False, {}
+    while not trunc:
+        *_, trunc, info = env.step(np.zeros(1, dtype=np.float32))
+        n += 1
+    assert n == steps and info["time"] == pytest.approx(10.0)
+
+
+def test_max_episode_steps_shortens_and_episode_time_lengthens():
+    def length(**kw):
+        env = gym.make(ID, **kw)
+        env.reset(seed=0)
+        n, done = 0, False
+        while not done:
+            _, _, term, trunc, _ = env.step(np.zeros(1, dtype=np.float32))
+            done = term or trunc
+            n += 1
+        return n
+
+    assert length(max_episode_steps=1500) == 1500
+    assert length(episode_time=12.5) == 2500
+    with pytest.raises(ValueError, match="episode_time"):
+        gym.make(ID, episode_time=0.0)
+    assert gym.make(ID, dt=np.float32(0.004)).unwrapped.dt == pytest.approx(0.004)

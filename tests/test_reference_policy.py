@@ -32,13 +32,55 @@ def test_reference_reaches_other_points_of_the_manifold(target):
     assert result.success_rate >= 0.95, result.summary()
 
 
-def test_paper_mid_recipe_alone_rarely_catches():
-    # ERRATA and our measurement: the printed trajectory leaves link 2 with the
-    # wrong energy; the reference adds the energy law after the trajectory.
+def test_paper_mid_recipe_from_exact_hanging_and_with_noise():
+    # The printed recipe (PFL trajectory, Kp = 32, Kd = 4.85, Figure 6 gains) catches from
+    # the exact hanging state with a latched switch, but it is fragile under the env's
+    # start noise with the printed memoryless rule; the reference fixes the energy after
+    # the trajectory and balances every episode.
     env = gym.make(ID, target="mid")
-    paper = evaluate_policy(reference_policy(env, swingup="pfl_mid"), env, n_episodes=20)
-    ours = evaluate_policy(reference_policy(env), env, n_episodes=20)
-    assert paper.success_rate <= 0.25 and ours.success_rate == 1.0
+    latched = reference_policy(env, swingup="pfl_mid", exit_windows=(np.inf, np.inf))
+    np.testing.assert_array_equal(latched.balance.K, [15.31, 22.86, 1.76, 3.38])
+    ep = run_episode(latched, env, options={"state": [-np.pi / 2, 0, 0, 0]})
+    assert ep["is_success"]
+    printed = reference_policy(env, swingup="pfl_mid", exit_windows=None)
+    assert evaluate_policy(printed, env, n_episodes=20).success_rate <= 0.25
+    assert evaluate_policy(reference_policy(env), env, n_episodes=20).success_rate == 1.0
+
+
+@pytest.mark.parametrize("target", [0.0, 0.1, -0.15, np.pi, -np.pi + 0.1, 3.0])
+def test_no_reference_near_the_uncontrollable_poses(target):
+    env = gym.make(ID, target=target)
+    with pytest.raises(ValueError, match="controllability"):
+        reference_policy(env)
+
+
+def test_plain_predict_loop_keeps_the_controller_clock():
+    # `action, _ = policy.predict(obs)` without passing the state back (mid needs its clock).
+    env = gym.make(ID, target="mid")
+    pol = reference_policy(env)
+    for seed in (0, 1):
+        obs, info = env.reset(seed=seed)
+        pol.reset()
+        done = False
+        while not done:
+            action, _ = pol.predict(obs)
+            obs, _, term, trunc, info = env.step(action)
+            done = term or trunc
+        assert info["is_success"]
+
+
+def test_reference_from_a_vec_env():
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    # Worker processes import the package through the "module:id" form.
+    venv = make_vec_env(f"pendubot_gym:{ID}", n_envs=2, seed=0, env_kwargs={"target": "mid"},
+                        vec_env_cls=SubprocVecEnv)
+    try:
+        pol = reference_policy(venv)
+        assert pol.balance.x_eq[0] == pytest.approx(-np.pi / 2) and pol.dt == 0.005
+    finally:
+        venv.close()
 
 
 def test_reference_policy_is_built_from_the_nominal_model():
@@ -75,7 +117,7 @@ def test_episode_start_resets_the_controller_memory():
 
 
 def test_stable_baselines3_evaluate_policy_runs_the_reference():
-    sb3 = pytest.importorskip("stable_baselines3")
+    import stable_baselines3 as sb3  # the test suite installs the train extra
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.evaluation import evaluate_policy as sb3_evaluate
 

@@ -71,7 +71,7 @@ def make_protocol_env(**kwargs) -> gym.Env:
         dt=DT,
         substeps=1,
         torque_limit=6.0,
-        max_episode_steps=int(round(DURATION / DT)),
+        episode_time=DURATION,
         **kwargs,
     )
 

@@ -13,6 +13,8 @@ from pendubot_gym.models import pendubot as pb
 __all__ = [
     "BALANCE_Q",
     "BALANCE_R",
+    "FIGURE5_K_TOP",
+    "FIGURE6_K_MID",
     "LQRBalance",
     "ManifoldBalance",
     "SteppedBalance",
@@ -22,6 +24,10 @@ __all__ = [
 #: The paper's weights, Q = diag(1, 0, 1, 0) in its order [q1, dq1, q2, dq2], R = 1.
 BALANCE_Q = np.diag([1.0, 1.0, 0.0, 0.0])
 BALANCE_R = np.array([[1.0]])
+#: The pole-placement gains of the experiments (Block & Spong, V/rad and V s/rad),
+#: printed in the paper's order [q1, dq1, q2, dq2], here in ours (q1, q2, dq1, dq2).
+FIGURE5_K_TOP = np.array([-27.48, -28.58, -6.07, -4.24])
+FIGURE6_K_MID = np.array([15.31, 22.86, 1.76, 3.38])
 
 
 def balance_gain(

@@ -39,13 +39,16 @@ from pendubot_gym.control.policy import Controller
 from pendubot_gym.models import pendubot as pb
 from pendubot_gym.models.pendubot import _bias_terms, _gravity_terms, _mass_terms
 
-__all__ = ["MID_GAINS", "TOP_GAINS", "EnergySwingUp"]
+__all__ = ["FAST_GAINS", "MID_GAINS", "TOP_GAINS", "EnergySwingUp"]
 
 #: (wd_ratio, wp_ratio, lam_ratio, beta) tuned for the top on the Block & Spong
 #: model (100 of 100 noisy starts; also 100 % on the RealAIGym arm at 6 N m).
 TOP_GAINS = (0.75, 0.309, 41.35, 0.70)
 #: The same for the mid position, used after the paper's PFL trajectory.
 MID_GAINS = (2.485, 1.235, 41.35, 0.85)
+#: A faster, stiffer set for the top; with the swing-up torque capped at half the
+#: limit it scores best on the RealAIGym protocol (``swingup="energy_fast"``).
+FAST_GAINS = (1.25, 2.0, 40.0, 0.85)
 
 
 class EnergySwingUp(Controller):
@@ -55,6 +58,7 @@ class EnergySwingUp(Controller):
         params: the nominal model.
         q1_target: q1 of the target equilibrium (link 2 up).
         gains: ``(wd_ratio, wp_ratio, lam_ratio, beta)``, see the module docstring.
+        max_torque: cap of the swing-up torque (default: the torque limit).
     """
 
     def __init__(
@@ -64,9 +68,11 @@ class EnergySwingUp(Controller):
         torque_limit: float,
         q1_target: float = math.pi / 2,
         gains: tuple = TOP_GAINS,
+        max_torque: float | None = None,
         **kw,
     ):
         super().__init__(dt, torque_limit, **kw)
+        self.max_torque = self.torque_limit if max_torque is None else float(max_torque)
         wd_ratio, wp_ratio, lam_ratio, beta = (float(g) for g in gains)
         if not 0 <= beta < 1:
             raise ValueError(f"beta must lie in [0, 1), got {beta}")
@@ -92,4 +98,5 @@ class EnergySwingUp(Controller):
         E = float(pb.total_energy(p, x))
         psi = max(self.lam * (E - self.E_target), self.psi_min)
         e1 = (q1 - self.x_target[0] + math.pi) % (2 * math.pi) - math.pi
-        return float(-(self.wd * dq1 + self.wp * e1 + f) / (psi + b))
+        u = -(self.wd * dq1 + self.wp * e1 + f) / (psi + b)
+        return float(min(max(u, -self.max_torque), self.max_torque))

@@ -47,10 +47,20 @@ class Controller:
         self.dt = float(dt)
         self.torque_limit = float(torque_limit)
         self.state_from_obs = state_from_obs
+        self._memory: np.ndarray | None = None
 
     def torque(self, x: np.ndarray, memory: np.ndarray) -> float:
         """Torque (the model's unit) for state ``x`` (4,); may update ``memory``."""
         raise NotImplementedError
+
+    def reset(self) -> None:
+        """Forget the memory kept for calls without ``state`` and ``episode_start``.
+
+        Call it at every ``env.reset()`` in the plain loop ``action, _ =
+        policy.predict(obs)``; or pass the returned ``state`` back with
+        ``episode_start``, as stable-baselines3's ``evaluate_policy`` does.
+        """
+        self._memory = None
 
     def initial_memory(self) -> np.ndarray:
         return np.zeros(self.memory_size)
@@ -60,7 +70,9 @@ class Controller:
 
         Returns ``(action, state)``: action (1,) or (n_envs, 1) float32, and the
         controller memory (n_envs, memory_size) to pass back on the next call.
-        ``episode_start`` (n_envs,) bool resets the memory of those rows.
+        ``episode_start`` (n_envs,) bool resets the memory of those rows. Called
+        with neither ``state`` nor ``episode_start``, the controller keeps its
+        memory itself, one episode at a time (:meth:`reset` starts a new one).
         """
         obs = np.asarray(observation, dtype=np.float64)
         single = obs.ndim == 1
@@ -68,7 +80,12 @@ class Controller:
         n = obs.shape[0]
         if not np.all(np.isfinite(obs)):
             raise ValueError(f"observation must be finite, got {observation!r}")
-        if state is None:
+        if state is None and episode_start is None:
+            # The plain loop `action, _ = policy.predict(obs)`: keep the memory here.
+            if self._memory is None or self._memory.shape[0] != n:
+                self._memory = np.tile(self.initial_memory(), (n, 1))
+            memory = self._memory
+        elif state is None:
             memory = np.tile(self.initial_memory(), (n, 1))
         else:
             memory = np.array(state, dtype=np.float64).reshape(n, self.memory_size)

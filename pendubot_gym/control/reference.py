@@ -6,8 +6,8 @@ import math
 
 import gymnasium as gym
 
-from pendubot_gym.control.balance import LQRBalance, ManifoldBalance
-from pendubot_gym.control.energy import MID_GAINS, TOP_GAINS, EnergySwingUp
+from pendubot_gym.control.balance import FIGURE6_K_MID, LQRBalance, ManifoldBalance
+from pendubot_gym.control.energy import FAST_GAINS, MID_GAINS, TOP_GAINS, EnergySwingUp
 from pendubot_gym.control.pfl import MID_TRAJECTORY_END, PFLSwingUp
 from pendubot_gym.control.policy import Controller
 from pendubot_gym.control.supervisor import SwitchingController, TimedHandover
@@ -15,7 +15,11 @@ from pendubot_gym.control.supervisor import SwitchingController, TimedHandover
 __all__ = ["reference_policy", "swingup_reference"]
 
 
-SWINGUPS = ("pfl_mid", "pfl_mid_energy", "energy")
+#: Distance (rad) from q1 = 0, +-pi within which no reference target is offered:
+#: at 0.2 rad the reference still balances in >= 95 % of noisy episodes.
+SINGULAR_MARGIN = 0.2
+
+SWINGUPS = ("pfl_mid", "pfl_mid_energy", "energy", "energy_fast")
 
 
 def swingup_reference(
@@ -32,12 +36,16 @@ def swingup_reference(
     ``swingup``:
 
     * ``"pfl_mid"``: the paper's mid recipe alone (collocated PFL on the
-      trajectory q1d = 1.4 sin 5t - pi/2, then q1d = -pi/2; Kp = 32, Kd = 4.85).
-      It rarely catches (see the README): link 1 is still moving when the
-      trajectory ends and link 2 is left with the wrong energy.
+      trajectory q1d = 1.4 sin 5t - pi/2, then q1d = -pi/2; Kp = 32, Kd = 4.85;
+      the balancing gains of Figure 6 for the Block & Spong presets). From the
+      exact hanging state it catches; with the start noise of the env it is
+      fragile (see the README for the measured rates).
     * ``"pfl_mid_energy"``: the paper's trajectory for its first 2 pi / 5 s, then
       the energy law towards the mid position, which corrects the energy.
     * ``"energy"``: the energy law from the start (:class:`EnergySwingUp`).
+    * ``"energy_fast"``: the energy law with the stiffer ``FAST_GAINS`` and the
+      swing-up torque capped at half the limit (gentler on torque; it scores
+      best on the RealAIGym protocol).
     * None (default): ``"pfl_mid_energy"`` for the mid target, ``"energy"`` otherwise.
 
     ``balance`` replaces the balancing controller (it must catch at the top or
@@ -53,6 +61,12 @@ def swingup_reference(
     paper's switching rule (``exit_windows``: see :class:`SwitchingController`).
     """
     q1t = math.remainder(target_q1, 2 * math.pi)
+    if not SINGULAR_MARGIN <= abs(q1t) <= math.pi - SINGULAR_MARGIN:
+        raise ValueError(
+            f"no reference controller for target q1 = {target_q1:.3f} rad: it supports "
+            f"{SINGULAR_MARGIN} <= |q1| <= pi - {SINGULAR_MARGIN} (the linearisation loses "
+            "controllability at q1 = 0 and +-pi, Spong & Block sec. 4.1)"
+        )
     is_top = abs(q1t - math.pi / 2) < 1e-9
     is_mid = abs(q1t + math.pi / 2) < 1e-9
     # Other targets: swing up to the top (q1 in (0, pi)) or the mid position
@@ -73,10 +87,15 @@ def swingup_reference(
             EnergySwingUp(params, dt, torque_limit, base, MID_GAINS),
             MID_TRAJECTORY_END,
         )
+    elif swingup == "energy_fast":
+        up = EnergySwingUp(params, dt, torque_limit, base, FAST_GAINS, max_torque=torque_limit / 2)
     else:
         up = EnergySwingUp(params, dt, torque_limit, base, MID_GAINS if to_mid else TOP_GAINS)
     if balance is not None:
         pass
+    elif swingup == "pfl_mid" and params.name.startswith("block_spong"):
+        # The printed recipe: the balancing gains of the paper's Figure 6.
+        balance = LQRBalance(params, q1t, dt, torque_limit, K=FIGURE6_K_MID)
     elif is_top or is_mid:
         balance = LQRBalance(params, q1t, dt, torque_limit)
     else:
@@ -84,15 +103,34 @@ def swingup_reference(
     return SwitchingController(up, balance, exit_windows=exit_windows)
 
 
-def reference_policy(env: gym.Env, **kwargs) -> Controller:
+def reference_policy(env, **kwargs) -> Controller:
     """The source paper's controller for ``env``, built from ``env.unwrapped.nominal_params``.
 
+    ``env`` is a Gymnasium env (wrapped or not) or a stable-baselines3 VecEnv of
+    copies of one env (the controller is built from its first env and serves all).
     The returned object keeps the stable-baselines3 ``predict`` contract.
     Keyword arguments go to the env's reference builder (for the swing-up:
-    ``swingup=``, see :func:`swingup_reference`).
+    ``swingup=``, ``exit_windows=``, ``balance=``, see :func:`swingup_reference`).
     """
     from pendubot_gym.envs.swingup import PendubotSwingUpEnv
 
+    if not isinstance(env, gym.Env) and hasattr(env, "get_attr"):  # a VecEnv
+
+        def attr(name):
+            return env.get_attr(name, indices=[0])[0]
+
+        kind = attr("unwrapped").__class__ if hasattr(env, "envs") else None
+        if kind is PendubotSwingUpEnv or (
+            kind is None and attr("spec").id.startswith("PendubotSwingUp")
+        ):
+            return swingup_reference(
+                attr("nominal_params"),
+                attr("target_q1"),
+                attr("dt"),
+                attr("torque_limit"),
+                **kwargs,
+            )
+        raise ValueError(f"no reference policy for the envs of {type(env).__name__}")
     base = env.unwrapped
     if isinstance(base, PendubotSwingUpEnv):
         return swingup_reference(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import numbers
 from typing import Any
 
 import gymnasium as gym
@@ -72,7 +73,7 @@ class PendubotSwingUpEnv(gym.Env):
 
         r = -(e1^2 + e2^2) / (2 pi^2) - 0.001 (dq1^2 + dq2^2) - 0.01 a^2 + 1[in region]
 
-    The first term lies in [0, 1]; balancing earns about +1 per step, a
+    The first term lies in [-1, 0]; balancing earns about +1 per step, a
     hanging arm about -0.5 (top target). Region: |e1| < 0.1, |e2| < 0.2,
     |dq1|, |dq2| < 1.
 
@@ -84,9 +85,11 @@ class PendubotSwingUpEnv(gym.Env):
 
     ## Episode End
 
-    Truncation by the TimeLimit (2000 steps = 10 s at the default period). The
-    episode terminates only if a joint speed exceeds 200 rad/s (or the state is
-    no longer finite): ``info["diverged"] = True``.
+    Truncation after ``episode_time`` = 10 s (2000 steps at the default period,
+    at any ``dt``); ``gym.make(..., max_episode_steps=N)`` adds Gymnasium's
+    TimeLimit, which can end episodes earlier (use ``episode_time`` for longer ones). The episode terminates only if a joint
+    speed exceeds 200 rad/s (or the state is no longer finite):
+    ``info["diverged"] = True``.
 
     ``info`` after every reset and step: ``state`` (float64 copy of the true
     state), ``time`` (s), ``torque`` (applied), ``in_region``, ``is_success``
@@ -98,7 +101,8 @@ class PendubotSwingUpEnv(gym.Env):
 
     ``gym.make("PendubotSwingUp-v0", params="block_spong", target="top",
     dt=0.005, substeps=None, torque_limit=None, render_mode=None,
-    max_episode_steps=2000)``. ``params``: a preset name, a
+    sensor="ideal", torque_delay=0, torque_noise=0.0, episode_time=10.0,
+    max_episode_steps=None)``. ``params``: a preset name, a
     :class:`~pendubot_gym.models.PendubotParams` or a dict of overrides on
     ``"block_spong"``. ``dt``: control period (s), the torque held over it;
     ``substeps``: RK4 steps per period (default: steps of at most 1 ms);
@@ -133,6 +137,7 @@ class PendubotSwingUpEnv(gym.Env):
         sensor: str = "ideal",
         torque_delay: int = 0,
         torque_noise: float = 0.0,
+        episode_time: float = 10.0,
     ) -> None:
         params = pb.as_params(params, default="block_spong")
         if torque_limit is not None:
@@ -141,8 +146,16 @@ class PendubotSwingUpEnv(gym.Env):
             raise ValueError(
                 "torque_limit must be finite: give torque_limit= or a preset that has one"
             )
-        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+        if not (isinstance(dt, numbers.Real) and math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
+        if not (
+            isinstance(episode_time, numbers.Real)
+            and math.isfinite(episode_time)
+            and episode_time > 0
+        ):
+            raise ValueError(
+                f"episode_time must be a positive number of seconds, got {episode_time!r}"
+            )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
@@ -179,6 +192,8 @@ class PendubotSwingUpEnv(gym.Env):
         self._entered: int | None = None  # step index at which the current stay in the region began
         self._torque = 0.0
         self._hold_steps = int(round(SUCCESS_HOLD / self.dt))
+        self.episode_time = float(episode_time)
+        self._max_steps = int(round(self.episode_time / self.dt))
         self._renderer = None
         self.sensor = make_sensor(sensor, self.dt)
         self.actuator = TorqueActuator(self.torque_limit, torque_delay, torque_noise)
@@ -313,7 +328,10 @@ class PendubotSwingUpEnv(gym.Env):
         if self.render_mode == "human":
             self.render()
         obs = self._obs(x) if self._ideal_io else self._obs(np.concatenate(self.sensor.measure(x)))
-        return obs, reward, diverged, False, self._info(x, in_region, diverged)
+        # The episode lasts episode_time seconds at any dt (a TimeLimit from
+        # gym.make(..., max_episode_steps=N) can end it earlier).
+        truncated = not diverged and self._steps >= self._max_steps
+        return obs, reward, diverged, truncated, self._info(x, in_region, diverged)
 
     def episode_metrics(self, states, torques, info) -> dict[str, float]:
         """The swing-up criteria of one episode (see :func:`~.metrics.swingup_metrics`).

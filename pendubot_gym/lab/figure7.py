@@ -33,7 +33,7 @@ def run_direction(preset: str, q1_end: float, step: float, period: float) -> dic
         "PendubotSwingUp-v0",
         params=preset,
         target="mid",
-        max_episode_steps=int(round(duration / 0.005)),
+        episode_time=duration,
     )
     base = env.unwrapped
     p = base.nominal_params
