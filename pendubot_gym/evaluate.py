@@ -59,14 +59,16 @@ class RandomPolicy:
 
 
 def make_policy(name: str, env: gym.Env, seed: int = 0):
-    """A policy by name: ``reference``, ``zero`` or ``random``."""
+    """A policy by name: ``reference``, ``reference-fast``, ``zero`` or ``random``."""
     if name == "reference":
         return reference_policy(env)
+    if name == "reference-fast":
+        return reference_policy(env, swingup="energy_fast")
     if name == "zero":
         return ZeroPolicy()
     if name == "random":
         return RandomPolicy(seed)
-    raise ValueError(f"unknown policy {name!r}; choose reference, zero or random")
+    raise ValueError(f"unknown policy {name!r}; choose reference, reference-fast, zero or random")
 
 
 def write_gif(frames, path: str | Path, fps: float) -> Path:
@@ -203,8 +205,8 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--policy",
         default="reference",
-        choices=["reference", "zero", "random"],
-        help="reference (the paper's controller, default), zero or random",
+        choices=["reference", "reference-fast", "zero", "random"],
+        help="reference (the paper's controller, default), reference-fast, zero or random",
     )
     ap.add_argument("--episodes", type=int, default=100, help="episodes per env (default 100)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")

@@ -25,19 +25,21 @@ def test_quick_start_is_exactly_make_demo_and_make_test():
     assert "python -m pendubot_gym.evaluate --all" in makefile
 
 
-def test_python_example_runs(tmp_path):
-    (code,) = blocks("python")
-    proc = subprocess.run(
-        [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300
-    )
-    assert proc.returncode == 0, proc.stderr
-    rate = float(proc.stdout.split()[0])
-    assert rate == 1.0
+def test_python_examples_run(tmp_path):
+    codes = blocks("python")
+    assert len(codes) >= 2
+    for i, code in enumerate(codes):
+        proc = subprocess.run(
+            [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300
+        )
+        assert proc.returncode == 0, (i, proc.stderr)
+        if i == 0:  # the quick example prints the success rate of the reference
+            assert float(proc.stdout.split()[0]) == 1.0
 
 
 @pytest.mark.slow
 def test_listed_commands_run(tmp_path):
-    commands = blocks("bash")[1].replace("\\\n", " ")
+    commands = "\n".join(blocks("bash")[1:]).replace("\\\n", " ")
     for line in commands.splitlines():
         line = line.split("#", 1)[0].strip()
         if not line:
