@@ -129,6 +129,7 @@ def test_unknown_reset_option_raises():
         ({"render_mode": "ascii"}, "render_mode"),
     ],
 )
+@pytest.mark.filterwarnings("ignore:.*render_mode")  # Gymnasium's own warning before our error
 def test_bad_make_kwargs_raise(kwargs, match):
     with pytest.raises(ValueError, match=match):
         gym.make(ID, **kwargs)
