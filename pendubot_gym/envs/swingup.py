@@ -87,9 +87,9 @@ class PendubotSwingUpEnv(gym.Env):
 
     Truncation after ``episode_time`` = 10 s (2000 steps at the default period,
     at any ``dt``); ``gym.make(..., max_episode_steps=N)`` adds Gymnasium's
-    TimeLimit, which can end episodes earlier (use ``episode_time`` for longer ones). The episode terminates only if a joint
-    speed exceeds 200 rad/s (or the state is no longer finite):
-    ``info["diverged"] = True``.
+    TimeLimit, which can end episodes earlier (use ``episode_time`` for longer
+    ones). The episode terminates only if a joint speed exceeds 200 rad/s (or
+    the state is no longer finite): ``info["diverged"] = True``.
 
     ``info`` after every reset and step: ``state`` (float64 copy of the true
     state), ``time`` (s), ``torque`` (applied), ``in_region``, ``is_success``
