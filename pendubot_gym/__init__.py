@@ -14,7 +14,7 @@ from gymnasium.envs.registration import register, registry
 __version__ = "0.1.0"
 
 #: Environment ids registered by this package.
-ENV_IDS = ("PendubotSwingUp-v0",)
+ENV_IDS = ("PendubotSwingUp-v0", "PendubotThrow-v0")
 
 if "PendubotSwingUp-v0" not in registry:
     register(
@@ -22,6 +22,13 @@ if "PendubotSwingUp-v0" not in registry:
         entry_point="pendubot_gym.envs.swingup:PendubotSwingUpEnv",
         # No step budget here: the env ends its episodes after episode_time = 10 s
         # at any control period; gym.make(..., max_episode_steps=N) sets one.
+    )
+
+if "PendubotThrow-v0" not in registry:
+    register(
+        id="PendubotThrow-v0",
+        entry_point="pendubot_gym.envs.throw:PendubotThrowEnv",
+        max_episode_steps=3000,  # 3 s at the default 1 ms step
     )
 
 from pendubot_gym.control.reference import reference_policy  # noqa: E402

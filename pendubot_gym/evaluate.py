@@ -34,6 +34,7 @@ log = logging.getLogger(__name__)
 #: What ``--all`` runs: per env id, the variants (a label and make kwargs).
 DEMO_VARIANTS: dict[str, list[tuple[str, dict]]] = {
     "PendubotSwingUp-v0": [("top", {"target": "top"}), ("mid", {"target": "mid"})],
+    "PendubotThrow-v0": [("paper release", {}), ("analytic release", {"release": "agent"})],
 }
 
 
@@ -123,32 +124,43 @@ def _fmt(v, digits=2) -> str:
     return f"{v:.{digits}f}"
 
 
-TABLE_COLUMNS = [
-    ("swingup_time", "t_up [s]"),
-    ("max_abs_torque", "max|u|"),
-    ("energy", "energy"),
-    ("torque_cost", "int u^2"),
-    ("torque_smoothness", "std du"),
-    ("velocity_cost", "int dq^2"),
-]
+#: Short titles of the task metrics in the table; others are shown by their key.
+TITLES = {
+    "swingup_time": "t_up [s]",
+    "max_abs_torque": "max|u|",
+    "energy": "energy",
+    "torque_cost": "int u^2",
+    "torque_smoothness": "std du",
+    "velocity_cost": "int dq^2",
+    "objective": "objective",
+    "landing_x": "landing x [m]",
+    "apex_height": "apex [m]",
+    "release_time": "t_release [s]",
+    "release_speed": "v_release [m/s]",
+}
 
 
 def format_table(results: list[tuple[str, EvaluationResult]]) -> str:
-    """One table: env, policy, episodes, success (95 % CI) and the metrics (mean / median)."""
-    head = f"{'env':<28} {'policy':<10} {'ep':>4} {'success (95% CI)':>20}"
-    for _, title in TABLE_COLUMNS:
-        head += f" {title + ' mean/med':>20}"
+    """One table: env, policy, episodes, success (95 % CI) and the task's own metrics.
+
+    Each metric is shown as ``title mean/median``; tasks differ in their metrics,
+    so they follow the fixed columns as ``title=mean/median`` pairs.
+    """
+    head = (
+        f"{'env':<42} {'policy':<10} {'ep':>4} {'success (95% CI)':>20}  task metrics (mean/median)"
+    )
     lines = [head, "-" * len(head)]
     for label, r in results:
         s = r.summary()
         lo, hi = s["success_ci95"]
         row = (
-            f"{label:<28} {r.policy:<10} {s['episodes']:>4} "
-            f"{100 * s['success_rate']:>6.1f}% [{100 * lo:4.0f},{100 * hi:4.0f}]%"
+            f"{label:<42} {r.policy:<10} {s['episodes']:>4} "
+            f"{100 * s['success_rate']:>6.1f}% [{100 * lo:4.0f},{100 * hi:4.0f}]% "
         )
-        for key, _ in TABLE_COLUMNS:
-            m = s.get(key, {"mean": None, "median": None})
-            row += f" {_fmt(m['mean']) + ' / ' + _fmt(m['median']):>20}"
+        for key, m in s.items():
+            if key in ("episodes", "success_rate", "success_ci95", "return", "diverged"):
+                continue
+            row += f" {TITLES.get(key, key)}={_fmt(m['mean'])}/{_fmt(m['median'])}"
         lines.append(row)
     return "\n".join(lines)
 
@@ -282,7 +294,7 @@ def main(argv=None) -> int:
         results.append((f"{env_id}" + (f" ({label})" if label else ""), r))
         gif = None
         if args.all and not args.no_gif:
-            gif = out / f"{env_id}-{label}.gif"
+            gif = out / f"{env_id}-{label.replace(' ', '-')}.gif"
         elif args.gif:
             gif = Path(args.gif)
         if gif is not None:

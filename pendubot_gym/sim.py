@@ -15,7 +15,7 @@ from functools import cache
 import numba
 import numpy as np
 
-__all__ = ["Simulator", "rk4_integrator"]
+__all__ = ["Simulator", "ballistic_flight", "rk4_integrator"]
 
 
 @cache
@@ -68,7 +68,9 @@ class Simulator:
         if int(substeps) != substeps or substeps < 1:
             raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
         self._integrate = rk4_integrator(state_derivative)
-        self.p = np.ascontiguousarray(params_vector, dtype=np.float64)
+        self.p = np.array(
+            params_vector, dtype=np.float64
+        )  # own copy: models may switch (a release)
         self.dt = float(dt)
         self.substeps = int(substeps)
         self.h = self.dt / self.substeps
@@ -92,3 +94,31 @@ class Simulator:
         for k, u in enumerate(us):
             out[k + 1] = self.step(u)
         return out
+
+
+def ballistic_flight(position, velocity, g: float, floor_y: float) -> dict[str, float]:
+    """Free flight of a point mass from ``position`` (2,) with ``velocity`` (2,) under gravity
+    ``g`` (pointing to -y) until it reaches the floor ``y = floor_y`` (closed form).
+
+    The landing time is the later root of ``y0 + vy t - g t^2 / 2 = floor_y``.
+    Returns ``flight_time`` (s), ``landing_x``, ``apex_y`` (the highest point of the
+    flight; ``y0`` if the ball starts downwards) and ``apex_time``. Raises ValueError
+    if the ball starts below the floor or gravity is not positive.
+    """
+    x0, y0 = (float(v) for v in position)
+    vx, vy = (float(v) for v in velocity)
+    if not all(map(np.isfinite, (x0, y0, vx, vy))):
+        raise ValueError("ballistic_flight needs a finite position and velocity")
+    if not g > 0:
+        raise ValueError(f"g must be positive, got {g!r}")
+    h = y0 - floor_y
+    if h < 0:
+        raise ValueError(f"the ball starts below the floor ({y0} < {floor_y})")
+    t = (vy + np.sqrt(vy * vy + 2.0 * g * h)) / g
+    t_apex = max(vy / g, 0.0)
+    return {
+        "flight_time": float(t),
+        "landing_x": float(x0 + vx * t),
+        "apex_y": float(y0 + vy * t_apex - 0.5 * g * t_apex**2),
+        "apex_time": float(t_apex),
+    }

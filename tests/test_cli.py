@@ -56,9 +56,13 @@ def test_evaluate_all_writes_demo_outputs(tmp_path, capsys):
     text = capsys.readouterr().out
     data = json.loads((tmp_path / "results.json").read_text())
     labels = [r["label"] for r in data["results"]]
-    assert labels == ["PendubotSwingUp-v0 (top)", "PendubotSwingUp-v0 (mid)"]
-    assert (tmp_path / "PendubotSwingUp-v0-top.gif").exists()
-    assert (tmp_path / "PendubotSwingUp-v0-mid.gif").exists()
+    assert labels == ["PendubotSwingUp-v0 (top)", "PendubotSwingUp-v0 (mid)",
+                      "PendubotThrow-v0 (paper release)", "PendubotThrow-v0 (analytic release)"]
+    for name in ("PendubotSwingUp-v0-top", "PendubotSwingUp-v0-mid",
+                 "PendubotThrow-v0-paper-release", "PendubotThrow-v0-analytic-release"):
+        assert (tmp_path / f"{name}.gif").exists()
+    throw = data["results"][3]["summary"]
+    assert throw["landing_x"]["mean"] > 1.0 and throw["success_rate"] == 1.0
     assert "success" in text
 
 

@@ -131,7 +131,22 @@ def reference_policy(env, **kwargs) -> Controller:
                 **kwargs,
             )
         raise ValueError(f"no reference policy for the envs of {type(env).__name__}")
+    from pendubot_gym.envs.throw import PendubotThrowEnv
+
     base = env.unwrapped
+    if isinstance(base, PendubotThrowEnv):
+        from pendubot_gym.control.throwing import OutputZeroing
+
+        release = None if base.release_mode == "paper" else base.objective
+        return OutputZeroing(
+            base.nominal_params,
+            base.dt,
+            base.torque_limit,
+            theta2d=base.theta2d,
+            release=release,
+            floor_y=base.floor_y,
+            **kwargs,
+        )
     if isinstance(base, PendubotSwingUpEnv):
         return swingup_reference(
             base.nominal_params, base.target_q1, base.dt, base.torque_limit, **kwargs

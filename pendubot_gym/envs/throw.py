@@ -1,0 +1,300 @@
+"""PendubotThrow-v0: throw a ball with the Pendubot (Shoji, Sekiguchi & Sampei)."""
+
+from __future__ import annotations
+
+import math
+import numbers
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from pendubot_gym.models import pendubot as pb
+from pendubot_gym.sim import Simulator, ballistic_flight
+
+__all__ = ["PendubotThrowEnv"]
+
+#: The paper's initial state (explosive case), x0 = (theta1, theta2, dtheta1, dtheta2).
+PAPER_X0 = (-0.59, -1.57, 0.0, 0.0)
+#: Joint speed (rad/s) beyond which the arm is taken to have escaped (finite escape time).
+ESCAPE_SPEED = 100.0
+#: Observation bound of both joint velocities (rad/s).
+VELOCITY_BOUND = ESCAPE_SPEED
+#: A throw succeeds if the ball lands (or peaks) beyond this many arm lengths (l1 + l2).
+SUCCESS_REACH = 1.0
+
+
+class PendubotThrowEnv(gym.Env):
+    """Throw a ball as far (or as high) as possible by the unstable zero dynamics of the Pendubot.
+
+    ## Description
+
+    The Pendubot of Shoji, Sekiguchi & Sampei (Table I: preset ``"shoji"``) holds a
+    0.05 kg ball at the tip of link 2. Their controller holds the elbow at
+    ``theta2d`` by output zeroing and lets the unstable zero dynamics of joint 1
+    accelerate the arm; the ball is released when the tip first enters the first
+    quadrant while turning counter-clockwise about joint 1. At release the arm
+    loses the ball's mass (the model switches to the parameters without it) and
+    the ball flies ballistically from the tip's position and velocity until it
+    lands on the floor at ``floor_y`` (default ``-(l1 + l2)``, the lowest point
+    the hanging arm reaches; coordinates relative to joint 1, y up). The landing
+    is computed in closed form, so the episode ends at the release.
+
+    ## Action Space
+
+    ``Box(-1, 1, (1,))`` (``release="paper"``): the shoulder torque as a fraction
+    of ``torque_limit``. ``Box(-1, 1, (2,))`` (``release="agent"``): the torque and
+    a release command; the ball is let go at the first step where it is > 0.
+
+    ## Observation Space
+
+    ``Box(float32, (7,))``: ``(cos q1, sin q1, cos q2, sin q2, dq1, dq2, held)``, the
+    velocities clipped to +-100 rad/s, ``held`` 1 while the ball is in the hand.
+
+    ## Rewards
+
+    0 per step; at the release the objective: ``objective="distance"`` the signed
+    horizontal landing distance from joint 1 along +x (m), ``"height"`` the apex
+    height of the ball above joint 1 (m). No shaping term.
+
+    ## Starting State
+
+    The paper's ``x0 = (-0.59, -1.57, 0, 0)`` plus uniform noise of +-0.01 rad and
+    +-0.01 rad/s from ``np_random``; ``options={"state": x0}`` starts exactly there.
+
+    ## Episode End
+
+    Terminated at the release (``info`` then holds ``release_time``,
+    ``release_position``, ``release_velocity``, ``landing_point``, ``flight_time``,
+    ``apex_height``), or when a joint speed passes 100 rad/s with the ball still
+    held (the finite escape of the zero dynamics: ``info["diverged"] = True``,
+    reward 0, finite observation). Truncated after ``max_episode_steps`` (3 s).
+    ``info["is_success"]``: released and the objective beyond ``l1 + l2``.
+
+    ## Arguments
+
+    ``gym.make("PendubotThrow-v0", params="shoji", release="paper",
+    objective="distance", theta2d=-pi/2, torque_limit=20.0, dt=0.001,
+    floor_y=None, max_episode_steps=3000)``; ``theta2d`` is used by the paper's
+    release rule only through the reference policy (``reference_policy(env)``).
+
+    ## Version History
+
+    * v0: initial release.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
+    render_size = 400
+
+    def __init__(
+        self,
+        params=None,
+        release: str = "paper",
+        objective: str = "distance",
+        theta2d: float = -math.pi / 2,
+        torque_limit: float | None = 20.0,
+        dt: float = 0.001,
+        substeps: int = 1,
+        floor_y: float | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        params = pb.as_params(params, default="shoji")
+        if params.physical is None or params.physical.mb <= 0:
+            raise ValueError("PendubotThrow-v0 needs physical parameters with a ball (mb > 0)")
+        if torque_limit is not None:
+            params = params.with_limit(float(torque_limit))
+        if release not in ("paper", "agent"):
+            raise ValueError(f'release must be "paper" or "agent", got {release!r}')
+        if objective not in ("distance", "height"):
+            raise ValueError(f'objective must be "distance" or "height", got {objective!r}')
+        if not (isinstance(dt, numbers.Real) and math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
+        if not (isinstance(theta2d, numbers.Real) and math.isfinite(theta2d)):
+            raise ValueError(f"theta2d must be a finite angle in rad, got {theta2d!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
+        self.params = params
+        self.nominal_params = params
+        self.params_released = (
+            params.physical.without_ball()
+            .to_params(name=params.name, units=params.units)
+            .with_limit(params.torque_limit)
+        )
+        self.release_mode, self.objective = release, objective
+        self.theta2d = float(theta2d)
+        self.torque_limit = float(params.torque_limit)
+        self.dt = float(dt)
+        self.floor_y = -(params.l1 + params.l2) if floor_y is None else float(floor_y)
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_fps": 50}
+        high = np.array([1, 1, 1, 1, VELOCITY_BOUND, VELOCITY_BOUND, 1], dtype=np.float32)
+        self.observation_space = spaces.Box(-high, high, dtype=np.float32)
+        self.observation_space.low[6] = 0.0
+        n_act = 1 if release == "paper" else 2
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(n_act,), dtype=np.float32)
+        self._sim = Simulator(
+            pb.state_derivative, params.vector, self.dt, int(substeps), np.zeros(4)
+        )
+        self._held = True
+        self._steps = 0
+        self._torque = 0.0
+        self._result: dict[str, Any] = {}
+        self._renderer = None
+        self._ball = None
+
+    # ------------------------------------------------------------------
+    def _obs(self) -> np.ndarray:
+        q1, q2, dq1, dq2 = self._sim.x.tolist()
+        v = VELOCITY_BOUND
+        return np.array(
+            [
+                math.cos(q1),
+                math.sin(q1),
+                math.cos(q2),
+                math.sin(q2),
+                min(max(dq1, -v), v),
+                min(max(dq2, -v), v),
+                float(self._held),
+            ],
+            dtype=np.float32,
+        )
+
+    def _info(self, diverged: bool = False) -> dict[str, Any]:
+        info = {
+            "state": self._sim.x.copy(),
+            "time": self._steps * self.dt,
+            "torque": self._torque,
+            "held": self._held,
+            "diverged": diverged,
+        }
+        info.update(self._result)
+        return info
+
+    def _paper_rule(self, x: np.ndarray) -> bool:
+        """The tip is in the first quadrant and turns counter-clockwise about joint 1."""
+        pos = pb.tip_position(self.params, x[:2])
+        vel = pb.tip_velocity(self.params, x)
+        return bool(pos[0] > 0 and pos[1] > 0 and pos[0] * vel[1] - pos[1] * vel[0] > 0)
+
+    def _release(self, x: np.ndarray) -> float:
+        pos = pb.tip_position(self.params, x[:2])
+        vel = pb.tip_velocity(self.params, x)
+        flight = ballistic_flight(pos, vel, self.params.g, self.floor_y)
+        self._held = False
+        self._sim.p[:] = self.params_released.vector
+        value = flight["landing_x"] if self.objective == "distance" else flight["apex_y"]
+        self._result = {
+            "release_time": self._steps * self.dt,
+            "release_position": pos.copy(),
+            "release_velocity": vel.copy(),
+            "landing_point": np.array([flight["landing_x"], self.floor_y]),
+            "flight_time": flight["flight_time"],
+            "apex_height": flight["apex_y"],
+            "objective": value,
+            "is_success": bool(value > SUCCESS_REACH * (self.params.l1 + self.params.l2)),
+        }
+        self._ball = (pos, vel, flight)
+        return value
+
+    # ------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        options = options or {}
+        unknown = set(options) - {"state"}
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; supported: 'state'")
+        if options.get("state") is not None:
+            try:
+                x0 = np.array(options["state"], dtype=np.float64)
+            except (TypeError, ValueError):
+                raise ValueError(
+                    f'options["state"] must be 4 numbers, got {options["state"]!r}'
+                ) from None
+            if x0.shape != (4,) or not np.all(np.isfinite(x0)):
+                raise ValueError(
+                    f'options["state"] must be 4 finite numbers, got {options["state"]!r}'
+                )
+        else:
+            x0 = np.array(PAPER_X0) + self.np_random.uniform(-0.01, 0.01, size=4)
+        self._sim.p[:] = self.params.vector
+        self._sim.set_state(x0)
+        self._held, self._steps, self._torque = True, 0, 0.0
+        self._result = {"is_success": False}
+        self._ball = None
+        return self._obs(), self._info()
+
+    def step(self, action):
+        try:
+            a = np.asarray(action, dtype=np.float64).reshape(self.action_space.shape)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"action must have shape {self.action_space.shape}, got {action!r}"
+            ) from None
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite, got {action!r}")
+        if not self._held:
+            raise RuntimeError("the episode has ended (the ball was released); call reset()")
+        self._torque = float(np.clip(a[0], -1.0, 1.0)) * self.torque_limit
+        x = self._sim.x
+        reward, terminated = 0.0, False
+        if self.release_mode == "agent" and a[1] > 0:
+            reward, terminated = self._release(x), True
+        else:
+            self._sim.step(self._torque)
+            self._steps += 1
+            x = self._sim.x
+            if not (np.all(np.isfinite(x)) and np.abs(x[2:]).max() <= ESCAPE_SPEED):
+                x[:] = np.nan_to_num(x, nan=0.0, posinf=ESCAPE_SPEED, neginf=-ESCAPE_SPEED)
+                np.clip(x[2:], -ESCAPE_SPEED, ESCAPE_SPEED, out=x[2:])
+                return self._obs(), 0.0, True, False, self._info(diverged=True)
+            if self.release_mode == "paper" and self._paper_rule(x):
+                reward, terminated = self._release(x), True
+        if self.render_mode == "human":
+            self.render()
+        return self._obs(), float(reward), terminated, False, self._info()
+
+    def episode_metrics(self, states, torques, info) -> dict[str, float]:
+        """Throw figures of one episode (NaN when the ball was never released)."""
+        released = "release_time" in info
+        nan = math.nan
+        return {
+            "objective": info.get("objective", nan) if released else nan,
+            "landing_x": float(info["landing_point"][0]) if released else nan,
+            "apex_height": info.get("apex_height", nan) if released else nan,
+            "release_time": info.get("release_time", nan) if released else nan,
+            "release_speed": float(np.linalg.norm(info["release_velocity"])) if released else nan,
+            "max_abs_torque": float(np.max(np.abs(torques))) if len(torques) else 0.0,
+            "diverged": float(info.get("diverged", False)),
+        }
+
+    # ------------------------------------------------------------------
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn('render() called without a render_mode; use render_mode="rgb_array"')
+            return None
+        if self._renderer is None:
+            from pendubot_gym.envs.rendering import ChainRenderer
+
+            p = self.params
+            self._renderer = ChainRenderer(
+                self.render_mode,
+                extent=2.5 * (p.l1 + p.l2),
+                size=self.render_size,
+                fps=self.metadata["render_fps"],
+                title="PendubotThrow-v0",
+            )
+        p, x = self.params, self._sim.x
+        joints = [(0.0, 0.0), pb.elbow_position(p, x[:2]), pb.tip_position(p, x[:2])]
+        balls = [joints[-1]] if self._held else []
+        if self._ball is not None:
+            pos, vel, flight = self._ball
+            ts = np.linspace(0.0, flight["flight_time"], 30)
+            balls = [(pos[0] + vel[0] * t, pos[1] + vel[1] * t - 0.5 * p.g * t * t) for t in ts]
+        text = [f"t = {self._steps * self.dt:5.3f} s", f"u = {self._torque:+6.2f} N m"]
+        return self._renderer.draw(joints, None, text, extra_points=balls)
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
