@@ -15,6 +15,11 @@ EXPERIMENTS = {
         "joint-1 PD tuning and gravity compensation (lab 3.1-3.2)",
     ),
     "figure7": ("pendubot_gym.lab.figure7", "balancing along the equilibrium manifold (Figure 7)"),
+    "throw-study": ("pendubot_gym.lab.throw_study", "throw distance and apex vs theta2d and start"),
+    "phase-portrait": (
+        "pendubot_gym.lab.phase_portrait",
+        "zero-dynamics phase portrait (Figure 2)",
+    ),
 }
 
 
