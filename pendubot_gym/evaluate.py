@@ -103,7 +103,11 @@ def record_gif(
     fps: float = 25.0,
     size: int = 320,
 ) -> Path:
-    """Render one episode of a policy to a GIF at ``fps`` frames per second."""
+    """Render one episode of a policy to a GIF at ``fps`` frames per second.
+
+    Short episodes (a throw lasts a few tenths of a second) are slowed down to
+    at least 30 frames, and the last frame is held for a second.
+    """
     env = gym.make(env_id, render_mode="rgb_array", **env_kwargs)
     try:
         policy = make_policy(policy_name, env, seed)
@@ -111,9 +115,9 @@ def record_gif(
         base.render_size = size
         ep = run_episode(policy, env, seed=seed, render=True)
         frames = ep["frames"]
-        skip = max(1, round(1.0 / (fps * base.dt)))
-        frames = frames[::skip]
-        return write_gif(frames, path, fps=1.0 / (skip * base.dt))
+        skip = max(1, min(round(1.0 / (fps * base.dt)), len(frames) // 30))
+        frames = frames[::skip] + [frames[-1]] * int(fps)
+        return write_gif(frames, path, fps=fps)
     finally:
         env.close()
 

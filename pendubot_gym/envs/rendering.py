@@ -104,7 +104,7 @@ class ChainRenderer:
             pg.draw.circle(surf, self.JOINT, p, width)
         pg.draw.circle(surf, self.LINK, pts[-1], width)
         for p in extra_points:
-            pg.draw.circle(surf, (200, 60, 30), self._to_px(p), 2 * width)
+            pg.draw.circle(surf, (200, 60, 30), self._to_px(p), max(2, width // 2))
         for i, line in enumerate(text):
             surf.blit(self.font.render(line, True, self.TEXT), (8, 6 + i * (self.size // 20)))
         if self.render_mode == "human":

@@ -279,7 +279,7 @@ class PendubotThrowEnv(gym.Env):
             p = self.params
             self._renderer = ChainRenderer(
                 self.render_mode,
-                extent=2.5 * (p.l1 + p.l2),
+                extent=4.0 * (p.l1 + p.l2),
                 size=self.render_size,
                 fps=self.metadata["render_fps"],
                 title="PendubotThrow-v0",
