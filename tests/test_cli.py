@@ -88,7 +88,7 @@ def test_reproduce_prints_and_writes(tmp_path, capsys):
     out = tmp_path / "rep.json"
     assert reproduce.main(["--json", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "20 of 20 published numbers reproduced" in text
+    assert "25 of 25 published numbers reproduced" in text
     rows = json.loads(out.read_text())
     assert all(r["ok"] for r in rows)
-    assert {r["quantity"] for r in rows} >= {"K_top[q1]", "K_mid[dq2]", "B[dq1']"}
+    assert {r["quantity"] for r in rows} >= {"K_top[q1]", "K_mid[dq2]", "B[dq1']", "z_r [rad]"}

@@ -48,7 +48,7 @@ def test_lqrd_gains_to_two_decimals(q1, K_pub):
 
 def test_reproduce_table_all_ok():
     rows = reproduction_table()
-    assert len(rows) == 2 * (4 + 2 + 4)
+    assert len([r for r in rows if r.paper.startswith("Block")]) == 2 * (4 + 2 + 4)
     assert all(r.ok for r in rows), [r for r in rows if not r.ok]
 
 

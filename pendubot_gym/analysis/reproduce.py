@@ -108,4 +108,6 @@ def block_spong_rows() -> list[Row]:
 
 def reproduction_table() -> list[Row]:
     """Every reproduced number of every paper."""
-    return block_spong_rows()
+    from pendubot_gym.analysis.zero_dynamics import zero_dynamics_rows
+
+    return block_spong_rows() + zero_dynamics_rows()
