@@ -28,7 +28,7 @@ if "PendubotThrow-v0" not in registry:
     register(
         id="PendubotThrow-v0",
         entry_point="pendubot_gym.envs.throw:PendubotThrowEnv",
-        max_episode_steps=3000,  # 3 s at the default 1 ms step
+        # Episodes end after episode_time = 3 s at any dt (the env's own truncation).
     )
 
 from pendubot_gym.control.reference import reference_policy  # noqa: E402

@@ -185,3 +185,15 @@ def test_render_rgb_array():
     env = gym.make(ID, render_mode="rgb_array")
     env.reset(seed=0)
     assert env.render().shape == (400, 400, 3)
+
+
+@pytest.mark.parametrize("dt,steps", [(0.001, 3000), (0.002, 1500)])
+def test_episodes_last_three_seconds_at_any_step(dt, steps):
+    env = gym.make(ID, release="agent", dt=dt)
+    env.reset(options={"state": [-0.40, -math.pi / 2, 0.0, 0.0]})  # periodic: no escape
+    n, done = 0, False
+    while not done:
+        _, _, term, trunc, _ = env.step(np.array([0.0, -1.0], dtype=np.float32))
+        done = term or trunc
+        n += 1
+    assert trunc and n == steps

@@ -69,14 +69,15 @@ class PendubotThrowEnv(gym.Env):
     ``release_position``, ``release_velocity``, ``landing_point``, ``flight_time``,
     ``apex_height``), or when a joint speed passes 100 rad/s with the ball still
     held (the finite escape of the zero dynamics: ``info["diverged"] = True``,
-    reward 0, finite observation). Truncated after ``max_episode_steps`` (3 s).
+    reward 0, finite observation). Truncated after ``episode_time`` = 3 s at any
+    ``dt`` (``max_episode_steps`` of ``gym.make`` can only shorten it).
     ``info["is_success"]``: released and the objective beyond ``l1 + l2``.
 
     ## Arguments
 
     ``gym.make("PendubotThrow-v0", params="shoji", release="paper",
     objective="distance", theta2d=-pi/2, torque_limit=20.0, dt=0.001,
-    floor_y=None, max_episode_steps=3000)``; ``theta2d`` is used by the paper's
+    floor_y=None, episode_time=3.0)``; ``theta2d`` is used by the paper's
     release rule only through the reference policy (``reference_policy(env)``).
 
     ## Version History
@@ -98,6 +99,7 @@ class PendubotThrowEnv(gym.Env):
         substeps: int = 1,
         floor_y: float | None = None,
         render_mode: str | None = None,
+        episode_time: float = 3.0,
     ) -> None:
         params = pb.as_params(params, default="shoji")
         if params.physical is None or params.physical.mb <= 0:
@@ -110,6 +112,14 @@ class PendubotThrowEnv(gym.Env):
             raise ValueError(f'objective must be "distance" or "height", got {objective!r}')
         if not (isinstance(dt, numbers.Real) and math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
+        if not (
+            isinstance(episode_time, numbers.Real)
+            and math.isfinite(episode_time)
+            and episode_time > 0
+        ):
+            raise ValueError(
+                f"episode_time must be a positive number of seconds, got {episode_time!r}"
+            )
         if not (isinstance(theta2d, numbers.Real) and math.isfinite(theta2d)):
             raise ValueError(f"theta2d must be a finite angle in rad, got {theta2d!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -126,6 +136,8 @@ class PendubotThrowEnv(gym.Env):
         self.torque_limit = float(params.torque_limit)
         self.dt = float(dt)
         self.floor_y = -(params.l1 + params.l2) if floor_y is None else float(floor_y)
+        self.episode_time = float(episode_time)
+        self._max_steps = int(round(self.episode_time / self.dt))
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": 50}
         high = np.array([1, 1, 1, 1, VELOCITY_BOUND, VELOCITY_BOUND, 1], dtype=np.float32)
@@ -252,7 +264,8 @@ class PendubotThrowEnv(gym.Env):
                 reward, terminated = self._release(x), True
         if self.render_mode == "human":
             self.render()
-        return self._obs(), float(reward), terminated, False, self._info()
+        truncated = not terminated and self._steps >= self._max_steps
+        return self._obs(), float(reward), terminated, truncated, self._info()
 
     def episode_metrics(self, states, torques, info) -> dict[str, float]:
         """Throw figures of one episode (NaN when the ball was never released)."""
