@@ -139,7 +139,7 @@ class PendubotThrowEnv(gym.Env):
         self.episode_time = float(episode_time)
         self._max_steps = int(round(self.episode_time / self.dt))
         self.render_mode = render_mode
-        self.metadata = {**self.metadata, "render_fps": 50}
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / self.dt)}
         high = np.array([1, 1, 1, 1, VELOCITY_BOUND, VELOCITY_BOUND, 1], dtype=np.float32)
         self.observation_space = spaces.Box(-high, high, dtype=np.float32)
         self.observation_space.low[6] = 0.0
