@@ -10,6 +10,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from pendubot_gym.envs.hardware import TorqueActuator, make_sensor
 from pendubot_gym.models import pendubot as pb
 from pendubot_gym.sim import Simulator, ballistic_flight
 
@@ -77,7 +78,11 @@ class PendubotThrowEnv(gym.Env):
 
     ``gym.make("PendubotThrow-v0", params="shoji", release="paper",
     objective="distance", theta2d=-pi/2, torque_limit=20.0, dt=0.001,
-    floor_y=None, episode_time=3.0)``; ``theta2d`` is used by the paper's
+    floor_y=None, episode_time=3.0, sensor="ideal", torque_delay=0,
+    torque_noise=0.0)``; the last three as in PendubotSwingUp-v0 (encoders,
+    dead time, torque noise; friction through ``params``). ``torque_limit=None``
+    keeps the preset's (20 N m). Under the limit the saturated arm can also spin
+    up past the speed bound, which ends the episode the same way; ``theta2d`` is used by the paper's
     release rule only through the reference policy (``reference_policy(env)``).
 
     ## Version History
@@ -100,6 +105,9 @@ class PendubotThrowEnv(gym.Env):
         floor_y: float | None = None,
         render_mode: str | None = None,
         episode_time: float = 3.0,
+        sensor: str = "ideal",
+        torque_delay: int = 0,
+        torque_noise: float = 0.0,
     ) -> None:
         params = pb.as_params(params, default="shoji")
         if params.physical is None or params.physical.mb <= 0:
@@ -150,14 +158,18 @@ class PendubotThrowEnv(gym.Env):
         )
         self._held = True
         self._steps = 0
-        self._torque = 0.0
+        self._torque = self._command = 0.0
         self._result: dict[str, Any] = {}
         self._renderer = None
         self._ball = None
+        self.sensor = make_sensor(sensor, self.dt)
+        self.actuator = TorqueActuator(self.torque_limit, torque_delay, torque_noise)
 
     # ------------------------------------------------------------------
-    def _obs(self) -> np.ndarray:
-        q1, q2, dq1, dq2 = self._sim.x.tolist()
+    def _obs(self, measured: np.ndarray | None = None) -> np.ndarray:
+        """Observation of the measured state (default: the true one)."""
+        x = self._sim.x if measured is None else measured
+        q1, q2, dq1, dq2 = (float(v) for v in x)
         v = VELOCITY_BOUND
         return np.array(
             [
@@ -177,6 +189,7 @@ class PendubotThrowEnv(gym.Env):
             "state": self._sim.x.copy(),
             "time": self._steps * self.dt,
             "torque": self._torque,
+            "torque_command": self._command,
             "held": self._held,
             "diverged": diverged,
         }
@@ -231,10 +244,12 @@ class PendubotThrowEnv(gym.Env):
             x0 = np.array(PAPER_X0) + self.np_random.uniform(-0.01, 0.01, size=4)
         self._sim.p[:] = self.params.vector
         self._sim.set_state(x0)
-        self._held, self._steps, self._torque = True, 0, 0.0
+        self._held, self._steps, self._torque, self._command = True, 0, 0.0, 0.0
+        self.actuator.reset()
+        self._measured = np.concatenate(self.sensor.reset(self._sim.x))
         self._result = {"is_success": False}
         self._ball = None
-        return self._obs(), self._info()
+        return self._obs(self._measured), self._info()
 
     def step(self, action):
         try:
@@ -247,7 +262,8 @@ class PendubotThrowEnv(gym.Env):
             raise ValueError(f"action must be finite, got {action!r}")
         if not self._held:
             raise RuntimeError("the episode has ended (the ball was released); call reset()")
-        self._torque = float(np.clip(a[0], -1.0, 1.0)) * self.torque_limit
+        self._command = float(np.clip(a[0], -1.0, 1.0)) * self.torque_limit
+        self._torque = self.actuator.apply(self._command, self.np_random)
         x = self._sim.x
         reward, terminated = 0.0, False
         if self.release_mode == "agent" and a[1] > 0:
@@ -265,7 +281,9 @@ class PendubotThrowEnv(gym.Env):
         if self.render_mode == "human":
             self.render()
         truncated = not terminated and self._steps >= self._max_steps
-        return self._obs(), float(reward), terminated, truncated, self._info()
+        if not terminated:
+            self._measured = np.concatenate(self.sensor.measure(self._sim.x))
+        return self._obs(self._measured), float(reward), terminated, truncated, self._info()
 
     def episode_metrics(self, states, torques, info) -> dict[str, float]:
         """Throw figures of one episode (NaN when the ball was never released)."""
