@@ -1,7 +1,10 @@
 """The throw study command: runs on a tiny grid and writes what it says."""
 
+import csv
 import json
 import math
+
+import pytest
 
 from pendubot_gym.lab import throw_study
 
@@ -21,6 +24,16 @@ def test_throw_study_command(tmp_path, capsys):
         assert (tmp_path / name).stat().st_size > 100
         assert f"wrote {tmp_path}/{name}" in out
     data = json.loads((tmp_path / "throw_study.json").read_text())
-    assert data["best"]["distance"]["value"] >= data["best"].get("distance, elbow held",
-                                                                   {"value": -1})["value"]
-    assert len(open(tmp_path / "throw_study.csv").read().splitlines()) == 1 + 2 * 2 * 2
+    with open(tmp_path / "throw_study.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 2 * 2 * 2
+    # The reported bests are the maxima of the table's rows, with and without the elbow held.
+    dist = [r for r in rows if r["objective"] == "distance" and r["released"] == "True"]
+    assert data["best"]["distance"]["value"] == pytest.approx(max(float(r["value"]) for r in dist))
+    held = [float(r["value"]) for r in dist if float(r["max_abs_y"]) < throw_study.HELD]
+    if held:
+        assert data["best"]["distance, elbow held"]["value"] == pytest.approx(max(held))
+    # Each throw in the table is the env's: re-run one and compare.
+    r0 = rows[0]
+    again = throw_study.throw(float(r0["theta2d"]), float(r0["z0"]), r0["objective"])
+    assert again["value"] == pytest.approx(float(r0["value"]), nan_ok=True)

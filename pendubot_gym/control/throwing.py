@@ -120,6 +120,7 @@ class OutputZeroing(Controller):
             j = self.predicted_objective(x)
             # Let go once the prediction has stopped growing (its first maximum),
             # while the tip moves forward and up (counter-clockwise about joint 1).
+            # Being causal, this lets go one control step after the peak (1 ms).
             pos = pb.tip_position(self.params, x[:2])
             vel = pb.tip_velocity(self.params, x)
             forward = pos[0] * vel[1] - pos[1] * vel[0] > 0
