@@ -11,6 +11,7 @@ import numpy as np
 from gymnasium import spaces
 
 from pendubot_gym.analysis.metrics import swingup_metrics
+from pendubot_gym.envs.common import reset_state
 from pendubot_gym.envs.hardware import IdealSensor, TorqueActuator, make_sensor
 from pendubot_gym.models import pendubot as pb
 from pendubot_gym.sim import Simulator
@@ -248,24 +249,8 @@ class PendubotSwingUpEnv(gym.Env):
     # ------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        options = options or {}
-        unknown = set(options) - {"state"}
-        if unknown:
-            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; supported: 'state'")
-        if options.get("state") is not None:
-            try:
-                x0 = np.array(options["state"], dtype=np.float64)
-            except (TypeError, ValueError):
-                raise ValueError(
-                    f'options["state"] must be 4 numbers, got {options["state"]!r}'
-                ) from None
-            if x0.shape != (4,):
-                raise ValueError(
-                    f'options["state"] must have shape (4,) (q1, q2, dq1, dq2), got {x0.shape}'
-                )
-            if not np.all(np.isfinite(x0)):
-                raise ValueError(f'options["state"] must be finite, got {x0}')
-        else:
+        x0 = reset_state(options, 4)
+        if x0 is None:
             x0 = np.array([-np.pi / 2, 0.0, 0.0, 0.0]) + self.np_random.uniform(-0.05, 0.05, size=4)
         self._sim.set_state(x0)
         self._steps = 0

@@ -10,6 +10,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from pendubot_gym.envs.common import reset_state
 from pendubot_gym.envs.hardware import TorqueActuator, make_sensor
 from pendubot_gym.models import pendubot as pb
 from pendubot_gym.sim import Simulator, ballistic_flight
@@ -225,22 +226,8 @@ class PendubotThrowEnv(gym.Env):
     # ------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        options = options or {}
-        unknown = set(options) - {"state"}
-        if unknown:
-            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; supported: 'state'")
-        if options.get("state") is not None:
-            try:
-                x0 = np.array(options["state"], dtype=np.float64)
-            except (TypeError, ValueError):
-                raise ValueError(
-                    f'options["state"] must be 4 numbers, got {options["state"]!r}'
-                ) from None
-            if x0.shape != (4,) or not np.all(np.isfinite(x0)):
-                raise ValueError(
-                    f'options["state"] must be 4 finite numbers, got {options["state"]!r}'
-                )
-        else:
+        x0 = reset_state(options, 4)
+        if x0 is None:
             x0 = np.array(PAPER_X0) + self.np_random.uniform(-0.01, 0.01, size=4)
         self._sim.p[:] = self.params.vector
         self._sim.set_state(x0)
