@@ -18,7 +18,8 @@ __all__ = ["Controller", "pendubot_state_from_obs"]
 
 
 def pendubot_state_from_obs(obs) -> np.ndarray:
-    """State (4,) from a Pendubot observation (cos q1, sin q1, cos q2, sin q2, dq1, dq2)."""
+    """State (4,) from a Pendubot observation: its first six entries are
+    (cos q1, sin q1, cos q2, sin q2, dq1, dq2) in every Pendubot env."""
     c1, s1, c2, s2, dq1, dq2 = (float(v) for v in obs[:6])
     return np.array([math.atan2(s1, c1), math.atan2(s2, c2), dq1, dq2])
 

@@ -22,16 +22,10 @@ from pendubot_gym.control.policy import Controller
 from pendubot_gym.models import pendubot as pb
 from pendubot_gym.models.pendubot import _mass_terms, accelerations
 
-__all__ = ["KD", "KP", "OutputZeroing", "output_zeroing_torque", "throw_state_from_obs"]
+__all__ = ["KD", "KP", "OutputZeroing", "output_zeroing_torque"]
 
 #: The paper's gains of the PD (28) on the output.
 KP, KD = 200.0, 30.0
-
-
-def throw_state_from_obs(obs) -> np.ndarray:
-    """State (4,) from a PendubotThrow-v0 observation (its first six entries)."""
-    c1, s1, c2, s2, dq1, dq2 = (float(v) for v in obs[:6])
-    return np.array([math.atan2(s1, c1), math.atan2(s2, c2), dq1, dq2])
 
 
 def output_zeroing_torque(
@@ -81,7 +75,6 @@ class OutputZeroing(Controller):
         floor_y: float | None = None,
         **kw,
     ):
-        kw.setdefault("state_from_obs", throw_state_from_obs)
         super().__init__(dt, torque_limit, **kw)
         if release not in (None, "distance", "height"):
             raise ValueError(f'release must be None, "distance" or "height", got {release!r}')

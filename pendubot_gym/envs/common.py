@@ -1,10 +1,20 @@
-"""What every env of the package shares: parsing the reset options."""
+"""What every env of the package shares: checks of the make kwargs and the reset options."""
 
 from __future__ import annotations
 
+import math
+import numbers
+
 import numpy as np
 
-__all__ = ["reset_state"]
+__all__ = ["positive_seconds", "reset_state"]
+
+
+def positive_seconds(name: str, value) -> float:
+    """``value`` as a float; ValueError naming ``name`` unless a positive finite time (s)."""
+    if not (isinstance(value, numbers.Real) and math.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be a positive number of seconds, got {value!r}")
+    return float(value)
 
 
 def reset_state(options: dict | None, n: int) -> np.ndarray | None:

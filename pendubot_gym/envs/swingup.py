@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import numbers
 from typing import Any
 
 import gymnasium as gym
@@ -11,7 +10,7 @@ import numpy as np
 from gymnasium import spaces
 
 from pendubot_gym.analysis.metrics import swingup_metrics
-from pendubot_gym.envs.common import reset_state
+from pendubot_gym.envs.common import positive_seconds, reset_state
 from pendubot_gym.envs.hardware import IdealSensor, TorqueActuator, make_sensor
 from pendubot_gym.models import pendubot as pb
 from pendubot_gym.sim import Simulator
@@ -147,16 +146,8 @@ class PendubotSwingUpEnv(gym.Env):
             raise ValueError(
                 "torque_limit must be finite: give torque_limit= or a preset that has one"
             )
-        if not (isinstance(dt, numbers.Real) and math.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
-        if not (
-            isinstance(episode_time, numbers.Real)
-            and math.isfinite(episode_time)
-            and episode_time > 0
-        ):
-            raise ValueError(
-                f"episode_time must be a positive number of seconds, got {episode_time!r}"
-            )
+        positive_seconds("dt", dt)
+        positive_seconds("episode_time", episode_time)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"

@@ -10,7 +10,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from pendubot_gym.envs.common import reset_state
+from pendubot_gym.envs.common import positive_seconds, reset_state
 from pendubot_gym.envs.hardware import TorqueActuator, make_sensor
 from pendubot_gym.models import pendubot as pb
 from pendubot_gym.sim import Simulator, ballistic_flight
@@ -119,16 +119,8 @@ class PendubotThrowEnv(gym.Env):
             raise ValueError(f'release must be "paper" or "agent", got {release!r}')
         if objective not in ("distance", "height"):
             raise ValueError(f'objective must be "distance" or "height", got {objective!r}')
-        if not (isinstance(dt, numbers.Real) and math.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
-        if not (
-            isinstance(episode_time, numbers.Real)
-            and math.isfinite(episode_time)
-            and episode_time > 0
-        ):
-            raise ValueError(
-                f"episode_time must be a positive number of seconds, got {episode_time!r}"
-            )
+        positive_seconds("dt", dt)
+        positive_seconds("episode_time", episode_time)
         if not (isinstance(theta2d, numbers.Real) and math.isfinite(theta2d)):
             raise ValueError(f"theta2d must be a finite angle in rad, got {theta2d!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
