@@ -14,7 +14,13 @@ from gymnasium.envs.registration import register, registry
 __version__ = "0.1.0"
 
 #: Environment ids registered by this package.
-ENV_IDS = ("PendubotSwingUp-v0", "PendubotThrow-v0")
+ENV_IDS = (
+    "PendubotSwingUp-v0",
+    "PendubotThrow-v0",
+    "SpringAcrobotBalance-v0",
+    "ThreeLinkBalance-v0",
+    "TwoLinkFlip-v0",
+)
 
 if "PendubotSwingUp-v0" not in registry:
     register(
@@ -29,6 +35,27 @@ if "PendubotThrow-v0" not in registry:
         id="PendubotThrow-v0",
         entry_point="pendubot_gym.envs.throw:PendubotThrowEnv",
         # Episodes end after episode_time = 3 s at any dt (the env's own truncation).
+    )
+
+if "SpringAcrobotBalance-v0" not in registry:
+    register(
+        id="SpringAcrobotBalance-v0",
+        entry_point="pendubot_gym.envs.pivot:SpringAcrobotBalanceEnv",
+        # Episodes end after episode_time = 40 s (the env's own truncation).
+    )
+
+if "ThreeLinkBalance-v0" not in registry:
+    register(
+        id="ThreeLinkBalance-v0",
+        entry_point="pendubot_gym.envs.pivot:ThreeLinkBalanceEnv",
+        # Episodes end after episode_time (40 s balance, 80 s knee_bends).
+    )
+
+if "TwoLinkFlip-v0" not in registry:
+    register(
+        id="TwoLinkFlip-v0",
+        entry_point="pendubot_gym.envs.flip:TwoLinkFlipEnv",
+        # Episodes end at touchdown, or after episode_time = 3 s.
     )
 
 from pendubot_gym.control.reference import reference_policy  # noqa: E402

@@ -15,7 +15,23 @@ from functools import cache
 import numba
 import numpy as np
 
-__all__ = ["Simulator", "ballistic_flight", "rk4_integrator"]
+__all__ = ["Simulator", "ballistic_flight", "rk4", "rk4_integrator"]
+
+
+def rk4(deriv: Callable[[np.ndarray], np.ndarray], x, h: float, n_sub: int = 1) -> np.ndarray:
+    """``n_sub`` classical RK4 steps of length ``h`` (s) of ``dx/dt = deriv(x)`` from ``x``.
+
+    The plain-numpy counterpart of :func:`rk4_integrator`, for models written
+    with numpy arrays (:mod:`pendubot_gym.models.chains`); returns a new array.
+    """
+    x = np.array(x, dtype=np.float64)
+    for _ in range(n_sub):
+        k1 = deriv(x)
+        k2 = deriv(x + 0.5 * h * k1)
+        k3 = deriv(x + 0.5 * h * k2)
+        k4 = deriv(x + h * k3)
+        x = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return x
 
 
 @cache

@@ -39,6 +39,8 @@ class Controller:
     """
 
     memory_size = 1
+    #: Number of torques (the action's length).
+    n_actions = 1
 
     def __init__(self, dt: float, torque_limit: float, state_from_obs=pendubot_state_from_obs):
         if not (dt > 0 and math.isfinite(dt)):
@@ -50,8 +52,9 @@ class Controller:
         self.state_from_obs = state_from_obs
         self._memory: np.ndarray | None = None
 
-    def torque(self, x: np.ndarray, memory: np.ndarray) -> float:
-        """Torque (the model's unit) for state ``x`` (4,); may update ``memory``."""
+    def torque(self, x: np.ndarray, memory: np.ndarray):
+        """Torque (the model's unit) for state ``x``, a float or (n_actions,); may update
+        ``memory``."""
         raise NotImplementedError
 
     def reset(self) -> None:
@@ -69,7 +72,8 @@ class Controller:
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         """Actions in [-1, 1] for one observation (n_obs,) or a batch (n_envs, n_obs).
 
-        Returns ``(action, state)``: action (1,) or (n_envs, 1) float32, and the
+        Returns ``(action, state)``: action (n_actions,) or (n_envs, n_actions)
+        float32, and the
         controller memory (n_envs, memory_size) to pass back on the next call.
         ``episode_start`` (n_envs,) bool resets the memory of those rows. Called
         with neither ``state`` nor ``episode_start``, the controller keeps its
@@ -97,11 +101,11 @@ class Controller:
                     f"episode_start has {starts.shape[0]} entries for {n} observations"
                 )
             memory[starts] = self.initial_memory()
-        actions = np.empty((n, 1), dtype=np.float32)
+        actions = np.empty((n, self.n_actions), dtype=np.float32)
         for i in range(n):
             tau = self.torque(self.state_from_obs(obs[i]), memory[i])
             memory[i, 0] += self.dt
-            actions[i, 0] = min(max(tau / self.torque_limit, -1.0), 1.0)
+            actions[i] = np.clip(np.asarray(tau, dtype=np.float64) / self.torque_limit, -1.0, 1.0)
         return (actions[0] if single else actions), memory
 
     def __call__(self, observation):

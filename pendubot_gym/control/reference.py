@@ -114,6 +114,8 @@ def reference_policy(env, **kwargs) -> Controller:
     """
     from pendubot_gym.envs.swingup import PendubotSwingUpEnv
 
+    if not isinstance(env, gym.Env) and hasattr(env, "envs"):  # an in-process VecEnv
+        return reference_policy(env.envs[0], **kwargs)
     if not isinstance(env, gym.Env) and hasattr(env, "get_attr"):  # a VecEnv
 
         def attr(name):
@@ -131,9 +133,29 @@ def reference_policy(env, **kwargs) -> Controller:
                 **kwargs,
             )
         raise ValueError(f"no reference policy for the envs of {type(env).__name__}")
+    from pendubot_gym.envs.pivot import PivotBalanceEnv
     from pendubot_gym.envs.throw import PendubotThrowEnv
 
     base = env.unwrapped
+    from pendubot_gym.envs.flip import TwoLinkFlipEnv
+
+    if isinstance(base, TwoLinkFlipEnv):
+        from pendubot_gym.control.flip import FlipReference
+
+        kwargs.setdefault("start_at_rest", base.through_singularity)
+        return FlipReference(
+            base.nominal_params,
+            base.dt,
+            base.torque_limit,
+            target=base.target,
+            through_singularity=base.through_singularity,
+            nominal_liftoff=base.nominal_liftoff,
+            **kwargs,
+        )
+    if isinstance(base, PivotBalanceEnv):
+        from pendubot_gym.control.cyclic import pivot_reference
+
+        return pivot_reference(base, **kwargs)
     if isinstance(base, PendubotThrowEnv):
         from pendubot_gym.control.throwing import OutputZeroing
 

@@ -33,6 +33,7 @@ class ChainRenderer:
         size: window / image size in pixels.
         fps: frames per second of the ``"human"`` window.
         title: window caption.
+        center: the world point (x, y) at the centre of the view.
     """
 
     BACKGROUND = (255, 255, 255)
@@ -48,6 +49,7 @@ class ChainRenderer:
         size: int = 500,
         fps: float = 50.0,
         title: str = "pendubot_gym",
+        center=(0.0, 0.0),
     ) -> None:
         self.pygame = import_pygame()
         self.render_mode = render_mode
@@ -55,13 +57,18 @@ class ChainRenderer:
         self.size = int(size)
         self.fps = float(fps)
         self.title = title
+        self.center = (float(center[0]), float(center[1]))
         self.window = None
         self.clock = None
         self.font = None
 
     def _to_px(self, p) -> tuple[int, int]:
         s = self.size / (2.0 * self.extent)
-        return int(round(self.size / 2 + p[0] * s)), int(round(self.size / 2 - p[1] * s))
+        cx, cy = self.center
+        return (
+            int(round(self.size / 2 + (p[0] - cx) * s)),
+            int(round(self.size / 2 - (p[1] - cy) * s)),
+        )
 
     def draw(
         self,

@@ -36,6 +36,7 @@ leading shape.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -67,6 +68,7 @@ __all__ = [
     "p1_inverse",
     "positions",
     "potential_energy",
+    "potential_hessian",
     "spring_two_link",
     "SPRING_TWO_LINK_EQUILIBRIUM",
     "three_link",
@@ -280,8 +282,16 @@ def as_chain_params(params: ChainParams | str | dict | None, default: str) -> Ch
 # --------------------------------------------------------------------------
 
 
+def _as_float(a) -> np.ndarray:
+    """``a`` as a float64 array, or complex128 if it is complex (the Taylor
+    coefficients of :mod:`pendubot_gym.control.jets` evaluate the model at complex
+    points)."""
+    a = np.asarray(a)
+    return a.astype(np.complex128 if np.iscomplexobj(a) else np.float64, copy=False)
+
+
 def _split_q(params: ChainParams, q) -> np.ndarray:
-    q = np.asarray(q, dtype=np.float64)
+    q = _as_float(q)
     N = params.n_dof
     if q.ndim == 0 or q.shape[-1] not in (N, 2 * N):
         raise ValueError(
@@ -291,11 +301,25 @@ def _split_q(params: ChainParams, q) -> np.ndarray:
 
 
 def _split_state(params: ChainParams, x) -> tuple[np.ndarray, np.ndarray]:
-    x = np.asarray(x, dtype=np.float64)
+    x = _as_float(x)
     N = params.n_dof
     if x.ndim == 0 or x.shape[-1] != 2 * N:
         raise ValueError(f"state must have last dimension {2 * N}, got shape {x.shape}")
     return x[..., :N], x[..., N:]
+
+
+@functools.cache
+def _masks(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Which links move which mass: ``d pos_i / d q_j = sum_{j <= k <= i} L_k e_k^perp``
+    (mask (i, j, k)), and the second derivative over ``(j, l)`` is
+    ``-sum_{max(j, l) <= k <= i} L_k e_k`` (mask (i, j, l, k))."""
+    idx = np.arange(n)
+    mask = (idx[None, None, :] >= idx[None, :, None]) & (idx[None, None, :] <= idx[:, None, None])
+    jl = np.maximum(idx[:, None], idx[None, :])
+    mask3 = (idx[None, None, None, :] >= jl[None, :, :, None]) & (
+        idx[None, None, None, :] <= idx[:, None, None, None]
+    )
+    return mask.astype(float), mask3.astype(float)
 
 
 def _kinematics(params: ChainParams, q, order: int):
@@ -308,22 +332,12 @@ def _kinematics(params: ChainParams, q, order: int):
     e = np.stack([np.cos(phi), np.sin(phi)], -1)  # (..., n, 2)
     le = L[:, None] * e
     pos = np.cumsum(le, axis=-2)  # end of link i = mass i, (..., n, 2)
-    idx = np.arange(n)
     out = []
-    # d pos_i / d q_j = sum_{j <= k <= i} L_k e_k^perp ; second derivative over
-    # (j, l) = -sum_{max(j, l) <= k <= i} L_k e_k.
     if order >= 1:
         lep = np.stack([-le[..., 1], le[..., 0]], -1)
-        mask = (idx[None, None, :] >= idx[None, :, None]) & (
-            idx[None, None, :] <= idx[:, None, None]
-        )
-        jac = np.einsum("ijk,...kc->...icj", mask.astype(float), lep)
+        jac = np.einsum("ijk,...kc->...icj", _masks(n)[0], lep)
     if order >= 2:
-        jl = np.maximum(idx[:, None], idx[None, :])
-        mask3 = (idx[None, None, None, :] >= jl[None, :, :, None]) & (
-            idx[None, None, None, :] <= idx[:, None, None, None]
-        )
-        hess = -np.einsum("ijlk,...kc->...icjl", mask3.astype(float), le)
+        hess = -np.einsum("ijlk,...kc->...icjl", _masks(n)[1], le)
     if params.base == "free":
         # The base mass sits at the start of link 1; everything is then taken
         # relative to the centre of mass and shifted to (x_c, y_c).
@@ -342,7 +356,7 @@ def _kinematics(params: ChainParams, q, order: int):
             out.append(np.concatenate([jac, eye], -1))
         if order >= 2:
             hess = centred(hess, -4)
-            full = np.zeros(hess.shape[:-2] + (n + 2, n + 2))
+            full = np.zeros(hess.shape[:-2] + (n + 2, n + 2), dtype=hess.dtype)
             full[..., :n, :n] = hess
             out.append(full)
     else:
@@ -418,6 +432,21 @@ def gravity_vector(params: ChainParams, q) -> np.ndarray:
         G = G.copy()
         G[..., 0] += params.spring * q[..., 0]
     return G
+
+
+def potential_hessian(params: ChainParams, q) -> np.ndarray:
+    """``d^2 V / dq dq``, shape (..., N, N), for ``V = g sum m_i y_i + Ks q_0^2 / 2``.
+
+    From the second derivatives of the kinematics; enters (20) and (22) of the
+    paper (the decoupling coefficient at an equilibrium).
+    """
+    q = _split_q(params, q)
+    hess = _kinematics(params, q, 2)[2]
+    H = params.g * np.einsum("m,...mjl->...jl", params.point_masses, hess[..., 1, :, :])
+    if params.spring:
+        H = H.copy()
+        H[..., 0, 0] += params.spring
+    return H
 
 
 def input_matrix(params: ChainParams) -> np.ndarray:
@@ -507,9 +536,9 @@ def d01(params: ChainParams, q) -> np.ndarray:
 
 def _with_q1(params: ChainParams, q, q1) -> np.ndarray:
     q = _split_q(params, q)
-    q1 = np.asarray(q1, dtype=np.float64)
+    q1 = _as_float(q1)
     shape = np.broadcast_shapes(q.shape, q1.shape + (params.n_dof,))
-    out = np.array(np.broadcast_to(q, shape))
+    out = np.array(np.broadcast_to(q, shape), dtype=np.result_type(q, q1))
     out[..., 1] = q1
     return out
 
@@ -578,7 +607,7 @@ def lemma2_integral(coefficients, q1, q1_star=0.0) -> np.ndarray:
     ``a01 = 2 a11`` and ``a02 = 2 a12``, so that term vanishes there.)
     """
     a00, a01, a02, a10, a11, a12 = (
-        np.asarray(coefficients[k], dtype=np.float64)
+        _as_float(coefficients[k])
         for k in ("a00", "a01", "a02", "a10", "a11", "a12")
     )
     c1 = a01 * a11 + a02 * a12
@@ -587,7 +616,7 @@ def lemma2_integral(coefficients, q1, q1_star=0.0) -> np.ndarray:
     beta = (a02 * a11 - a01 * a12) / c2
 
     def F(angle):
-        x = np.tan(0.5 * np.asarray(angle, dtype=np.float64))
+        x = np.tan(0.5 * _as_float(angle))
         return (
             c1 / c2 * angle
             + 2.0 * (a10 - a00 * c1 / c2) / c3 * np.arctan(((a00 - a01) * x + a02) / c3)

@@ -1,0 +1,352 @@
+"""TwoLinkFlip-v0: the flight phase of a flip, from lift-off to touchdown (IV-D)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from scipy.optimize import brentq
+
+from pendubot_gym.control.flip import LIFTOFF, TARGET, flight_time, liftoff_state
+from pendubot_gym.envs.common import positive_seconds
+from pendubot_gym.models import chains
+from pendubot_gym.sim import rk4
+
+__all__ = ["TwoLinkFlipEnv"]
+
+#: Success tolerance at touchdown: |q0 - q0*|, |q1 - q1*| (rad) and |dq1| (rad/s).
+TOLERANCE = (0.05, 0.05, 0.5)
+#: A mass other than m2 counts as touching the ground below this height (m): m0
+#: starts on it, and round-off must not end the flight at lift-off.
+CONTACT_SLACK = 1e-6
+#: Speed (rad/s) beyond which the episode ends as diverged.
+MAX_SPEED = 100.0
+
+
+def _phi(x: np.ndarray) -> float:
+    """Shaping potential: minus the distance of ``(q0, q1, dq1)`` to the target."""
+    q0T, q1T, dq1T = TARGET
+    return -(abs(x[0] - q0T) + abs(x[1] - q1T) + 0.1 * abs(x[5] - dq1T))
+
+
+class TwoLinkFlipEnv(gym.Env):
+    """Land a two-link body on its far end after a flip through the air (IV-D).
+
+    ## Description
+
+    Grizzle, Moog & Chevallereau's IV-D: three point masses ``m0 = 1``,
+    ``m1 = 2``, ``m2 = 1`` kg joined by two massless bars of 1 m, one motor at
+    the joint ``m1``, in a vertical plane under gravity. The episode is the
+    flight: it starts at lift-off, with ``m0`` on the ground and at rest and the
+    body rotating about it, and ends at touchdown, when ``m2`` reaches the
+    ground. The goal is to touch down in the configuration ``q0 = -0.5``,
+    ``q1 = -pi/4`` with ``dq1 = 0``. In flight the centre of mass is ballistic
+    and the angular momentum about it is conserved: the body can only turn by
+    changing its shape. ``q0`` is the angle of the bar m0-m1 from the horizontal,
+    ``q1`` the joint angle; the state is ``(q0, q1, xc, yc, dq0, dq1, dxc, dyc)``.
+
+    ``case="D5"``: lift-off at ``q = (3 pi/4, -pi/4)``, ``dq = (-5, 0)``; the
+    target is in the same configuration class (flight 0.5173 s).
+    ``case="D6"``: lift-off at ``q1 = +pi/4``; the body must pass through the
+    aligned, singular shape ``q1 = 0`` (flight 0.7062 s).
+
+    ## Action Space
+
+    ``Box(-1, 1, (1,), float32)``: the joint torque as a fraction of
+    ``torque_limit`` (default 200 N m; the reference peaks at 40 N m (D.5) and
+    169 N m (D.6), at touchdown). ``info["torque"]`` is the applied torque.
+
+    ## Observation Space
+
+    ``Box(float32, (7,))``: ``(q0, q1, dq0, dq1, yc, dyc, t)`` (rad, rad/s, m,
+    m/s, s): the body, the height and vertical speed of the centre of mass, and
+    the time since lift-off.
+
+    ## Rewards
+
+    Potential-based shaping plus a touchdown bonus: per step
+    ``r = phi(x') - phi(x) - 0.001 a^2`` with ``phi = -(|q0 - q0*| + |q1 - q1*| +
+    0.1 |dq1|)``, so the shaping sums to the change in distance to the target over
+    the flight; at touchdown ``+10 exp(-(e_q0/0.05)^2 - (e_q1/0.05)^2 -
+    (e_dq1/0.5)^2)``; a failure (another mass touching first, no touchdown
+    within ``episode_time``, divergence) costs 10.
+
+    ## Starting State
+
+    The lift-off of ``case``; with ``liftoff_noise=(a, b)`` (rad, rad/s)
+    uniform perturbations of +-a on ``q0, q1`` and +-b on ``dq0, dq1`` from the
+    env's ``np_random``, ``m0`` still on the ground and at rest.
+    ``reset(options={"liftoff": (q0, q1, dq0, dq1)})`` starts from that lift-off,
+    ``reset(options={"state": x0})`` from exactly ``x0`` (8,).
+
+    ## Episode End
+
+    Termination at touchdown of ``m2`` (the last step is cut at the crossing,
+    found by root finding, so the touchdown state is exact to the integrator),
+    or when ``m0`` or ``m1`` reaches the ground first (failure), or on
+    divergence. Truncation after ``episode_time`` (3 s) without touchdown.
+    ``info["is_success"]``: touchdown of ``m2`` with ``|e_q0|, |e_q1| <= 0.05``
+    rad and ``|e_dq1| <= 0.5`` rad/s. ``info`` also has ``state``, ``time``,
+    ``torque``, ``touchdown`` (bool), ``contact`` (which mass touched, or None),
+    ``touchdown_error`` (``(e_q0, e_q1, e_dq1)`` at touchdown), ``momentum``
+    (about the centre of mass, kg m^2/s).
+
+    ## Arguments
+
+    ``gym.make("TwoLinkFlip-v0", case="D5", params="flip_two_link", dt=0.001,
+    substeps=1, torque_limit=200.0, liftoff_noise=(0.0, 0.0), episode_time=3.0,
+    render_mode=None)``.
+
+    ## Version History
+
+    * v0: initial release.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
+    render_size = 400
+    CASES = ("D5", "D6")
+
+    def __init__(
+        self,
+        case: str = "D5",
+        params: chains.ChainParams | str | dict | None = None,
+        dt: float = 0.001,
+        substeps: int = 1,
+        torque_limit: float = 200.0,
+        liftoff_noise=(0.0, 0.0),
+        episode_time: float = 3.0,
+        render_mode: str | None = None,
+    ) -> None:
+        if case not in self.CASES:
+            raise ValueError(f"case must be one of {self.CASES}, got {case!r}")
+        params = chains.as_chain_params(params, default="flip_two_link")
+        if params.base != "free" or params.n_links != 2:
+            raise ValueError("TwoLinkFlip-v0 needs a free two-link chain (chains.flip_two_link)")
+        if not (isinstance(torque_limit, (int, float)) and 0 < torque_limit < math.inf):
+            raise ValueError(f"torque_limit must be a positive finite N m, got {torque_limit!r}")
+        try:
+            noise = tuple(float(v) for v in liftoff_noise)
+        except (TypeError, ValueError):
+            noise = ()
+        if len(noise) != 2 or not all(0 <= v < math.inf for v in noise):
+            raise ValueError(
+                f"liftoff_noise must be (angle rad, rate rad/s) >= 0, got {liftoff_noise!r}"
+            )
+        positive_seconds("dt", dt)
+        positive_seconds("episode_time", episode_time)
+        if int(substeps) != substeps or substeps < 1:
+            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
+            )
+        self.case = case
+        self.params = self.nominal_params = params
+        self.dt = float(dt)
+        self.substeps = int(substeps)
+        self.torque_limit = float(torque_limit)
+        self.liftoff_noise = noise
+        self.episode_time = float(episode_time)
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_fps": 50}
+        self.target = TARGET
+        #: The paper's lift-off state of ``case`` (8,).
+        self.nominal_liftoff = liftoff_state(params, *LIFTOFF[case])
+        #: Flight time (s) of the nominal lift-off.
+        self.nominal_flight_time = flight_time(params, self.nominal_liftoff)
+        self.through_singularity = case == "D6"
+        self._max_steps = int(round(self.episode_time / self.dt))
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
+        high = np.array(
+            [4 * np.pi, 2 * np.pi, MAX_SPEED, MAX_SPEED, 20.0, 50.0, self.episode_time],
+            dtype=np.float32,
+        )
+        low = -high
+        low[-1] = 0.0
+        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self._x = self.nominal_liftoff.copy()
+        self._t = 0.0
+        self._steps = 0
+        self._torque = 0.0
+        self._renderer = None
+        self._trail: list[np.ndarray] = []
+        self._ghost = None
+        self._end: dict[str, Any] = {}
+
+    # ------------------------------------------------------------------
+    def _obs(self, x: np.ndarray) -> np.ndarray:
+        o = np.array([x[0], x[1], x[4], x[5], x[3], x[7], self._t])
+        return np.clip(o, self.observation_space.low, self.observation_space.high).astype(
+            np.float32
+        )
+
+    def _deriv(self, u: float):
+        return lambda z: chains.dynamics(self.params, z, u)
+
+    def _heights(self, x: np.ndarray) -> np.ndarray:
+        return chains.positions(self.params, x)[:, 1]
+
+    def _info(self, x: np.ndarray) -> dict[str, Any]:
+        info = {
+            "state": x.copy(),
+            "time": self._t,
+            "torque": self._torque,
+            "momentum": float(chains.momentum(self.params, x)),
+            "touchdown": False,
+            "contact": None,
+            "touchdown_error": None,
+            "diverged": False,
+            "is_success": False,
+        }
+        info.update(self._end)
+        return info
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = set(options) - {"state", "liftoff"}
+        if unknown:
+            raise ValueError(
+                f"unknown reset option(s) {sorted(unknown)}; supported: 'state', 'liftoff'"
+            )
+        if options.get("state") is not None:
+            x0 = np.array(options["state"], dtype=np.float64)
+            if x0.shape != (8,) or not np.all(np.isfinite(x0)):
+                raise ValueError(f'options["state"] must be 8 finite numbers, got {x0}')
+        else:
+            lift = options.get("liftoff")
+            if lift is None:
+                a, b = self.liftoff_noise
+                lift = np.array(LIFTOFF[self.case]) + np.concatenate(
+                    [self.np_random.uniform(-a, a, 2), self.np_random.uniform(-b, b, 2)]
+                )
+            lift = np.array(lift, dtype=np.float64)
+            if lift.shape != (4,) or not np.all(np.isfinite(lift)):
+                raise ValueError(f'options["liftoff"] must be (q0, q1, dq0, dq1), got {lift}')
+            x0 = liftoff_state(self.params, *lift)
+        self._x = x0
+        self._t = 0.0
+        self._steps = 0
+        self._torque = 0.0
+        self._end = {}
+        self._trail = [chains.positions(self.params, x0)]
+        # The touchdown pose, drawn as a ghost where the planned flight would land.
+        try:
+            T = flight_time(self.params, x0)
+        except ValueError:
+            T = 0.0
+        q0T, q1T, _ = TARGET
+        height = -float(chains.positions(self.params, np.array([q0T, q1T, 0.0, 0.0]))[2, 1])
+        self._ghost = chains.positions(self.params, np.array([q0T, q1T, x0[2] + x0[6] * T, height]))
+        if self.render_mode == "human":
+            self.render()
+        return self._obs(x0), self._info(x0)
+
+    def step(self, action):
+        try:
+            a = float(np.asarray(action, dtype=np.float64).reshape(1)[0])
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"action must be a single number (shape (1,)), got {action!r}"
+            ) from None
+        if not math.isfinite(a):
+            raise ValueError(f"action must be finite, got {action!r}")
+        if self._end:
+            raise RuntimeError("the flight has ended: call reset()")
+        a = min(max(a, -1.0), 1.0)
+        u = self._torque = a * self.torque_limit
+        f = self._deriv(u)
+        x_start = self._x
+        h = self.dt / self.substeps
+        x = rk4(f, x_start, h, self.substeps)
+        tau = self.dt
+        heights = self._heights(x)
+        crossed = [i for i in range(3) if heights[i] < (0.0 if i == 2 else -CONTACT_SLACK)]
+        reward = -0.001 * a * a
+        terminated = False
+        if not np.all(np.isfinite(x)) or np.any(np.abs(x[4:6]) > MAX_SPEED):
+            x = np.nan_to_num(x_start)
+            self._end = {"diverged": True}
+            terminated = True
+            reward -= 10.0
+        elif crossed:
+            # Cut the step at the first contact: the crossing time of each mass.
+            def first_contact(i):
+                level = 0.0 if i == 2 else -CONTACT_SLACK
+                g = lambda s: self._heights(rk4(f, x_start, s))[i] - level  # noqa: E731
+                return brentq(g, 0.0, self.dt, xtol=1e-14) if g(0.0) > 0 else 0.0
+
+            times = {i: first_contact(i) for i in crossed}
+            i = min(times, key=times.get)
+            tau = times[i]
+            x = rk4(f, x_start, tau)
+            terminated = True
+            if i == 2:
+                err = (x[0] - TARGET[0], x[1] - TARGET[1], x[5] - TARGET[2])
+                ok = all(abs(e) <= tol for e, tol in zip(err, TOLERANCE, strict=True))
+                score = sum((e / tol) ** 2 for e, tol in zip(err, TOLERANCE, strict=True))
+                reward += 10.0 * math.exp(-score)
+                self._end = {
+                    "touchdown": True,
+                    "contact": "m2",
+                    "touchdown_error": tuple(float(e) for e in err),
+                    "is_success": bool(ok),
+                }
+            else:
+                reward -= 10.0
+                self._end = {"contact": f"m{i}"}
+        reward += _phi(x) - _phi(x_start)
+        self._x = x
+        self._t += tau
+        self._steps += 1
+        self._trail.append(chains.positions(self.params, x))
+        truncated = not terminated and self._steps >= self._max_steps
+        if truncated:
+            reward -= 10.0
+        if self.render_mode == "human":
+            self.render()
+        return self._obs(x), reward, terminated, truncated, self._info(x)
+
+    def episode_metrics(self, states, torques, info) -> dict[str, float]:
+        """Touchdown errors (rad, rad/s; NaN without a touchdown of m2), flight time (s)
+        and peak torque (N m)."""
+        err = info["touchdown_error"] or (math.nan,) * 3
+        return {
+            "touchdown_error_q0": abs(err[0]),
+            "touchdown_error_q1": abs(err[1]),
+            "touchdown_error_dq1": abs(err[2]),
+            "flight_time": float(info["time"]) if info["touchdown"] else math.nan,
+            "peak_torque": float(np.abs(np.asarray(torques)).max()) if len(torques) else 0.0,
+        }
+
+    # ------------------------------------------------------------------
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn(
+                'render() called without a render_mode; use gym.make("TwoLinkFlip-v0", '
+                'render_mode="rgb_array")'
+            )
+            return None
+        if self._renderer is None:
+            from pendubot_gym.envs.rendering import ChainRenderer
+
+            self._renderer = ChainRenderer(
+                self.render_mode,
+                extent=1.6,
+                size=self.render_size,
+                fps=self.metadata["render_fps"],
+                title="TwoLinkFlip-v0",
+                center=(0.9, 1.2),
+            )
+        joints = chains.positions(self.params, self._x)
+        text = [f"t = {self._t:5.3f} s", f"u = {self._torque:+6.1f} N m"]
+        trail = [tr[2] for tr in self._trail[:: max(1, len(self._trail) // 40)]]
+        return self._renderer.draw(joints, self._ghost, text, extra_points=trail)
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

@@ -1,0 +1,478 @@
+"""Balancing on an unactuated pivot: SpringAcrobotBalance-v0 and ThreeLinkBalance-v0.
+
+The two examples of Grizzle, Moog & Chevallereau (IV-B and IV-C) where the
+momentum conjugate to the pivot angle is not conserved: a chain of point masses
+on a frictionless, unactuated pivot, every other joint driven. Both envs share
+:class:`PivotBalanceEnv`; the model is :mod:`pendubot_gym.models.chains`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from pendubot_gym.envs.common import positive_seconds, reset_state
+from pendubot_gym.models import chains
+from pendubot_gym.sim import rk4
+
+__all__ = [
+    "KNEE_BENDS",
+    "PivotBalanceEnv",
+    "SpringAcrobotBalanceEnv",
+    "ThreeLinkBalanceEnv",
+    "knee_bend_reference",
+]
+
+#: A joint speed (rad/s) beyond which the episode ends as a failure (``info["diverged"]``).
+MAX_SPEED = 30.0
+#: Success: at the end of the episode every angle within this of ``q^e`` (rad) ...
+SUCCESS_ANGLE = 0.01
+#: ... and every joint speed below this (rad/s).
+SUCCESS_SPEED = 0.05
+
+#: The knee-bend reference: amplitude (rad) and period (s) of the hip output,
+#: and the time (s) after which the references are set to the equilibrium.
+KNEE_BENDS = {"amplitude": 0.3, "period": 5.0, "duration": 40.0}
+
+
+def knee_bend_reference(
+    t: float, amplitude: float = 0.3, period: float = 5.0, duration: float = 40.0
+) -> np.ndarray:
+    """The references of the outputs (47) during the knee bends, ``R`` (2, 4).
+
+    Rows: ``y_1 = K p_1 + sigma`` and ``y_2 = q_2 - q_2^e``; columns: the reference
+    and its first three time derivatives at time ``t`` (s). ``y_1`` is held at 0
+    (balance: the zero dynamics keeps the centre of mass over the pivot), the hip
+    output follows ``y_2r = amplitude sin(2 pi t / period)`` for ``t < duration``;
+    afterwards both references are 0 (the paper's abrupt switch at 40 s). With
+    the hip moving and the centre of mass held over the pivot, the knee
+    ``q_1`` bends and stretches.
+    """
+    R = np.zeros((2, 4))
+    if t < duration:
+        w = 2.0 * math.pi / period
+        s, c = math.sin(w * t), math.cos(w * t)
+        R[1] = amplitude * np.array([s, w * c, -w * w * s, -(w**3) * c])
+    return R
+
+
+class PivotBalanceEnv(gym.Env):
+    """Common shell of the pivot-balancing envs (see the subclasses for the docs).
+
+    Subclasses set ``env_id``, ``default_params``, ``start``, the equilibrium and
+    the reward/observation details.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
+    render_size = 400
+    env_id = "PivotBalance"
+    default_params = "spring_two_link"
+
+    def __init__(
+        self,
+        params: chains.ChainParams | str | dict | None,
+        q_e,
+        start,
+        start_noise: float,
+        dt: float,
+        substeps: int,
+        torque_limit: float,
+        episode_time: float,
+        render_mode: str | None,
+    ) -> None:
+        params = chains.as_chain_params(params, default=self.default_params)
+        if params.base != "pivot":
+            raise ValueError(f"{self.env_id} needs a chain on a pivot, got base={params.base!r}")
+        if not (isinstance(torque_limit, (int, float)) and math.isfinite(torque_limit)):
+            raise ValueError(f"torque_limit must be a finite number of N m, got {torque_limit!r}")
+        if torque_limit <= 0:
+            raise ValueError(f"torque_limit must be positive, got {torque_limit!r}")
+        if not (isinstance(start_noise, (int, float)) and 0 <= start_noise < math.inf):
+            raise ValueError(f"start_noise must be a number >= 0 (rad), got {start_noise!r}")
+        positive_seconds("dt", dt)
+        positive_seconds("episode_time", episode_time)
+        if int(substeps) != substeps or substeps < 1:
+            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
+            )
+        n = params.n_links
+        #: The plant's parameters, and those a model-based controller is given.
+        self.params = self.nominal_params = params
+        self.q_e = np.array(q_e, dtype=np.float64)
+        self.start = np.array(start, dtype=np.float64)
+        self.start_noise = float(start_noise)
+        self.dt = float(dt)
+        self.substeps = int(substeps)
+        self.torque_limit = float(torque_limit)
+        self.episode_time = float(episode_time)
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / self.dt)}
+        self._n = n
+        self._max_steps = int(round(self.episode_time / self.dt))
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(params.n_inputs,), dtype=np.float32)
+        high = np.concatenate(
+            [np.full(n, 2 * np.pi), np.full(n, MAX_SPEED), self._extra_high()]
+        ).astype(np.float32)
+        self.observation_space = spaces.Box(-high, high, dtype=np.float32)
+        self._x = np.concatenate([self.q_e, np.zeros(n)])
+        self._steps = 0
+        self._torque = np.zeros(params.n_inputs)
+        self._renderer = None
+
+    # --- hooks -----------------------------------------------------------
+    def _extra_high(self) -> np.ndarray:
+        return np.zeros(0)
+
+    def _extra_obs(self, t: float) -> np.ndarray:
+        return np.zeros(0)
+
+    def _cost(self, x: np.ndarray, t: float) -> float:
+        e = x[: self._n] - self.q_e
+        return float(e @ e + 0.01 * x[self._n :] @ x[self._n :])
+
+    def _fallen(self, x: np.ndarray) -> bool:
+        return bool(np.any(np.abs(x[: self._n] - self.q_e) > np.pi))
+
+    # ---------------------------------------------------------------------
+    def _obs(self, x: np.ndarray) -> np.ndarray:
+        n = self._n
+        obs = np.concatenate(
+            [
+                np.clip(x[:n], -2 * np.pi, 2 * np.pi),
+                np.clip(x[n:], -MAX_SPEED, MAX_SPEED),
+                self._extra_obs(self._steps * self.dt),
+            ]
+        )
+        return obs.astype(np.float32)
+
+    def _converged(self, x: np.ndarray) -> bool:
+        n = self._n
+        return bool(
+            np.all(np.abs(x[:n] - self.q_e) < SUCCESS_ANGLE)
+            and np.all(np.abs(x[n:]) < SUCCESS_SPEED)
+        )
+
+    def _info(self, x: np.ndarray, failed: bool = False, diverged: bool = False) -> dict[str, Any]:
+        return {
+            "state": x.copy(),
+            "time": self._steps * self.dt,
+            "torque": self._torque.copy(),
+            "error": float(np.abs(x[: self._n] - self.q_e).max()),
+            "momentum": float(chains.momentum(self.params, x)),
+            "fallen": failed,
+            "diverged": diverged,
+            "is_success": (not failed) and self._converged(x),
+        }
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        x0 = reset_state(options, 2 * self._n)
+        if x0 is None:
+            noise = self.np_random.uniform(-self.start_noise, self.start_noise, 2 * self._n)
+            x0 = self.start + noise
+        self._x = x0
+        self._steps = 0
+        self._torque = np.zeros(self.params.n_inputs)
+        if self.render_mode == "human":
+            self.render()
+        return self._obs(self._x), self._info(self._x)
+
+    def step(self, action):
+        k = self.params.n_inputs
+        try:
+            a = np.asarray(action, dtype=np.float64).reshape(k)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"action must be {k} number(s) (shape ({k},)), got {action!r}"
+            ) from None
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite, got {action!r}")
+        a = np.clip(a, -1.0, 1.0)
+        self._torque = a * self.torque_limit
+        u = self._torque
+        x = rk4(
+            lambda z: chains.dynamics(self.params, z, u),
+            self._x,
+            self.dt / self.substeps,
+            self.substeps,
+        )
+        self._steps += 1
+        t = self._steps * self.dt
+        n = self._n
+        diverged = not (np.all(np.isfinite(x)) and np.all(np.abs(x[n:]) <= MAX_SPEED))
+        if diverged:
+            x = np.nan_to_num(x, nan=0.0, posinf=MAX_SPEED, neginf=-MAX_SPEED)
+            x[n:] = np.clip(x[n:], -MAX_SPEED, MAX_SPEED)
+        self._x = x
+        failed = diverged or self._fallen(x)
+        reward = math.exp(-self._cost(x, t)) - 0.01 * float(a @ a) - (10.0 if failed else 0.0)
+        truncated = not failed and self._steps >= self._max_steps
+        if self.render_mode == "human":
+            self.render()
+        return self._obs(x), reward, failed, truncated, self._info(x, failed, diverged)
+
+    def episode_metrics(self, states, torques, info) -> dict[str, float]:
+        """Final error (rad), peak torque (N m) and the time (s) after which every angle
+        stayed within 1e-2 rad of ``q^e`` (NaN if it never settled)."""
+        states = np.asarray(states)
+        err = np.abs(states[:, : self._n] - self.q_e).max(axis=1)
+        outside = np.nonzero(err >= SUCCESS_ANGLE)[0]
+        settle = 0.0 if outside.size == 0 else (outside[-1] + 1) * self.dt
+        if settle >= len(err) * self.dt:
+            settle = math.nan
+        return {
+            "final_error": float(info["error"]),
+            "settling_time": float(settle),
+            "peak_torque": float(np.abs(np.asarray(torques)).max()) if len(torques) else 0.0,
+        }
+
+    # ---------------------------------------------------------------------
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn(
+                f'render() called without a render_mode; use gym.make("{self.env_id}", '
+                'render_mode="rgb_array")'
+            )
+            return None
+        if self._renderer is None:
+            from pendubot_gym.envs.rendering import ChainRenderer
+
+            self._renderer = ChainRenderer(
+                self.render_mode,
+                extent=1.1 * sum(self.params.lengths),
+                size=self.render_size,
+                fps=self.metadata["render_fps"],
+                title=self.env_id,
+            )
+        p = self.params
+        joints = np.vstack([[0.0, 0.0], chains.positions(p, self._x)])
+        target = np.vstack([[0.0, 0.0], chains.positions(p, self.q_e)])
+        torques = " ".join(f"{u:+6.1f}" for u in self._torque)
+        text = [f"t = {self._steps * self.dt:5.2f} s", f"u = {torques} N m"]
+        return self._renderer.draw(joints, target, text)
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+class SpringAcrobotBalanceEnv(PivotBalanceEnv):
+    """Stabilise a two-link arm on a pivot, held by a spring, at a bent equilibrium (IV-B).
+
+    ## Description
+
+    Grizzle, Moog & Chevallereau's IV-B: two point masses on massless links in a
+    *horizontal* plane (no gravity), the pivot free and unactuated, a linear
+    torsional spring ``Ks`` (rest angle 0) between link 1 and the world, a motor
+    at the elbow. Without the spring the angular momentum about the pivot would
+    be conserved and no smooth feedback could stabilise an equilibrium. The task
+    is to bring the arm to rest at ``q^e = (0, -pi/4)``. ``q_0`` is link 1's
+    angle from the spring's rest direction, ``q_1`` the elbow angle.
+
+    ## Action Space
+
+    ``Box(-1, 1, (1,), float32)``: the elbow torque as a fraction of
+    ``torque_limit`` (default 10 N m; the paper's controller needs about 3.1 N m
+    from the default start). ``info["torque"]`` is the applied torque (N m).
+
+    ## Observation Space
+
+    ``Box(float32, (4,))``: ``(q_0, q_1, dq_0, dq_1)`` (rad, rad/s), angles not
+    wrapped (the spring is not periodic), clipped to +-2 pi and +-30 rad/s.
+
+    ## Rewards
+
+    ``r = exp(-(|q - q^e|^2 + 0.01 |dq|^2)) - 0.01 |a|^2`` per step, in (-0.01, 1];
+    -10 more on a failure (below).
+
+    ## Starting State
+
+    The paper's ``(pi/4, pi/4, 0, 0)`` plus uniform noise of +-``start_noise``
+    (default 0.05, rad and rad/s) from the env's ``np_random``;
+    ``reset(options={"state": x0})`` starts from exactly ``x0``.
+
+    ## Episode End
+
+    Truncation after ``episode_time`` (default 40 s; the zero dynamics
+    ``dp_1 = -K p_1 / d_00`` of the reference converges at about 0.36 /s).
+    Termination (failure) if an angle leaves ``q^e +- pi`` or a speed exceeds
+    30 rad/s (``info["diverged"]``). ``info["is_success"]``: not failed and, at
+    that step, every angle within 0.01 rad of ``q^e`` and every speed below
+    0.05 rad/s. ``info`` also holds ``state``, ``time``, ``torque``, ``error``
+    (max angle error, rad), ``momentum`` (sigma about the pivot, kg m^2/s).
+
+    ## Arguments
+
+    ``gym.make("SpringAcrobotBalance-v0", params="spring_two_link", dt=0.01,
+    substeps=2, torque_limit=10.0, start_noise=0.05, episode_time=40.0,
+    render_mode=None)``; ``params`` a preset name, a
+    :class:`~pendubot_gym.models.chains.ChainParams` or a dict of overrides.
+
+    ## Version History
+
+    * v0: initial release.
+    """
+
+    env_id = "SpringAcrobotBalance-v0"
+    default_params = "spring_two_link"
+
+    def __init__(
+        self,
+        params: chains.ChainParams | str | dict | None = None,
+        dt: float = 0.01,
+        substeps: int = 2,
+        torque_limit: float = 10.0,
+        start_noise: float = 0.05,
+        episode_time: float = 40.0,
+        render_mode: str | None = None,
+    ) -> None:
+        super().__init__(
+            params,
+            q_e=chains.SPRING_TWO_LINK_EQUILIBRIUM,
+            start=(np.pi / 4, np.pi / 4, 0.0, 0.0),
+            start_noise=start_noise,
+            dt=dt,
+            substeps=substeps,
+            torque_limit=torque_limit,
+            episode_time=episode_time,
+            render_mode=render_mode,
+        )
+
+
+class ThreeLinkBalanceEnv(PivotBalanceEnv):
+    """Balance a three-link body on an unactuated pivot, or do knee bends on it (IV-C).
+
+    ## Description
+
+    Grizzle, Moog & Chevallereau's IV-C: three point masses on massless links
+    (Table I, roughly the biped RABBIT with its legs together: shank, thigh,
+    torso), standing on a frictionless pivot in a vertical plane; knee
+    (``q_1``) and hip (``q_2``) are driven, the pivot (``q_0``, link 1 from the
+    horizontal) is not. The upright equilibrium ``q^e = (pi/3, 1.4522, -1.4522)``
+    has the centre of mass over the pivot and the torso at pi/3.
+
+    ``task="balance"``: bring the body to rest at ``q^e``.
+    ``task="knee_bends"``: for the first 40 s follow the hip reference
+    ``q_2 = q_2^e + 0.3 sin(2 pi t / 5)`` while balancing (the knee follows),
+    as the paper's first forty seconds do, then hold ``q^e`` (the references
+    switch abruptly at 40 s); see :func:`knee_bend_reference`.
+
+    ## Action Space
+
+    ``Box(-1, 1, (2,), float32)``: knee and hip torques as fractions of
+    ``torque_limit`` (default 150 N m per joint; the paper's controller peaks at
+    about 106 N m at the knee from the default start).
+
+    ## Observation Space
+
+    ``Box(float32, (8,))``: ``(q_0, q_1, q_2, dq_0, dq_1, dq_2, r, dr)``: the state
+    (rad, rad/s; clipped to +-2 pi and +-30 rad/s) and the hip reference offset
+    ``r = q_2r - q_2^e`` with its rate (both 0 in ``"balance"`` and after 40 s).
+
+    ## Rewards
+
+    ``r = exp(-c) - 0.01 |a|^2`` per step, -10 more on a failure, with
+    ``c = |q - q^e|^2 + 0.01 |dq|^2`` (balance and the hold phase) or, during
+    the bends, ``c = (q_2 - q_2^e - r)^2 + (x_c / 0.1 m)^2 + 0.01 |dq|^2`` with
+    ``x_c`` the horizontal offset of the centre of mass from the pivot.
+
+    ## Starting State
+
+    The paper's ``(1.1, 1.42, -1.80, 0, 0, 0)`` plus uniform noise of
+    +-``start_noise`` (default 0.02, rad and rad/s); ``reset(options={"state":
+    x0})`` starts from exactly ``x0``.
+
+    ## Episode End
+
+    Truncation after ``episode_time`` (default 40 s for ``"balance"``, 80 s for
+    ``"knee_bends"``). Termination (failure) if the body falls (its centre of
+    mass lower than 0.25 m above the pivot, or link 1 below the horizontal) or a
+    speed exceeds 30 rad/s. ``info["is_success"]`` as in SpringAcrobotBalance-v0
+    (within 0.01 rad of ``q^e``, speeds below 0.05 rad/s, not failed); ``info``
+    also has ``reference`` (the hip reference offset, rad).
+
+    ## Arguments
+
+    ``gym.make("ThreeLinkBalance-v0", task="balance", params="three_link",
+    dt=0.01, substeps=2, torque_limit=150.0, start_noise=0.02,
+    episode_time=None, render_mode=None)``.
+
+    ## Version History
+
+    * v0: initial release.
+    """
+
+    env_id = "ThreeLinkBalance-v0"
+    default_params = "three_link"
+    TASKS = ("balance", "knee_bends")
+    #: Fall: the centre of mass below this height above the pivot (m).
+    FALL_HEIGHT = 0.0
+
+    def __init__(
+        self,
+        task: str = "balance",
+        params: chains.ChainParams | str | dict | None = None,
+        dt: float = 0.01,
+        substeps: int = 2,
+        torque_limit: float = 150.0,
+        start_noise: float = 0.02,
+        episode_time: float | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        if task not in self.TASKS:
+            raise ValueError(f"task must be one of {self.TASKS}, got {task!r}")
+        self.task = task
+        p = chains.as_chain_params(params, default=self.default_params)
+        if p.n_links != 3:
+            raise ValueError(f"ThreeLinkBalance-v0 needs three links, got {p.n_links}")
+        q_e, _ = chains.three_link_equilibrium(p)
+        if episode_time is None:
+            episode_time = 40.0 if task == "balance" else 80.0
+        super().__init__(
+            p,
+            q_e=q_e,
+            start=(1.1, 1.42, -1.80, 0.0, 0.0, 0.0),
+            start_noise=start_noise,
+            dt=dt,
+            substeps=substeps,
+            torque_limit=torque_limit,
+            episode_time=episode_time,
+            render_mode=render_mode,
+        )
+
+    def reference(self, t: float) -> np.ndarray:
+        """The output references ``R`` (2, 4) at time ``t`` (s), zero for ``"balance"``."""
+        if self.task == "balance":
+            return np.zeros((2, 4))
+        return knee_bend_reference(t, **KNEE_BENDS)
+
+    def _extra_high(self) -> np.ndarray:
+        a, w = KNEE_BENDS["amplitude"], 2 * np.pi / KNEE_BENDS["period"]
+        return np.array([a, a * w])
+
+    def _extra_obs(self, t: float) -> np.ndarray:
+        return self.reference(t)[1, :2]
+
+    def _cost(self, x: np.ndarray, t: float) -> float:
+        R = self.reference(t)
+        if self.task == "balance" or not R.any():
+            return super()._cost(x, t)
+        xc = float(chains.center_of_mass(self.params, x)[0])
+        e2 = x[2] - self.q_e[2] - R[1, 0]
+        return float(e2 * e2 + (xc / 0.1) ** 2 + 0.01 * x[3:] @ x[3:])
+
+    def _fallen(self, x: np.ndarray) -> bool:
+        height = float(chains.center_of_mass(self.params, x)[1])
+        return bool(height < self.FALL_HEIGHT or not 0.0 < x[0] < np.pi)
+
+    def _info(self, x: np.ndarray, failed: bool = False, diverged: bool = False) -> dict[str, Any]:
+        info = super()._info(x, failed, diverged)
+        info["reference"] = float(self.reference(self._steps * self.dt)[1, 0])
+        return info
