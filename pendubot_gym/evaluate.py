@@ -8,7 +8,8 @@
 
 ``--all`` evaluates the reference policy on every registered env (and each of
 its demo variants), prints one table, and writes ``results.json`` and one GIF
-per variant under ``--out``.
+per variant under ``--out``; the pivot-balancing envs run at most
+``DEMO_EPISODES`` episodes there.
 """
 
 from __future__ import annotations
@@ -35,27 +36,41 @@ log = logging.getLogger(__name__)
 DEMO_VARIANTS: dict[str, list[tuple[str, dict]]] = {
     "PendubotSwingUp-v0": [("top", {"target": "top"}), ("mid", {"target": "mid"})],
     "PendubotThrow-v0": [("paper release", {}), ("analytic release", {"release": "agent"})],
+    "ThreeLinkBalance-v0": [("balance", {}), ("knee bends", {"task": "knee_bends"})],
+    "TwoLinkFlip-v0": [("D.5", {"case": "D5"}), ("D.6", {"case": "D6"})],
+}
+
+#: ``--all`` runs at most this many episodes of the envs whose episodes are long
+#: (40-80 s of simulated time at a 10 ms step, through numpy models).
+DEMO_EPISODES: dict[str, int] = {
+    "SpringAcrobotBalance-v0": 3,
+    "ThreeLinkBalance-v0": 2,
+    "TwoLinkFlip-v0": 10,
 }
 
 
 class ZeroPolicy:
     """Always the zero action (a baseline)."""
 
+    def __init__(self, n_actions: int = 1):
+        self.n_actions = int(n_actions)
+
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         obs = np.asarray(observation)
-        shape = (1,) if obs.ndim == 1 else (obs.shape[0], 1)
+        shape = (self.n_actions,) if obs.ndim == 1 else (obs.shape[0], self.n_actions)
         return np.zeros(shape, dtype=np.float32), state
 
 
 class RandomPolicy:
     """Uniform random actions in [-1, 1] from a seeded generator (a baseline)."""
 
-    def __init__(self, seed: int = 0):
+    def __init__(self, seed: int = 0, n_actions: int = 1):
         self.rng = np.random.default_rng(seed)
+        self.n_actions = int(n_actions)
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         obs = np.asarray(observation)
-        shape = (1,) if obs.ndim == 1 else (obs.shape[0], 1)
+        shape = (self.n_actions,) if obs.ndim == 1 else (obs.shape[0], self.n_actions)
         return self.rng.uniform(-1, 1, size=shape).astype(np.float32), state
 
 
@@ -65,10 +80,11 @@ def make_policy(name: str, env: gym.Env, seed: int = 0):
         return reference_policy(env)
     if name == "reference-fast":
         return reference_policy(env, swingup="energy_fast")
+    n_actions = int(np.prod(env.action_space.shape))
     if name == "zero":
-        return ZeroPolicy()
+        return ZeroPolicy(n_actions)
     if name == "random":
-        return RandomPolicy(seed)
+        return RandomPolicy(seed, n_actions)
     raise ValueError(f"unknown policy {name!r}; choose reference, reference-fast, zero or random")
 
 
@@ -106,7 +122,8 @@ def record_gif(
     """Render one episode of a policy to a GIF at ``fps`` frames per second.
 
     Short episodes (a throw lasts a few tenths of a second) are slowed down to
-    at least 30 frames, and the last frame is held for a second.
+    at least 30 frames, long ones (a balance of 40 s) sped up to at most 250
+    frames, and the last frame is held for a second.
     """
     env = gym.make(env_id, render_mode="rgb_array", **env_kwargs)
     try:
@@ -115,7 +132,7 @@ def record_gif(
         base.render_size = size
         ep = run_episode(policy, env, seed=seed, render=True)
         frames = ep["frames"]
-        skip = max(1, min(round(1.0 / (fps * base.dt)), len(frames) // 30))
+        skip = max(1, min(round(1.0 / (fps * base.dt)), len(frames) // 30), len(frames) // 250)
         frames = frames[::skip] + [frames[-1]] * int(fps)
         return write_gif(frames, path, fps=fps)
     finally:
@@ -141,6 +158,13 @@ TITLES = {
     "apex_height": "apex [m]",
     "release_time": "t_release [s]",
     "release_speed": "v_release [m/s]",
+    "final_error": "err [rad]",
+    "settling_time": "t_settle [s]",
+    "peak_torque": "max|u|",
+    "touchdown_error_q0": "e_q0",
+    "touchdown_error_q1": "e_q1",
+    "touchdown_error_dq1": "e_dq1",
+    "flight_time": "T [s]",
 }
 
 
@@ -282,12 +306,13 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     for env_id, label, kw in runs:
         env = gym.make(env_id, **kw)
+        episodes = min(args.episodes, DEMO_EPISODES.get(env_id, args.episodes))
         try:
             policy = make_policy(args.policy, env, args.seed)
             r = evaluate_policy(
                 policy,
                 env,
-                n_episodes=args.episodes,
+                n_episodes=episodes if args.all else args.episodes,
                 seed=args.seed,
                 env_kwargs=kw,
                 policy_name=args.policy,

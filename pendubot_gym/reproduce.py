@@ -15,13 +15,21 @@ def format_table(rows) -> str:
         f"{'diff':>10}  ok"
     )
     lines = [head, "-" * len(head)]
+    known = []
     for r in rows:
+        if r.known_wrong and not r.ok:
+            status = f"no, known misprint [{len(known) + 1}]"
+            known.append(r.known_wrong)
+        else:
+            status = "yes" if r.ok else "NO"
         lines.append(
             f"{r.paper:<20} {r.where:<22} {r.quantity:<16} {r.published:>11.{r.decimals}f} "
-            f"{r.ours:>13.{r.decimals + 2}f} {r.difference:>10.1e}  {'yes' if r.ok else 'NO'}"
+            f"{r.ours:>13.{r.decimals + 2}f} {r.difference:>10.1e}  {status}"
         )
     n_ok = sum(r.ok for r in rows)
     lines.append(f"{n_ok} of {len(rows)} published numbers reproduced to their printed precision")
+    for i, why in enumerate(known, 1):
+        lines.append(f"[{i}] {why}")
     return "\n".join(lines)
 
 
@@ -34,7 +42,7 @@ def main(argv=None) -> int:
     if args.json:
         path = write_json_atomic(args.json, [r.as_dict() for r in rows])
         print(f"wrote {path}")
-    return 0 if all(r.ok for r in rows) else 1
+    return 0 if all(r.as_expected for r in rows) else 1
 
 
 if __name__ == "__main__":

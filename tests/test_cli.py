@@ -56,10 +56,18 @@ def test_evaluate_all_writes_demo_outputs(tmp_path, capsys):
     text = capsys.readouterr().out
     data = json.loads((tmp_path / "results.json").read_text())
     labels = [r["label"] for r in data["results"]]
-    assert labels == ["PendubotSwingUp-v0 (top)", "PendubotSwingUp-v0 (mid)",
-                      "PendubotThrow-v0 (paper release)", "PendubotThrow-v0 (analytic release)"]
-    for name in ("PendubotSwingUp-v0-top", "PendubotSwingUp-v0-mid",
-                 "PendubotThrow-v0-paper-release", "PendubotThrow-v0-analytic-release"):
+    assert labels == [
+        "PendubotSwingUp-v0 (top)",
+        "PendubotSwingUp-v0 (mid)",
+        "PendubotThrow-v0 (paper release)",
+        "PendubotThrow-v0 (analytic release)",
+    ]
+    for name in (
+        "PendubotSwingUp-v0-top",
+        "PendubotSwingUp-v0-mid",
+        "PendubotThrow-v0-paper-release",
+        "PendubotThrow-v0-analytic-release",
+    ):
         assert (tmp_path / f"{name}.gif").exists()
     throw = data["results"][3]["summary"]
     assert throw["landing_x"]["mean"] > 1.0 and throw["success_rate"] == 1.0
@@ -88,7 +96,11 @@ def test_reproduce_prints_and_writes(tmp_path, capsys):
     out = tmp_path / "rep.json"
     assert reproduce.main(["--json", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "25 of 25 published numbers reproduced" in text
+    assert "32 of 34 published numbers reproduced" in text
     rows = json.loads(out.read_text())
-    assert all(r["ok"] for r in rows)
+    assert all(r["as_expected"] for r in rows)
+    # The two misprints of Grizzle et al. (ERRATA items 2 and 3) are reported as such.
+    wrong = {(r["where"], r["quantity"]) for r in rows if not r["ok"]}
+    assert wrong == {("IV-B, B.3", "d00(q^e)"), ("IV-C, (22)", "M11(q^e)")}
+    assert "known misprint" in text
     assert {r["quantity"] for r in rows} >= {"K_top[q1]", "K_mid[dq2]", "B[dq1']", "z_r [rad]"}

@@ -35,12 +35,16 @@ PUBLISHED = {
 
 @dataclass
 class Row:
+    """One published number. ``known_wrong``: why the print is known not to
+    reproduce (ERRATA.md); such a row passes when ours indeed differs."""
+
     paper: str
     where: str
     quantity: str
     published: float
     ours: float
     decimals: int
+    known_wrong: str = ""
 
     @property
     def difference(self) -> float:
@@ -52,8 +56,18 @@ class Row:
         # (a half-unit of the last digit, with a little slack for float rounding).
         return abs(self.difference) <= 0.5 * 10.0**-self.decimals * (1 + 1e-9) + 1e-12
 
+    @property
+    def as_expected(self) -> bool:
+        """Reproduced, or (for a known misprint) not reproduced."""
+        return self.ok != bool(self.known_wrong)
+
     def as_dict(self) -> dict:
-        return {**asdict(self), "difference": self.difference, "ok": self.ok}
+        return {
+            **asdict(self),
+            "difference": self.difference,
+            "ok": self.ok,
+            "as_expected": self.as_expected,
+        }
 
 
 def block_spong_rows() -> list[Row]:
@@ -108,6 +122,7 @@ def block_spong_rows() -> list[Row]:
 
 def reproduction_table() -> list[Row]:
     """Every reproduced number of every paper."""
+    from pendubot_gym.analysis.cyclic import cyclic_variable_rows
     from pendubot_gym.analysis.zero_dynamics import zero_dynamics_rows
 
-    return block_spong_rows() + zero_dynamics_rows()
+    return block_spong_rows() + zero_dynamics_rows() + cyclic_variable_rows()

@@ -29,7 +29,6 @@ import numpy as np
 from pendubot_gym.control.jets import TimeJets
 from pendubot_gym.control.policy import Controller
 from pendubot_gym.models import chains
-from pendubot_gym.sim import rk4
 
 __all__ = [
     "PAPER_GAINS",
@@ -40,7 +39,7 @@ __all__ = [
     "output_derivatives",
 ]
 
-_JETS = TimeJets(order=3, points=24)
+_JETS = TimeJets(order=3, points=16)
 
 
 def normal_form_torque(params: chains.ChainParams, x, v) -> np.ndarray:
@@ -116,10 +115,10 @@ def output_derivatives(
     # dq_0 = (sigma - sum_k d_0k dq_k) / d_00, dsigma = -dV/dq_0.
     for _ in range(3):
         qv = configurations()
-        D = chains.mass_matrix(params, qv)
+        D, G = chains.mass_matrix_and_gravity(params, qv)
         sigma_values = _JETS.evaluate(sigma_jet, radius)
         rate0 = (sigma_values - np.einsum("bmk,bkm->bm", D[..., 0, 1:], act_rates)) / D[..., 0, 0]
-        G0 = -chains.gravity_vector(params, qv)[..., 0]
+        G0 = -G[..., 0]
         q0_jet = _JETS.integral(q[0], rate0, radius)
         sigma_jet = _JETS.integral(sigma, G0, radius)
     qv = configurations()
@@ -156,9 +155,9 @@ class CyclicOutputBalance(Controller):
     Sampling: the env holds each torque over a control period (zero-order
     hold). Evaluated at the sample instant, the law then lags the continuous one
     by half a period, which IV-C does not tolerate at 10 ms (the outputs
-    oscillate and the pose drifts). With ``midpoint=True`` (default) the law is
-    evaluated at the nominal model's prediction of the state at mid-period, so
-    the held torque matches the continuous law to second order in ``dt``.
+    oscillate and the pose drifts). With ``hold_compensation=True`` (default) the
+    held torque is the law extrapolated to mid-period, ``u = u_k + (u_k - u_{k-1})
+    / 2``, which matches the continuous law to second order in ``dt``.
 
     Args:
         params: the nominal pivot chain (the controller's own copy of the model).
@@ -171,7 +170,7 @@ class CyclicOutputBalance(Controller):
             their first three derivatives at time ``t`` (s); None holds ``q^e``.
         state_from_obs: observation -> state (2 n,); default: its first ``2 n`` entries.
 
-    Memory row: ``[t, v_2, ..., v_{n-1}]``.
+    Memory row: ``[t, v_2, ..., v_{n-1}, u_{k-1} (n - 1), 1 if u_{k-1} is set]``.
     """
 
     def __init__(
@@ -184,7 +183,7 @@ class CyclicOutputBalance(Controller):
         torque_limit: float,
         reference: Callable[[float], np.ndarray] | None = None,
         state_from_obs: Callable | None = None,
-        midpoint: bool = True,
+        hold_compensation: bool = True,
     ) -> None:
         n = params.n_links
         if state_from_obs is None:
@@ -200,8 +199,10 @@ class CyclicOutputBalance(Controller):
         self.K = float(K)
         self.gains = error_gains(pole)
         self.reference = reference
-        self.midpoint = bool(midpoint)
-        self.memory_size = 1 + params.n_inputs - 1
+        self.hold_compensation = bool(hold_compensation)
+        m = params.n_inputs
+        # [t, v_2..v_{n-1}, u_{k-1} (m), has u_{k-1}]
+        self.memory_size = 1 + (m - 1) + m + 1
         self.n_actions = params.n_inputs
 
     def law(self, x, v_ext, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -214,14 +215,16 @@ class CyclicOutputBalance(Controller):
         return normal_form_torque(self.params, x, np.concatenate([w[:1], v_ext])), w
 
     def torque(self, x: np.ndarray, memory: np.ndarray) -> np.ndarray:
-        t, v_ext = memory[0], memory[1:]
+        m = self.params.n_inputs
+        t, v_ext, u_prev = memory[0], memory[1:m], memory[m : 2 * m]
         u, w = self.law(x, v_ext, t)
-        if self.midpoint:
-            half = 0.5 * self.dt
-            x_mid = rk4(lambda z: chains.dynamics(self.params, z, u), x, half)
-            u, w = self.law(x_mid, v_ext + w[1:] * half, t + half)
-        memory[1:] += w[1:] * self.dt
-        return u
+        held = u
+        if self.hold_compensation and memory[2 * m]:
+            held = 1.5 * u - 0.5 * u_prev
+        memory[1:m] += w[1:] * self.dt
+        memory[m : 2 * m] = u
+        memory[2 * m] = 1.0
+        return held
 
 
 #: The paper's output gain ``K`` and triple error pole, by number of links:

@@ -75,7 +75,7 @@ class TimeJets:
         return (c / radius ** np.arange(self.order + 1)).real
 
     def integral(self, start, rate_values, radius: float) -> np.ndarray:
-        """The jet (..., order + 1) of ``start + int_0^t rate`` from the rate's values at the nodes."""
+        """The jet (..., order + 1) of ``start + int_0^t rate``, given the rate at the nodes."""
         rate = self.coefficients(rate_values, radius)[..., : self.order]
         out = np.empty(rate.shape[:-1] + (self.order + 1,))
         out[..., 0] = start

@@ -335,11 +335,11 @@ class TwoLinkFlipEnv(gym.Env):
 
             self._renderer = ChainRenderer(
                 self.render_mode,
-                extent=1.6,
+                extent=1.9,
                 size=self.render_size,
                 fps=self.metadata["render_fps"],
                 title="TwoLinkFlip-v0",
-                center=(0.9, 1.2),
+                center=(0.1, 1.15),
             )
         joints = chains.positions(self.params, self._x)
         text = [f"t = {self._t:5.3f} s", f"u = {self._torque:+6.1f} N m"]

@@ -367,8 +367,9 @@ class ThreeLinkBalanceEnv(PivotBalanceEnv):
     ## Action Space
 
     ``Box(-1, 1, (2,), float32)``: knee and hip torques as fractions of
-    ``torque_limit`` (default 150 N m per joint; the paper's controller peaks at
-    about 106 N m at the knee from the default start).
+    ``torque_limit`` (default 250 N m per joint; the paper's controller peaks at
+    106 N m at the knee from the paper's start, and at up to 209 N m from the noisy
+    starts).
 
     ## Observation Space
 
@@ -393,15 +394,15 @@ class ThreeLinkBalanceEnv(PivotBalanceEnv):
 
     Truncation after ``episode_time`` (default 40 s for ``"balance"``, 80 s for
     ``"knee_bends"``). Termination (failure) if the body falls (its centre of
-    mass lower than 0.25 m above the pivot, or link 1 below the horizontal) or a
-    speed exceeds 30 rad/s. ``info["is_success"]`` as in SpringAcrobotBalance-v0
+    mass below the pivot, or link 1 below the horizontal) or a speed exceeds
+    30 rad/s. ``info["is_success"]`` as in SpringAcrobotBalance-v0
     (within 0.01 rad of ``q^e``, speeds below 0.05 rad/s, not failed); ``info``
     also has ``reference`` (the hip reference offset, rad).
 
     ## Arguments
 
     ``gym.make("ThreeLinkBalance-v0", task="balance", params="three_link",
-    dt=0.01, substeps=2, torque_limit=150.0, start_noise=0.02,
+    dt=0.01, substeps=2, torque_limit=250.0, start_noise=0.02,
     episode_time=None, render_mode=None)``.
 
     ## Version History
@@ -421,7 +422,7 @@ class ThreeLinkBalanceEnv(PivotBalanceEnv):
         params: chains.ChainParams | str | dict | None = None,
         dt: float = 0.01,
         substeps: int = 2,
-        torque_limit: float = 150.0,
+        torque_limit: float = 250.0,
         start_noise: float = 0.02,
         episode_time: float | None = None,
         render_mode: str | None = None,

@@ -60,6 +60,7 @@ __all__ = [
     "kinetic_energy",
     "lemma2_coefficients",
     "mass_matrix",
+    "mass_matrix_and_gravity",
     "momentum",
     "p1",
     "lemma2_integral",
@@ -404,8 +405,18 @@ def mass_matrix(params: ChainParams, q) -> np.ndarray:
     Independent of ``q_0`` (the cyclic variable) and of the centre of mass; for a
     free chain it is block diagonal, ``diag(Dbar(q), M, M)`` (the paper's (3)).
     """
-    jac = jacobians(params, q)
+    return _mass_from_jacobians(params, jacobians(params, q))
+
+
+def _mass_from_jacobians(params: ChainParams, jac) -> np.ndarray:
     return np.einsum("m,...mci,...mcj->...ij", params.point_masses, jac, jac)
+
+
+def mass_matrix_and_gravity(params: ChainParams, q) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`mass_matrix` and :func:`gravity_vector` from one pass of the kinematics."""
+    q = _split_q(params, q)
+    jac = jacobians(params, q)
+    return _mass_from_jacobians(params, jac), _gravity_from_jacobians(params, q, jac)
 
 
 def bias_vector(params: ChainParams, x) -> np.ndarray:
@@ -426,7 +437,10 @@ def gravity_vector(params: ChainParams, q) -> np.ndarray:
     ``G_0 = -dV/dq_0`` in the paper's (14) is ``-gravity_vector(...)[..., 0]``.
     """
     q = _split_q(params, q)
-    jac = jacobians(params, q)
+    return _gravity_from_jacobians(params, q, jacobians(params, q))
+
+
+def _gravity_from_jacobians(params: ChainParams, q, jac) -> np.ndarray:
     G = params.g * np.einsum("m,...mj->...j", params.point_masses, jac[..., 1, :])
     if params.spring:
         G = G.copy()
@@ -578,10 +592,15 @@ def lemma2_coefficients(params: ChainParams, q) -> dict[str, np.ndarray]:
     exact for every point-mass chain, read off ``D`` at ``q1 = 0, pi/2, pi``.
     """
     q = _split_q(params, q)
-    Ds = [mass_matrix(params, _with_q1(params, q, a)) for a in (0.0, np.pi / 2, np.pi)]
+    D = mass_matrix(
+        params,
+        _with_q1(
+            params, q[None], np.array([0.0, np.pi / 2, np.pi]).reshape((3,) + (1,) * (q.ndim - 1))
+        ),
+    )
     out = {}
     for row, col in (("0", 0), ("1", 1)):
-        f0, f1, f2 = (D[..., 0, col] for D in Ds)
+        f0, f1, f2 = D[0, ..., 0, col], D[1, ..., 0, col], D[2, ..., 0, col]
         mean = 0.5 * (f0 + f2)
         out[f"a{row}0"] = mean
         out[f"a{row}1"] = 0.5 * (f0 - f2)
@@ -607,8 +626,7 @@ def lemma2_integral(coefficients, q1, q1_star=0.0) -> np.ndarray:
     ``a01 = 2 a11`` and ``a02 = 2 a12``, so that term vanishes there.)
     """
     a00, a01, a02, a10, a11, a12 = (
-        _as_float(coefficients[k])
-        for k in ("a00", "a01", "a02", "a10", "a11", "a12")
+        _as_float(coefficients[k]) for k in ("a00", "a01", "a02", "a10", "a11", "a12")
     )
     c1 = a01 * a11 + a02 * a12
     c2 = a01**2 + a02**2
