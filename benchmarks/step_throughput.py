@@ -1,7 +1,9 @@
-"""Steps per second of PendubotSwingUp-v0 against Gymnasium's Acrobot-v1, in one run.
+"""Steps per second of the package's envs against Gymnasium's Acrobot-v1, in one run.
 
     python benchmarks/step_throughput.py [--steps N] [--repeats R] [--json PATH]
 
+PendubotSwingUp-v0 runs N steps per repeat; the chain envs of Grizzle et al.
+(numpy models, no compiled kernel) N / 10.
 Both envs are made with ``gym.make`` (so both carry the same wrappers) and
 stepped with random actions from their action spaces; episodes that end are
 reset. The figure is the best of R repeats of N steps each, after a warm-up
@@ -52,11 +54,17 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     ours = steps_per_second("PendubotSwingUp-v0", args.steps, args.repeats)
     peer = steps_per_second("Acrobot-v1", args.steps, args.repeats)
+    chains = {
+        env_id: steps_per_second(env_id, max(1000, args.steps // 10), args.repeats)
+        for env_id in ("SpringAcrobotBalance-v0", "ThreeLinkBalance-v0", "TwoLinkFlip-v0")
+    }
     base = gym.make("PendubotSwingUp-v0").unwrapped
     result = {
         "PendubotSwingUp-v0": ours,
         "Acrobot-v1": peer,
         "ratio": ours / peer,
+        **{env_id: v for env_id, v in chains.items()},
+        **{f"ratio {env_id}": v / peer for env_id, v in chains.items()},
         "pendubot_integration": f"{base.substeps} RK4 substeps per {base.dt * 1e3:g} ms step",
         "acrobot_integration": "1 RK4 step per 200 ms step",
         "python": sys.version.split()[0],
@@ -68,6 +76,8 @@ def main(argv=None) -> int:
     print(f"PendubotSwingUp-v0: {ours:10.0f} steps/s  ({result['pendubot_integration']})")
     print(f"Acrobot-v1:         {peer:10.0f} steps/s  ({result['acrobot_integration']})")
     print(f"ratio:              {ours / peer:10.2f}x  (target >= 2x)")
+    for env_id, v in chains.items():
+        print(f"{env_id + ':':<25} {v:8.0f} steps/s  ({v / peer:.3f}x Acrobot-v1)")
     if args.json:
         from pendubot_gym.io import write_json_atomic
 

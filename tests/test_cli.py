@@ -61,16 +61,28 @@ def test_evaluate_all_writes_demo_outputs(tmp_path, capsys):
         "PendubotSwingUp-v0 (mid)",
         "PendubotThrow-v0 (paper release)",
         "PendubotThrow-v0 (analytic release)",
+        "SpringAcrobotBalance-v0 (default)",
+        "ThreeLinkBalance-v0 (balance)",
+        "ThreeLinkBalance-v0 (knee bends)",
+        "TwoLinkFlip-v0 (D.5)",
+        "TwoLinkFlip-v0 (D.6)",
     ]
     for name in (
         "PendubotSwingUp-v0-top",
         "PendubotSwingUp-v0-mid",
         "PendubotThrow-v0-paper-release",
         "PendubotThrow-v0-analytic-release",
+        "SpringAcrobotBalance-v0-default",
+        "ThreeLinkBalance-v0-balance",
+        "ThreeLinkBalance-v0-knee-bends",
+        "TwoLinkFlip-v0-D.5",
+        "TwoLinkFlip-v0-D.6",
     ):
         assert (tmp_path / f"{name}.gif").exists()
     throw = data["results"][3]["summary"]
     assert throw["landing_x"]["mean"] > 1.0 and throw["success_rate"] == 1.0
+    # Every reference of the cyclic-variable systems succeeds in its demo episode.
+    assert all(r["summary"]["success_rate"] == 1.0 for r in data["results"][4:])
     assert "success" in text
 
 

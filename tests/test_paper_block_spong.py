@@ -49,7 +49,9 @@ def test_lqrd_gains_to_two_decimals(q1, K_pub):
 def test_reproduce_table_all_ok():
     rows = reproduction_table()
     assert len([r for r in rows if r.paper.startswith("Block")]) == 2 * (4 + 2 + 4)
-    assert all(r.ok for r in rows), [r for r in rows if not r.ok]
+    assert all(r.ok for r in rows if not r.known_wrong), [r for r in rows if not r.ok]
+    # Rows of known misprints (ERRATA.md) must indeed not reproduce.
+    assert all(not r.ok for r in rows if r.known_wrong)
 
 
 def test_lqr_gains_stabilise_and_lqrd_tends_to_lqr():

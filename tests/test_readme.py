@@ -49,6 +49,8 @@ def test_listed_commands_run(tmp_path):
         if argv[1].endswith(".py"):
             argv[1] = str(ROOT / argv[1])
             argv += ["--steps", "2000", "--repeats", "1"]  # just that it runs
+        elif "--all" in argv:
+            argv += ["--episodes", "1", "--no-gif"]  # the demo, as test_cli runs it in full
         proc = subprocess.run(
             [sys.executable, *argv[1:]],
             cwd=tmp_path,

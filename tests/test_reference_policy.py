@@ -74,8 +74,13 @@ def test_reference_from_a_vec_env():
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
     # Worker processes import the package through the "module:id" form.
-    venv = make_vec_env(f"pendubot_gym:{ID}", n_envs=2, seed=0, env_kwargs={"target": "mid"},
-                        vec_env_cls=SubprocVecEnv)
+    venv = make_vec_env(
+        f"pendubot_gym:{ID}",
+        n_envs=2,
+        seed=0,
+        env_kwargs={"target": "mid"},
+        vec_env_cls=SubprocVecEnv,
+    )
     try:
         pol = reference_policy(venv)
         assert pol.balance.x_eq[0] == pytest.approx(-np.pi / 2) and pol.dt == 0.005

@@ -17,8 +17,12 @@ def test_single_throw_from_the_papers_start():
 
 
 def test_throw_study_command(tmp_path, capsys):
-    assert throw_study.main(["--theta2d", "-2.0", "-1.2", "2", "--z0", "-0.8", "-0.4", "2",
-                             "--out", str(tmp_path)]) == 0
+    assert (
+        throw_study.main(
+            ["--theta2d", "-2.0", "-1.2", "2", "--z0", "-0.8", "-0.4", "2", "--out", str(tmp_path)]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     for name in ("throw_study.csv", "throw_study.png", "throw_study.json"):
         assert (tmp_path / name).stat().st_size > 100
