@@ -13,50 +13,24 @@ from gymnasium.envs.registration import register, registry
 
 __version__ = "0.1.0"
 
+#: The package's environments and their classes. None sets a step budget: each
+#: env ends its episodes itself after its ``episode_time`` at any control period
+#: (swing-up 10 s, throw 3 s, spring arm 40 s, three links 40 s or 80 s with the
+#: knee bends, flip at touchdown or 3 s); gym.make(..., max_episode_steps=N) adds one.
+_ENTRY_POINTS = {
+    "PendubotSwingUp-v0": "pendubot_gym.envs.swingup:PendubotSwingUpEnv",
+    "PendubotThrow-v0": "pendubot_gym.envs.throw:PendubotThrowEnv",
+    "SpringAcrobotBalance-v0": "pendubot_gym.envs.pivot:SpringAcrobotBalanceEnv",
+    "ThreeLinkBalance-v0": "pendubot_gym.envs.pivot:ThreeLinkBalanceEnv",
+    "TwoLinkFlip-v0": "pendubot_gym.envs.flip:TwoLinkFlipEnv",
+}
+
 #: Environment ids registered by this package.
-ENV_IDS = (
-    "PendubotSwingUp-v0",
-    "PendubotThrow-v0",
-    "SpringAcrobotBalance-v0",
-    "ThreeLinkBalance-v0",
-    "TwoLinkFlip-v0",
-)
+ENV_IDS = tuple(_ENTRY_POINTS)
 
-if "PendubotSwingUp-v0" not in registry:
-    register(
-        id="PendubotSwingUp-v0",
-        entry_point="pendubot_gym.envs.swingup:PendubotSwingUpEnv",
-        # No step budget here: the env ends its episodes after episode_time = 10 s
-        # at any control period; gym.make(..., max_episode_steps=N) sets one.
-    )
-
-if "PendubotThrow-v0" not in registry:
-    register(
-        id="PendubotThrow-v0",
-        entry_point="pendubot_gym.envs.throw:PendubotThrowEnv",
-        # Episodes end after episode_time = 3 s at any dt (the env's own truncation).
-    )
-
-if "SpringAcrobotBalance-v0" not in registry:
-    register(
-        id="SpringAcrobotBalance-v0",
-        entry_point="pendubot_gym.envs.pivot:SpringAcrobotBalanceEnv",
-        # Episodes end after episode_time = 40 s (the env's own truncation).
-    )
-
-if "ThreeLinkBalance-v0" not in registry:
-    register(
-        id="ThreeLinkBalance-v0",
-        entry_point="pendubot_gym.envs.pivot:ThreeLinkBalanceEnv",
-        # Episodes end after episode_time (40 s balance, 80 s knee_bends).
-    )
-
-if "TwoLinkFlip-v0" not in registry:
-    register(
-        id="TwoLinkFlip-v0",
-        entry_point="pendubot_gym.envs.flip:TwoLinkFlipEnv",
-        # Episodes end at touchdown, or after episode_time = 3 s.
-    )
+for _env_id, _entry_point in _ENTRY_POINTS.items():
+    if _env_id not in registry:
+        register(id=_env_id, entry_point=_entry_point)
 
 from pendubot_gym.control.reference import reference_policy  # noqa: E402
 from pendubot_gym.evaluation import evaluate_policy  # noqa: E402

@@ -175,7 +175,8 @@ def test_flip_reference_lands_on_the_target_at_the_papers_time(case, T_paper):
     assert abs(ch.positions(env.unwrapped.params, info["state"])[2, 1]) < 1e-9
     assert round(info["time"], 3) == round(T_paper, 3)
     e0, e1, e2 = info["touchdown_error"]
-    assert abs(e0) < 5e-3 and abs(e1) < 5e-3 and abs(e2) < TOLERANCE[2]
+    # At the 1 ms step with the held torque (the continuous law lands to 1e-11).
+    assert abs(e0) < 1e-3 and abs(e1) < 1e-3 and abs(e2) < 0.01 < TOLERANCE[2]
     # Other masses stayed above the ground.
     heights = ch.positions(env.unwrapped.params, ep["states"])[:, :2, 1]
     assert heights.min() > -1e-6

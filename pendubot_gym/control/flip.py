@@ -630,10 +630,16 @@ class FlipReference(Controller):
     every step then applies :meth:`FlipTracker.torque` (``feedback=True``) or the
     plan's feed-forward :meth:`FlipTracker.open_loop_torque` (the paper's open loop).
 
-    Memory row: ``[t, x_liftoff (8)]``; plans are cached by lift-off state.
+    The env holds each torque over its step. With ``hold_compensation`` (default)
+    the held torque stands for the middle of the step: the closed-loop torque is
+    extrapolated, ``u = u_k + (u_k - u_{k-1}) / 2``, and the open loop is read
+    at ``t + dt / 2``.
+
+    Memory row: ``[t, x_liftoff (8), u_{k-1}, 1 if u_{k-1} is set]``; plans are
+    cached by lift-off state.
     """
 
-    memory_size = 9
+    memory_size = 11
 
     def __init__(
         self,
@@ -646,6 +652,7 @@ class FlipReference(Controller):
         nominal_liftoff=None,
         feedback: bool = True,
         replan: bool = True,
+        hold_compensation: bool = True,
         **tracker_kwargs,
     ) -> None:
         super().__init__(dt, torque_limit, _flip_state_from_obs)
@@ -659,6 +666,7 @@ class FlipReference(Controller):
         self.nominal_liftoff = None if nominal_liftoff is None else _state(nominal_liftoff)
         self.feedback = bool(feedback)
         self.replan = bool(replan)
+        self.hold_compensation = bool(hold_compensation)
         self._tracker_kwargs = tracker_kwargs
         self._trackers: dict[tuple[float, ...], FlipTracker] = {}
 
@@ -689,6 +697,13 @@ class FlipReference(Controller):
     def torque(self, x: np.ndarray, memory: np.ndarray) -> float:
         t = float(memory[0])
         if t < 0.5 * self.dt:  # the first step: plan
-            memory[1:] = x if self.replan else self.nominal_liftoff
-        tracker = self.tracker(memory[1:])
-        return tracker.torque(t, x) if self.feedback else tracker.open_loop_torque(t)
+            memory[1:9] = x if self.replan else self.nominal_liftoff
+            memory[10] = 0.0
+        tracker = self.tracker(memory[1:9])
+        half = 0.5 * self.dt if self.hold_compensation else 0.0
+        if not self.feedback:
+            return tracker.open_loop_torque(min(t + half, tracker.plan.T))
+        u = tracker.torque(t, x)
+        held = 1.5 * u - 0.5 * memory[9] if (self.hold_compensation and memory[10]) else u
+        memory[9], memory[10] = u, 1.0
+        return held

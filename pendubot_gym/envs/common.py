@@ -7,7 +7,37 @@ import numbers
 
 import numpy as np
 
-__all__ = ["positive_seconds", "reset_state"]
+__all__ = [
+    "action_vector",
+    "check_render_mode",
+    "positive_integer",
+    "positive_seconds",
+    "reset_state",
+]
+
+
+def action_vector(action, k: int) -> np.ndarray:
+    """``action`` as a float64 array (k,) (not clipped); ValueError unless k finite numbers."""
+    try:
+        a = np.asarray(action, dtype=np.float64).reshape(k)
+    except (TypeError, ValueError):
+        raise ValueError(f"action must be {k} number(s) (shape ({k},)), got {action!r}") from None
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"action must be finite, got {action!r}")
+    return a
+
+
+def check_render_mode(render_mode, modes) -> None:
+    """ValueError unless ``render_mode`` is None or one of ``modes``."""
+    if render_mode is not None and render_mode not in modes:
+        raise ValueError(f"render_mode must be one of {list(modes)}, got {render_mode!r}")
+
+
+def positive_integer(name: str, value) -> int:
+    """``value`` as an int; ValueError naming ``name`` unless a positive integer."""
+    if not (isinstance(value, numbers.Real) and value == int(value) and value >= 1):
+        raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    return int(value)
 
 
 def positive_seconds(name: str, value) -> float:

@@ -11,7 +11,12 @@ from gymnasium import spaces
 from scipy.optimize import brentq
 
 from pendubot_gym.control.flip import LIFTOFF, TARGET, flight_time, liftoff_state
-from pendubot_gym.envs.common import positive_seconds
+from pendubot_gym.envs.common import (
+    action_vector,
+    check_render_mode,
+    positive_integer,
+    positive_seconds,
+)
 from pendubot_gym.models import chains
 from pendubot_gym.sim import rk4
 
@@ -137,12 +142,8 @@ class TwoLinkFlipEnv(gym.Env):
             )
         positive_seconds("dt", dt)
         positive_seconds("episode_time", episode_time)
-        if int(substeps) != substeps or substeps < 1:
-            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
-            )
+        positive_integer("substeps", substeps)
+        check_render_mode(render_mode, self.metadata["render_modes"])
         self.case = case
         self.params = self.nominal_params = params
         self.dt = float(dt)
@@ -246,14 +247,7 @@ class TwoLinkFlipEnv(gym.Env):
         return self._obs(x0), self._info(x0)
 
     def step(self, action):
-        try:
-            a = float(np.asarray(action, dtype=np.float64).reshape(1)[0])
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"action must be a single number (shape (1,)), got {action!r}"
-            ) from None
-        if not math.isfinite(a):
-            raise ValueError(f"action must be finite, got {action!r}")
+        a = float(action_vector(action, 1)[0])
         if self._end:
             raise RuntimeError("the flight has ended: call reset()")
         a = min(max(a, -1.0), 1.0)

@@ -15,7 +15,13 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from pendubot_gym.envs.common import positive_seconds, reset_state
+from pendubot_gym.envs.common import (
+    action_vector,
+    check_render_mode,
+    positive_integer,
+    positive_seconds,
+    reset_state,
+)
 from pendubot_gym.models import chains
 from pendubot_gym.sim import rk4
 
@@ -95,12 +101,8 @@ class PivotBalanceEnv(gym.Env):
             raise ValueError(f"start_noise must be a number >= 0 (rad), got {start_noise!r}")
         positive_seconds("dt", dt)
         positive_seconds("episode_time", episode_time)
-        if int(substeps) != substeps or substeps < 1:
-            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
-            )
+        positive_integer("substeps", substeps)
+        check_render_mode(render_mode, self.metadata["render_modes"])
         n = params.n_links
         #: The plant's parameters, and those a model-based controller is given.
         self.params = self.nominal_params = params
@@ -184,16 +186,7 @@ class PivotBalanceEnv(gym.Env):
         return self._obs(self._x), self._info(self._x)
 
     def step(self, action):
-        k = self.params.n_inputs
-        try:
-            a = np.asarray(action, dtype=np.float64).reshape(k)
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"action must be {k} number(s) (shape ({k},)), got {action!r}"
-            ) from None
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be finite, got {action!r}")
-        a = np.clip(a, -1.0, 1.0)
+        a = np.clip(action_vector(action, self.params.n_inputs), -1.0, 1.0)
         self._torque = a * self.torque_limit
         u = self._torque
         x = rk4(
