@@ -62,7 +62,7 @@ class TwoLinkFlipEnv(gym.Env):
 
     ``Box(-1, 1, (1,), float32)``: the joint torque as a fraction of
     ``torque_limit`` (default 200 N m; the reference peaks at 40 N m (D.5) and
-    169 N m (D.6), at touchdown). ``info["torque"]`` is the applied torque.
+    170 N m (D.6), at touchdown). ``info["torque"]`` is the applied torque.
 
     ## Observation Space
 
