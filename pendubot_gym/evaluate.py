@@ -37,7 +37,11 @@ DEMO_VARIANTS: dict[str, list[tuple[str, dict]]] = {
     "PendubotSwingUp-v0": [("top", {"target": "top"}), ("mid", {"target": "mid"})],
     "PendubotThrow-v0": [("paper release", {}), ("analytic release", {"release": "agent"})],
     "ThreeLinkBalance-v0": [("balance", {}), ("knee bends", {"task": "knee_bends"})],
-    "TwoLinkFlip-v0": [("D.5", {"case": "D5"}), ("D.6", {"case": "D6"})],
+    "TwoLinkFlip-v0": [
+        ("D.5", {"case": "D5"}),
+        ("D.6", {"case": "D6"}),
+        ("D.5 perturbed", {"case": "D5", "liftoff_noise": (0.02, 0.2)}),
+    ],
 }
 
 #: ``--all`` runs at most this many episodes of the envs whose episodes are long
@@ -142,6 +146,8 @@ def record_gif(
 def _fmt(v, digits=2) -> str:
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return "-"
+    if v != 0 and abs(v) < 0.5 * 10.0**-digits:  # small errors: keep their size visible
+        return f"{v:.1e}"
     return f"{v:.{digits}f}"
 
 

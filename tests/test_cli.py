@@ -66,6 +66,7 @@ def test_evaluate_all_writes_demo_outputs(tmp_path, capsys):
         "ThreeLinkBalance-v0 (knee bends)",
         "TwoLinkFlip-v0 (D.5)",
         "TwoLinkFlip-v0 (D.6)",
+        "TwoLinkFlip-v0 (D.5 perturbed)",
     ]
     for name in (
         "PendubotSwingUp-v0-top",
@@ -77,6 +78,7 @@ def test_evaluate_all_writes_demo_outputs(tmp_path, capsys):
         "ThreeLinkBalance-v0-knee-bends",
         "TwoLinkFlip-v0-D.5",
         "TwoLinkFlip-v0-D.6",
+        "TwoLinkFlip-v0-D.5-perturbed",
     ):
         assert (tmp_path / f"{name}.gif").exists()
     throw = data["results"][3]["summary"]
