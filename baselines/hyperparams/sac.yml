@@ -1,0 +1,23 @@
+# SAC hyperparameters, a section per env over `default` (rl-baselines3-zoo style).
+# Run keys: n_timesteps, n_envs, env_kwargs, residual_scale, eval_freq,
+# eval_episodes, checkpoint_freq, normalize; everything else goes to SAC(...).
+default:
+  policy: MlpPolicy
+  n_timesteps: 300000
+  learning_rate: 3.0e-4
+  buffer_size: 300000
+  batch_size: 256
+  gamma: 0.99
+  learning_starts: 5000
+  policy_kwargs: {net_arch: [256, 256]}
+  eval_freq: 20000
+  checkpoint_freq: 20000
+PendubotSwingUp-v0:
+  env_kwargs: {dt: 0.01}
+PendubotThrow-v0:
+  env_kwargs: {release: agent}
+  n_timesteps: 200000
+TwoLinkFlip-v0:
+  n_timesteps: 100000
+SpringAcrobotBalance-v0:
+  n_timesteps: 100000

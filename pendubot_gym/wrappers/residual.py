@@ -1,0 +1,89 @@
+"""Residual RL: an agent's action added to a reference controller's.
+
+``ResidualAction`` turns an env into one whose action is a *correction* of the
+reference controller (by default :func:`pendubot_gym.reference_policy`): with
+the agent's action ``a`` in [-1, 1]^k and the reference's normalised action
+``a_ref`` (the torque over the torque limit), the env receives::
+
+    u = clip(a_ref(obs) + scale * a, -1, 1)
+
+so ``scale`` is the largest correction as a fraction of the torque limit. The
+observation is the env's with ``a_ref`` appended (k more entries in [-1, 1]), so
+the agent sees what the reference is about to do. With ``a = 0`` the episode is
+exactly the reference's, bit for bit (tested), which is why a residual agent
+should start with a zero output layer and without random warm-up actions.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+__all__ = ["ResidualAction"]
+
+
+class ResidualAction(gym.Wrapper):
+    """The env seen through a reference controller: the action is a residual.
+
+    Args:
+        env: a pendubot_gym env (wrapped or not) with a Box action space in [-1, 1].
+        reference: a policy with the stable-baselines3 ``predict`` contract, built
+            for ``env`` (default: ``pendubot_gym.reference_policy(env)``).
+        scale: the residual's authority, a fraction of the torque limit in (0, 2].
+
+    ``info`` gains ``base_action`` (the reference's normalised action) and
+    ``residual`` (the agent's, clipped) on every step.
+    """
+
+    def __init__(self, env: gym.Env, reference=None, scale: float = 0.2) -> None:
+        super().__init__(env)
+        space = env.action_space
+        if not (
+            isinstance(space, spaces.Box) and np.all(space.low == -1) and np.all(space.high == 1)
+        ):
+            raise ValueError(f"ResidualAction needs a Box(-1, 1) action space, got {space}")
+        if not (isinstance(scale, (int, float)) and 0 < scale <= 2):
+            raise ValueError(f"scale must be in (0, 2] (a fraction of the limit), got {scale!r}")
+        if reference is None:
+            from pendubot_gym import reference_policy
+
+            reference = reference_policy(env)
+        self.reference = reference
+        self.scale = float(scale)
+        obs = env.observation_space
+        if not isinstance(obs, spaces.Box) or len(obs.shape) != 1:
+            raise ValueError(f"ResidualAction needs a flat Box observation space, got {obs}")
+        k = space.shape[0]
+        self.observation_space = spaces.Box(
+            np.concatenate([obs.low, -np.ones(k)]).astype(np.float32),
+            np.concatenate([obs.high, np.ones(k)]).astype(np.float32),
+            dtype=np.float32,
+        )
+        self._base = np.zeros(k, dtype=np.float32)
+        self._memory = None
+
+    def _observe(self, obs, start: bool) -> np.ndarray:
+        base, self._memory = self.reference.predict(
+            obs, state=None if start else self._memory, episode_start=np.array([start])
+        )
+        self._base = np.asarray(base, dtype=np.float32).reshape(self.action_space.shape)
+        return np.concatenate([np.asarray(obs, dtype=np.float32), self._base])
+
+    def reset(self, *, seed=None, options=None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        return self._observe(obs, start=True), info
+
+    def step(self, action):
+        a = np.asarray(action, dtype=np.float64).reshape(self.action_space.shape)
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite, got {action!r}")
+        a = np.clip(a, -1.0, 1.0)
+        base = self._base
+        if np.any(a):
+            u = np.clip(base + self.scale * a, -1.0, 1.0).astype(np.float32)
+        else:
+            u = base  # exactly the reference's action
+        obs, reward, terminated, truncated, info = self.env.step(u)
+        info = dict(info, base_action=base.copy(), residual=a)
+        return self._observe(obs, start=False), reward, terminated, truncated, info

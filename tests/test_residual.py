@@ -1,0 +1,75 @@
+"""ResidualAction: with a zero residual the episode is the reference's, bit for bit."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import pendubot_gym
+from pendubot_gym.evaluation import run_episode
+from pendubot_gym.wrappers import ResidualAction
+
+CASES = [
+    ("PendubotSwingUp-v0", {}),
+    ("PendubotThrow-v0", {}),
+    ("TwoLinkFlip-v0", {"case": "D6"}),
+    ("SpringAcrobotBalance-v0", {"episode_time": 3.0}),
+]
+
+
+def _residual_episode(env_id, kw, agent_action, seed=0):
+    env = ResidualAction(gym.make(env_id, **kw))
+    obs, info = env.reset(seed=seed)
+    states, done = [info["state"]], False
+    total = 0.0
+    while not done:
+        obs, r, term, trunc, info = env.step(agent_action(obs))
+        states.append(info["state"])
+        total += r
+        done = term or trunc
+    return np.array(states), total
+
+
+@pytest.mark.parametrize("env_id, kw", CASES)
+def test_zero_residual_is_the_reference_bit_for_bit(env_id, kw):
+    env = gym.make(env_id, **kw)
+    ep = run_episode(pendubot_gym.reference_policy(env), env, seed=0)
+    ref_states = np.vstack([ep["states"], ep["info"]["state"]])
+    k = env.action_space.shape[0]
+    states, total = _residual_episode(env_id, kw, lambda obs: np.zeros(k, dtype=np.float32))
+    assert states.shape == ref_states.shape
+    assert np.array_equal(states, ref_states)
+    assert total == ep["return"]
+
+
+def test_untrained_zero_initialised_sac_is_the_reference():
+    th = pytest.importorskip("torch")
+    from stable_baselines3 import SAC
+
+    env = ResidualAction(gym.make("PendubotSwingUp-v0"))
+    model = SAC("MlpPolicy", env, seed=0, learning_starts=0)
+    with th.no_grad():  # the residual agent starts as exactly the reference
+        model.actor.mu.weight.zero_()
+        model.actor.mu.bias.zero_()
+    states, _ = _residual_episode(
+        "PendubotSwingUp-v0", {}, lambda obs: model.predict(obs, deterministic=True)[0]
+    )
+    ref_env = gym.make("PendubotSwingUp-v0")
+    ep = run_episode(pendubot_gym.reference_policy(ref_env), ref_env, seed=0)
+    assert np.array_equal(states, np.vstack([ep["states"], ep["info"]["state"]]))
+
+
+def test_residual_adds_scaled_action_and_appends_the_base():
+    env = ResidualAction(gym.make("PendubotSwingUp-v0"), scale=0.25)
+    obs, _ = env.reset(seed=1)
+    assert obs.shape == (7,) and env.observation_space.contains(obs)
+    base = obs[-1]
+    _, _, _, _, info = env.step(np.array([0.5], dtype=np.float32))
+    expected = np.clip(base + 0.25 * 0.5, -1, 1) * env.unwrapped.torque_limit
+    assert np.isclose(info["torque"], expected, rtol=1e-6)
+    assert info["base_action"][0] == base and info["residual"][0] == 0.5
+    with pytest.raises(ValueError, match="finite"):
+        env.step(np.array([np.nan]))
+    with pytest.raises(ValueError, match="scale"):
+        ResidualAction(gym.make("PendubotSwingUp-v0"), scale=0.0)

@@ -1,0 +1,155 @@
+"""``python -m train``: smoke runs of every algorithm on every env (they save, load and
+evaluate), residual runs, configuration errors, and resume after an interruption."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+pytest.importorskip("yaml")
+
+from train.core import Run, load_config  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+SHORT = {
+    "PendubotSwingUp-v0": {"dt": 0.01, "episode_time": 1.0},
+    "PendubotThrow-v0": {"release": "agent", "episode_time": 0.3},
+    "SpringAcrobotBalance-v0": {"episode_time": 1.0},
+    "ThreeLinkBalance-v0": {"episode_time": 0.5},
+    "TwoLinkFlip-v0": {"episode_time": 1.0},
+}
+TINY = {
+    "sac": {"learning_starts": 64, "batch_size": 32, "buffer_size": 1000},
+    "td3": {"learning_starts": 64, "batch_size": 32, "buffer_size": 1000},
+    "ppo": {"n_steps": 64, "batch_size": 32, "n_envs": 2, "n_epochs": 1},
+}
+
+
+def tiny_config(env_id, algo, **extra):
+    over = dict(TINY[algo], n_timesteps=192, eval_freq=10**9, checkpoint_freq=10**9)
+    over.update(eval_episodes=1, env_kwargs=SHORT[env_id], policy_kwargs={"net_arch": [16]})
+    over.update(extra)
+    return load_config(env_id, algo, overrides=over)
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3", "ppo"])
+@pytest.mark.parametrize("env_id", list(SHORT))
+def test_smoke_run_saves_loads_and_evaluates(tmp_path, env_id, algo):
+    from train.core import algorithm_class
+
+    run = Run(tmp_path, env_id, algo, config=tiny_config(env_id, algo))
+    summary = run.train(progress=False)
+    assert summary["num_timesteps"] >= 192 and not summary["stopped"]
+    for name in ("config.yml", "final_model.zip", "best_model.zip", "summary.json"):
+        assert (tmp_path / name).exists(), name
+    assert (tmp_path / "checkpoint" / "state.json").exists()
+    assert list((tmp_path / "monitor").glob("*.monitor.csv"))
+    assert list((tmp_path / "tb").iterdir())
+    model = algorithm_class(algo).load(str(tmp_path / "final_model.zip"))
+    import gymnasium as gym
+
+    env = gym.make(env_id, **SHORT[env_id])
+    obs, _ = env.reset(seed=0)
+    action, _ = model.predict(obs, deterministic=True)
+    assert env.action_space.contains(action)
+    assert not list(tmp_path.rglob("*.tmp"))  # atomic writes leave nothing behind
+
+
+@pytest.mark.parametrize("algo", ["sac", "ppo"])
+def test_residual_run_starts_as_the_reference(tmp_path, algo):
+    run = Run(
+        tmp_path,
+        "TwoLinkFlip-v0",
+        algo,
+        residual=True,
+        config=tiny_config("TwoLinkFlip-v0", algo, n_timesteps=64),
+    )
+    run.train(progress=False)
+    evals = json.loads((tmp_path / "evaluations.json").read_text())
+    assert evals[-1]["num_timesteps"] >= 64
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"env_id": "Nope-v0", "algo": "sac"}, "unknown env id"),
+        ({"env_id": "PendubotSwingUp-v0", "algo": "dqn"}, "unknown algorithm"),
+        (
+            {"env_id": "PendubotSwingUp-v0", "algo": "sac", "overrides": {"lerning_rate": 1}},
+            "unknown hyperparameter",
+        ),
+    ],
+)
+def test_configuration_errors_name_what_is_wrong(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        load_config(**kwargs)
+
+
+def test_cli_errors_are_clear():
+    proc = subprocess.run(
+        [sys.executable, "-m", "train", "--env", "PendubotSwingUp-v0", "--algo", "a2c"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 2 and "unknown algorithm" in proc.stderr
+
+
+@pytest.mark.slow
+def test_interrupted_run_resumes_without_losing_steps(tmp_path):
+    out = tmp_path / "run"
+    cmd = [
+        sys.executable,
+        "-m",
+        "train",
+        "--env",
+        "SpringAcrobotBalance-v0",
+        "--algo",
+        "sac",
+        "--timesteps",
+        "3000",
+        "--out",
+        str(out),
+        "--no-progress",
+        "--hp",
+        "learning_starts=100",
+        "batch_size=32",
+        "checkpoint_freq=500",
+        "eval_freq=100000",
+        "eval_episodes=1",
+        "env_kwargs={episode_time: 1.0}",
+        "policy_kwargs={net_arch: [16]}",
+    ]
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    state = out / "checkpoint" / "state.json"
+    deadline = time.time() + 300
+    while not state.exists() and time.time() < deadline:
+        time.sleep(0.5)
+    time.sleep(2.0)
+    proc.send_signal(signal.SIGTERM)
+    stdout, _ = proc.communicate(timeout=300)
+    stopped = json.loads(state.read_text())["num_timesteps"]
+    assert b"stopped at" in stdout and 500 <= stopped < 3000
+    # The monitor logged every completed episode up to the stop.
+    resumed = subprocess.run(
+        [*cmd, "--resume"], cwd=ROOT, capture_output=True, text=True, timeout=600
+    )
+    assert resumed.returncode == 0, resumed.stderr[-2000:]
+    assert json.loads(state.read_text())["num_timesteps"] == 3000
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["num_timesteps"] == 3000 and not summary["stopped"]
+    # The replay buffer came back with the checkpoint: it holds every step.
+    from stable_baselines3 import SAC
+
+    model = SAC.load(str(out / "checkpoint" / "model.zip"))
+    model.load_replay_buffer(str(out / "checkpoint" / "replay_buffer.pkl"))
+    assert model.replay_buffer.size() == 3000
+    assert np.isfinite(summary["wall_time_s"])

@@ -1,0 +1,67 @@
+"""``python -m train``: train an agent on a pendubot_gym env with stable-baselines3.
+
+    python -m train --env PendubotSwingUp-v0 --algo sac [--residual] [--timesteps N]
+        [--seed S] [--n-envs K] [--config PATH] [--hp key=value ...] [--out DIR]
+        [--resume] [--no-progress]
+
+Hyperparameters come from ``baselines/hyperparams/<algo>.yml`` (or ``--config``):
+the section of the env over the ``default`` section; ``--timesteps``,
+``--n-envs`` and ``--hp key=value`` override them. The run folder (default
+``runs/train/<env>-<algo>[-residual]-s<seed>``) is described in
+:mod:`train.core`. Ctrl-C (or SIGTERM) writes a checkpoint and stops;
+``--resume`` continues from it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from train.core import ALGOS, Run, load_config, parse_overrides
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    ap = argparse.ArgumentParser(prog="python -m train", description=__doc__.splitlines()[0])
+    ap.add_argument("--env", required=True, help="env id, e.g. PendubotSwingUp-v0")
+    ap.add_argument("--algo", required=True, help=f"one of {', '.join(ALGOS)}")
+    ap.add_argument("--residual", action="store_true", help="learn a residual on the reference")
+    ap.add_argument("--timesteps", type=int, help="total environment steps (n_timesteps)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--n-envs", type=int, help="parallel training envs (n_envs)")
+    ap.add_argument("--config", help="a hyperparameter YAML file instead of baselines/hyperparams")
+    ap.add_argument("--hp", nargs="*", default=[], metavar="KEY=VALUE", help="overrides")
+    ap.add_argument("--out", help="run folder")
+    ap.add_argument("--resume", action="store_true", help="continue the run in --out")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    args = ap.parse_args(argv)
+    try:
+        overrides = parse_overrides(args.hp)
+        if args.timesteps is not None:
+            overrides["n_timesteps"] = args.timesteps
+        if args.n_envs is not None:
+            overrides["n_envs"] = args.n_envs
+        config = load_config(args.env, args.algo, args.config, overrides)
+    except ValueError as e:
+        ap.error(str(e))
+    name = f"{args.env}-{args.algo}{'-residual' if args.residual else ''}-s{args.seed}"
+    out = args.out or f"runs/train/{name}"
+    run = Run(out, args.env, args.algo, args.residual, args.seed, config, argv)
+    try:
+        summary = run.train(resume=args.resume, progress=not args.no_progress)
+    except ValueError as e:
+        ap.error(str(e))
+    state = "stopped at" if summary["stopped"] else "trained"
+    print(f"{state} {summary['num_timesteps']} steps in {summary['wall_time_s']:.0f} s")
+    if "final_evaluation" in summary:
+        ev = summary["final_evaluation"]
+        print(f"evaluation: success {ev['success_rate']:.2f}, return {ev['return_mean']:.2f}")
+    print(
+        f"wrote {out}/ (config.yml, checkpoint/, evaluations.json, summary.json"
+        + (", final_model.zip, best_model.zip)" if not summary["stopped"] else ")")
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,383 @@
+"""Training runs on stable-baselines3: configuration, run folder, checkpoints, resume.
+
+A run folder holds::
+
+    config.yml          the exact configuration, the command line and package versions
+    monitor/            Monitor logs of the training envs (episode returns and lengths)
+    tb/                 TensorBoard logs
+    evaluations.json    periodic evaluations on a separate, seeded env
+    checkpoint/         model.zip, replay_buffer.pkl (off-policy), vecnormalize.pkl,
+                        state.json (the step count; written last, so a checkpoint is
+                        complete when state.json names it)
+    best_model.zip      the best evaluated model;  final_model.zip  the last one
+
+Every file is written atomically (a temporary file, then a rename). SIGINT and
+SIGTERM make the run write a checkpoint at the current step and stop, so
+``--resume`` continues without losing a completed step.
+"""
+
+from __future__ import annotations
+
+import inspect
+import json
+import platform
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import yaml
+
+import pendubot_gym
+from pendubot_gym.evaluation import evaluate_policy
+from pendubot_gym.io import atomic_path, write_json_atomic
+
+ROOT = Path(__file__).resolve().parents[1]
+HYPERPARAMS = ROOT / "baselines" / "hyperparams"
+ALGOS = ("sac", "td3", "ppo")
+#: Seed of the first evaluation episode (the training envs use ``seed + i``).
+EVAL_SEED = 10_000
+
+#: Keys of a hyperparameter section that configure the run, not the algorithm.
+RUN_KEYS = {
+    "n_timesteps": 100_000,
+    "n_envs": 1,
+    "env_kwargs": {},
+    "residual_scale": 0.2,
+    "eval_freq": 10_000,
+    "eval_episodes": 10,
+    "checkpoint_freq": 10_000,
+    "normalize": False,
+}
+
+
+def algorithm_class(algo: str):
+    """The stable-baselines3 class of ``algo`` (``sac``, ``td3`` or ``ppo``)."""
+    if algo not in ALGOS:
+        raise ValueError(f"unknown algorithm {algo!r}; choose one of {', '.join(ALGOS)}")
+    import stable_baselines3 as sb3
+
+    return {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO}[algo]
+
+
+def parse_overrides(items: list[str]) -> dict[str, Any]:
+    """``["key=value", ...]`` with YAML values (``learning_rate=1e-3``, ``policy_kwargs={...}``)."""
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"a hyperparameter override must read key=value, got {item!r}")
+        out[key.strip()] = yaml.safe_load(value)
+    return out
+
+
+def load_config(
+    env_id: str, algo: str, config_path: str | Path | None = None, overrides: dict | None = None
+) -> dict[str, Any]:
+    """The hyperparameters of ``env_id`` for ``algo``, with ``overrides`` applied.
+
+    From ``config_path`` or ``baselines/hyperparams/<algo>.yml``: the section named
+    by the env id, over the file's ``default`` section. Keys are the run settings of
+    :data:`RUN_KEYS` and keyword arguments of the algorithm's constructor; anything
+    else is a ValueError naming the key.
+    """
+    cls = algorithm_class(algo)
+    if env_id not in gym.registry:
+        raise ValueError(
+            f"unknown env id {env_id!r}; registered: {', '.join(pendubot_gym.ENV_IDS)}"
+        )
+    path = Path(config_path) if config_path else HYPERPARAMS / f"{algo}.yml"
+    if not path.exists():
+        raise ValueError(f"no hyperparameter file {path}")
+    sections = yaml.safe_load(path.read_text()) or {}
+    config = dict(RUN_KEYS)
+    config.update(sections.get("default", {}) or {})
+    config.update(sections.get(env_id, {}) or {})
+    config.update(overrides or {})
+    allowed = set(inspect.signature(cls.__init__).parameters) - {"self", "env"}
+    unknown = sorted(k for k in config if k not in RUN_KEYS and k not in allowed)
+    if unknown:
+        raise ValueError(
+            f"unknown hyperparameter(s) {unknown} for {algo}; run keys: {sorted(RUN_KEYS)}, "
+            f"{cls.__name__} takes: {sorted(allowed)}"
+        )
+    config.setdefault("policy", "MlpPolicy")
+    return config
+
+
+def make_env(env_id: str, env_kwargs: dict, residual: bool, residual_scale: float):
+    """One env, wrapped in :class:`~pendubot_gym.wrappers.ResidualAction` for ``residual``."""
+    env = gym.make(env_id, **env_kwargs)
+    if residual:
+        from pendubot_gym.wrappers import ResidualAction
+
+        env = ResidualAction(env, scale=residual_scale)
+    return env
+
+
+def zero_output_layer(model) -> None:
+    """Zero the last layer of the actor: an untrained residual agent outputs 0."""
+    import torch as th
+
+    policy = model.policy
+    if hasattr(policy, "actor") and hasattr(policy.actor, "mu"):
+        mu = policy.actor.mu
+        layer = (
+            mu
+            if isinstance(mu, th.nn.Linear)
+            else [m for m in mu if isinstance(m, th.nn.Linear)][-1]
+        )
+    else:  # on-policy: the action head
+        layer = policy.action_net
+    with th.no_grad():
+        layer.weight.zero_()
+        layer.bias.zero_()
+
+
+def versions() -> dict[str, str]:
+    import stable_baselines3
+    import torch
+
+    return {
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+        "pendubot_gym": pendubot_gym.__version__,
+        "stable_baselines3": stable_baselines3.__version__,
+        "torch": str(torch.__version__),
+        "gymnasium": gym.__version__,
+        "numpy": np.__version__,
+    }
+
+
+def _write_yaml(path: Path, data: dict) -> None:
+    with atomic_path(path) as tmp:
+        Path(tmp).write_text(yaml.safe_dump(data, sort_keys=False))
+
+
+class Run:
+    """A training run in a folder; see the module docstring for its files."""
+
+    def __init__(
+        self,
+        out: str | Path,
+        env_id: str,
+        algo: str,
+        residual: bool = False,
+        seed: int = 0,
+        config: dict | None = None,
+        argv: list[str] | None = None,
+    ) -> None:
+        self.out = Path(out)
+        self.env_id, self.algo, self.residual, self.seed = env_id, algo, residual, seed
+        self.config = dict(config or load_config(env_id, algo))
+        self.argv = argv or []
+        self.stop_requested = False
+
+    # --- files --------------------------------------------------------
+    @property
+    def checkpoint_dir(self) -> Path:
+        return self.out / "checkpoint"
+
+    def checkpoint_state(self) -> dict | None:
+        path = self.checkpoint_dir / "state.json"
+        return json.loads(path.read_text()) if path.exists() else None
+
+    def save_checkpoint(self, model) -> None:
+        d = self.checkpoint_dir
+        d.mkdir(parents=True, exist_ok=True)
+        with atomic_path(d / "model.zip") as tmp:
+            model.save(tmp)
+        if hasattr(model, "replay_buffer") and model.replay_buffer is not None:
+            with atomic_path(d / "replay_buffer.pkl") as tmp:
+                model.save_replay_buffer(tmp)
+        venv = model.get_vec_normalize_env()
+        if venv is not None:
+            with atomic_path(d / "vecnormalize.pkl") as tmp:
+                venv.save(tmp)
+        write_json_atomic(
+            d / "state.json",
+            {"num_timesteps": int(model.num_timesteps), "time": time.time()},
+        )
+
+    # --- building -----------------------------------------------------
+    def _vec_env(self, n_envs: int, seed: int, monitor: bool):
+        from stable_baselines3.common.monitor import Monitor
+        from stable_baselines3.common.vec_env import DummyVecEnv
+
+        c = self.config
+
+        def factory(i):
+            def make():
+                env = make_env(self.env_id, c["env_kwargs"], self.residual, c["residual_scale"])
+                if monitor:
+                    (self.out / "monitor").mkdir(parents=True, exist_ok=True)
+                    env = Monitor(env, str(self.out / "monitor" / f"env{i}"))
+                env.reset(seed=seed + i)
+                env.action_space.seed(seed + i)
+                return env
+
+            return make
+
+        return DummyVecEnv([factory(i) for i in range(n_envs)])
+
+    def build(self, resume: bool):
+        cls = algorithm_class(self.algo)
+        c = self.config
+        env = self._vec_env(int(c["n_envs"]), self.seed, monitor=True)
+        state = self.checkpoint_state() if resume else None
+        if resume and state is None:
+            raise ValueError(f"--resume: no checkpoint in {self.checkpoint_dir}")
+        if c["normalize"]:
+            from stable_baselines3.common.vec_env import VecNormalize
+
+            if state is not None:
+                env = VecNormalize.load(str(self.checkpoint_dir / "vecnormalize.pkl"), env)
+            else:
+                env = VecNormalize(env, norm_obs=True, norm_reward=True)
+        kwargs = {k: v for k, v in c.items() if k not in RUN_KEYS}
+        if self.residual and self.algo in ("sac", "td3"):
+            kwargs["learning_starts"] = 0  # no uniform random warm-up around the reference
+        if state is not None:
+            model = cls.load(
+                str(self.checkpoint_dir / "model.zip"),
+                env=env,
+                tensorboard_log=str(self.out / "tb"),
+            )
+            if (self.checkpoint_dir / "replay_buffer.pkl").exists():
+                model.load_replay_buffer(str(self.checkpoint_dir / "replay_buffer.pkl"))
+        else:
+            model = cls(env=env, seed=self.seed, tensorboard_log=str(self.out / "tb"), **kwargs)
+            if self.residual:
+                zero_output_layer(model)
+        return model
+
+    # --- training -----------------------------------------------------
+    def train(self, resume: bool = False, progress: bool = True) -> dict:
+        """Train to ``n_timesteps`` (continuing a checkpoint with ``resume``); returns the
+        summary written to ``config.yml``'s neighbour ``summary.json``."""
+        from stable_baselines3.common.callbacks import BaseCallback
+
+        self.out.mkdir(parents=True, exist_ok=True)
+        c = self.config
+        if not resume:
+            _write_yaml(
+                self.out / "config.yml",
+                {
+                    "env_id": self.env_id,
+                    "algo": self.algo,
+                    "residual": self.residual,
+                    "seed": self.seed,
+                    "config": c,
+                    "argv": self.argv,
+                    "versions": versions(),
+                },
+            )
+        model = self.build(resume)
+        total = int(c["n_timesteps"])
+        eval_env = make_env(self.env_id, c["env_kwargs"], self.residual, c["residual_scale"])
+        run = self
+        evals_path = self.out / "evaluations.json"
+        evaluations = json.loads(evals_path.read_text()) if (resume and evals_path.exists()) else []
+        t_start = time.perf_counter()
+        prior = (self.checkpoint_state() or {}).get("wall_time", 0.0) if resume else 0.0
+
+        class Periodic(BaseCallback):
+            # Checkpoints are taken at the start of a rollout: every collected step is
+            # then stored (and, for PPO, trained on), so count and buffer agree. A stop
+            # request takes one there and ends training at the next step, which is not
+            # part of the checkpoint and is collected again on --resume.
+            def __init__(self):
+                super().__init__()
+                self.last_eval = model.num_timesteps
+                self.last_ckpt = model.num_timesteps
+                self.stop_saved = False
+
+            def _on_rollout_start(self) -> None:
+                n = self.model.num_timesteps
+                if run.stop_requested:
+                    run.save_checkpoint(self.model)
+                    self.stop_saved = True
+                    return
+                if n - self.last_ckpt >= c["checkpoint_freq"]:
+                    run.save_checkpoint(self.model)
+                    self.last_ckpt = n
+                if n - self.last_eval >= c["eval_freq"]:
+                    self.last_eval = n
+                    run._evaluate(self.model, eval_env, n, evaluations, evals_path)
+
+            def _on_step(self) -> bool:
+                return not self.stop_saved
+
+        def request_stop(signum, frame):
+            run.stop_requested = True
+
+        old = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            remaining = total - model.num_timesteps
+            if remaining > 0:
+                model.learn(
+                    total_timesteps=remaining,
+                    callback=Periodic(),
+                    reset_num_timesteps=False,
+                    progress_bar=progress,
+                    tb_log_name="run",
+                )
+        finally:
+            for s, h in old.items():
+                signal.signal(s, h)
+        wall = prior + time.perf_counter() - t_start
+        if not self.stop_requested:
+            self.save_checkpoint(model)
+        elif self.checkpoint_state() is None:  # stopped before the first rollout ended
+            self.save_checkpoint(model)
+        state = self.checkpoint_state()
+        state["wall_time"] = wall
+        write_json_atomic(self.checkpoint_dir / "state.json", state)
+        summary = {"num_timesteps": int(state["num_timesteps"]), "wall_time_s": wall}
+        if not self.stop_requested:
+            with atomic_path(self.out / "final_model.zip") as tmp:
+                model.save(tmp)
+            if not evaluations or evaluations[-1]["num_timesteps"] != model.num_timesteps:
+                self._evaluate(model, eval_env, model.num_timesteps, evaluations, evals_path)
+            summary["final_evaluation"] = evaluations[-1]
+        summary["stopped"] = self.stop_requested
+        write_json_atomic(self.out / "summary.json", summary)
+        return summary
+
+    def _evaluate(self, model, eval_env, n, evaluations, path) -> None:
+        result = evaluate_policy(
+            _NormalizedPolicy(model),
+            eval_env,
+            n_episodes=int(self.config["eval_episodes"]),
+            seed=EVAL_SEED,
+        )
+        s = result.summary()
+        row = {
+            "num_timesteps": int(n),
+            "success_rate": s["success_rate"],
+            "return_mean": s["return"]["mean"],
+        }
+        best = max((e["return_mean"] for e in evaluations), default=-np.inf)
+        evaluations.append(row)
+        write_json_atomic(path, evaluations)
+        if row["return_mean"] > best:
+            with atomic_path(self.out / "best_model.zip") as tmp:
+                model.save(tmp)
+
+
+class _NormalizedPolicy:
+    """A model's deterministic ``predict`` on raw observations (normalised first if the
+    model was trained behind VecNormalize)."""
+
+    def __init__(self, model) -> None:
+        self.model = model
+        self.venv = model.get_vec_normalize_env()
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        obs = np.asarray(observation)
+        if self.venv is not None:
+            obs = self.venv.normalize_obs(obs)
+        return self.model.predict(obs, state, episode_start, deterministic=True)
