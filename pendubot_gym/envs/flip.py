@@ -177,6 +177,15 @@ class TwoLinkFlipEnv(gym.Env):
         self._ghost = None
         self._end: dict[str, Any] = {}
 
+    def set_plant(self, mass: float = 1.0, length: float = 1.0, friction=(0.0, 0.0)) -> None:
+        """Simulate a perturbed chain from now on: the nominal one with every point mass
+        and link length scaled (:func:`~pendubot_gym.models.chains.scaled`).
+        ``nominal_params`` does not change. The chains have no joint friction model:
+        a non-zero ``friction`` is a ValueError."""
+        if any(friction):
+            raise ValueError(f"{type(self).__name__} has no joint friction model")
+        self.params = chains.scaled(self.nominal_params, mass, length)
+
     # ------------------------------------------------------------------
     def _obs(self, x: np.ndarray) -> np.ndarray:
         o = np.array([x[0], x[1], x[4], x[5], x[3], x[7], self._t])

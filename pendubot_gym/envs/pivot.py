@@ -127,6 +127,15 @@ class PivotBalanceEnv(gym.Env):
         self._torque = np.zeros(params.n_inputs)
         self._renderer = None
 
+    def set_plant(self, mass: float = 1.0, length: float = 1.0, friction=(0.0, 0.0)) -> None:
+        """Simulate a perturbed chain from now on: the nominal one with every point mass
+        and link length scaled (:func:`~pendubot_gym.models.chains.scaled`).
+        ``nominal_params`` does not change. The chains have no joint friction model:
+        a non-zero ``friction`` is a ValueError."""
+        if any(friction):
+            raise ValueError(f"{type(self).__name__} has no joint friction model")
+        self.params = chains.scaled(self.nominal_params, mass, length)
+
     # --- hooks -----------------------------------------------------------
     def _extra_high(self) -> np.ndarray:
         return np.zeros(0)

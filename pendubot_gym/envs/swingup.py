@@ -192,6 +192,20 @@ class PendubotSwingUpEnv(gym.Env):
         self._ideal_io = isinstance(self.sensor, IdealSensor) and not (torque_delay or torque_noise)
         self._command = 0.0
 
+    def set_plant(self, mass: float = 1.0, length: float = 1.0, friction=(0.0, 0.0)) -> None:
+        """Simulate a perturbed arm from now on: the nominal one with masses and lengths
+        scaled (:func:`~pendubot_gym.models.pendubot.scaled`) and viscous and Coulomb
+        friction ``(b, fc)`` added on both joints (torque unit s/rad, torque unit).
+        ``nominal_params``, which controllers are built from, does not change."""
+        b, fc = friction
+        self.params = pb.scaled(self.nominal_params, mass, length).replace(
+            b1=self.nominal_params.b1 + b,
+            b2=self.nominal_params.b2 + b,
+            fc1=self.nominal_params.fc1 + fc,
+            fc2=self.nominal_params.fc2 + fc,
+        )
+        self._sim.p[:] = self.params.vector
+
     # ------------------------------------------------------------------
     def _obs(self, x: np.ndarray) -> np.ndarray:
         """Observation of the measured state ``x`` (4,)."""

@@ -132,6 +132,7 @@ class PendubotThrowEnv(gym.Env):
             .to_params(name=params.name, units=params.units)
             .with_limit(params.torque_limit)
         )
+        self._nominal_released = self.params_released
         self.release_mode, self.objective = release, objective
         self.theta2d = float(theta2d)
         self.torque_limit = float(params.torque_limit)
@@ -216,6 +217,21 @@ class PendubotThrowEnv(gym.Env):
         return value
 
     # ------------------------------------------------------------------
+    def set_plant(self, mass: float = 1.0, length: float = 1.0, friction=(0.0, 0.0)) -> None:
+        """Simulate a perturbed arm (and ball) from now on: the nominal ones with masses and
+        lengths scaled and friction ``(b, fc)`` added on both joints; see
+        :meth:`PendubotSwingUpEnv.set_plant`. ``nominal_params`` does not change."""
+        b, fc = friction
+
+        def perturb(p):
+            return pb.scaled(p, mass, length).replace(
+                b1=p.b1 + b, b2=p.b2 + b, fc1=p.fc1 + fc, fc2=p.fc2 + fc
+            )
+
+        self.params = perturb(self.nominal_params)
+        self.params_released = perturb(self._nominal_released)
+        self._sim.p[:] = (self.params if self._held else self.params_released).vector
+
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         x0 = reset_state(options, 4)

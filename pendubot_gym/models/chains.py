@@ -70,6 +70,7 @@ __all__ = [
     "positions",
     "potential_energy",
     "potential_hessian",
+    "scaled",
     "spring_two_link",
     "SPRING_TWO_LINK_EQUILIBRIUM",
     "three_link",
@@ -247,6 +248,19 @@ def flip_two_link(
     kwargs.setdefault("name", "flip_two_link")
     kwargs.setdefault("g", 9.81)
     return ChainParams(lengths=lengths, masses=masses, base="free", base_mass=base_mass, **kwargs)
+
+
+def scaled(params: ChainParams, mass: float = 1.0, length: float = 1.0) -> ChainParams:
+    """The chain with every point mass ``mass`` times and every link ``length`` times as
+    large (a perturbed plant; the spring, gravity and limit stay)."""
+    for name, v in (("mass", mass), ("length", length)):
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise ValueError(f"{name} scale must be a positive number, got {v!r}")
+    return params.replace(
+        masses=tuple(m * mass for m in params.masses),
+        base_mass=params.base_mass * mass,
+        lengths=tuple(L * length for L in params.lengths),
+    )
 
 
 #: IV-B equilibrium ``q^e = (q_0, q_1) = (0, -pi/4)`` (B.3).

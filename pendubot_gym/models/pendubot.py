@@ -59,6 +59,7 @@ __all__ = [
     "elbow_position",
     "total_energy",
     "wrap_angle",
+    "scaled",
 ]
 
 #: Index permutation from our state order (q1, q2, dq1, dq2) to the papers'
@@ -284,6 +285,29 @@ class PendubotParams:
     def with_limit(self, torque_limit: float) -> PendubotParams:
         """A copy with another torque limit."""
         return self.replace(torque_limit=torque_limit)
+
+
+def scaled(params: PendubotParams, mass: float = 1.0, length: float = 1.0) -> PendubotParams:
+    """The arm with every mass ``mass`` times and every length ``length`` times as large.
+
+    A uniform change of the hardware (inertias scale with mass length^2):
+    theta1..theta3 scale by ``mass length^2``, theta4 and theta5 by ``mass
+    length``, l1 and l2 by ``length``; friction and the torque limit stay. Used
+    to perturb a plant while its controller keeps the nominal model.
+    """
+    for name, v in (("mass", mass), ("length", length)):
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise ValueError(f"{name} scale must be a positive number, got {v!r}")
+    i2, i1 = mass * length**2, mass * length
+    return params.replace(
+        theta1=params.theta1 * i2,
+        theta2=params.theta2 * i2,
+        theta3=params.theta3 * i2,
+        theta4=params.theta4 * i1,
+        theta5=params.theta5 * i1,
+        l1=params.l1 * length,
+        l2=params.l2 * length,
+    )
 
 
 #: N m per volt of the Block & Spong amplifier input: 1.2 A/V x 0.4006 N m/A.

@@ -1,0 +1,204 @@
+"""Model error: the plant a controller meets is not its nominal model.
+
+Named conditions, drawn per episode from a generator that a seeded reset
+reseeds (so ``reset(seed=s)`` reproduces the episode bit for bit):
+
+=============  ===========================================================
+``nominal``    the nominal model
+``mass+20``    every mass and inertia 20 % larger (the plant), the controller
+               keeps the nominal model
+``mass-20``    20 % smaller
+``friction``   viscous 1 % and Coulomb 3 % of the torque limit (per rad/s, per
+               joint) added to both joints (Pendubot envs)
+``delay``      each action applied one control step late
+``noise``      Gaussian noise of 5 % of the torque limit on each applied action
+``encoder``    1024 counts/rev encoders, velocities by finite differences
+               (Pendubot envs, the lab's sensor)
+``randomized`` all at once, random per episode: masses and lengths scaled by
+               U(0.8, 1.2) and U(0.9, 1.1), friction U(0, 1) times the above,
+               a delay of 0 or 1 step, noise U(0, 5 %), and encoders (Pendubot)
+=============  ===========================================================
+
+:func:`make_condition_env` builds an env under a condition. The perturbations
+that change the plant go through the env's ``set_plant``; delay and noise act
+on the action, :class:`ActionDelay` and :class:`ActionNoise`.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import gymnasium as gym
+import numpy as np
+
+__all__ = ["CONDITIONS", "ActionDelay", "ActionNoise", "PlantPerturbation", "make_condition_env"]
+
+CONDITIONS = (
+    "nominal",
+    "mass+20",
+    "mass-20",
+    "friction",
+    "delay",
+    "noise",
+    "encoder",
+    "randomized",
+)
+#: Friction of the ``friction`` condition, as fractions of the torque limit:
+#: viscous (per rad/s) and Coulomb, on each joint.
+FRICTION = (0.01, 0.03)
+#: Torque noise of the ``noise`` condition (standard deviation / torque limit).
+NOISE = 0.05
+PENDUBOT_ENVS = ("PendubotSwingUp-v0", "PendubotThrow-v0")
+
+
+class _Seeded(gym.Wrapper):
+    """A wrapper with its own generator, reseeded by ``reset(seed=s)`` (stream ``salt``)."""
+
+    salt = 0
+
+    def __init__(self, env):
+        super().__init__(env)
+        self._rng = np.random.default_rng()
+
+    def _reseed(self, seed) -> None:
+        if seed is not None:
+            self._rng = np.random.default_rng((int(seed), self.salt))
+
+
+class PlantPerturbation(_Seeded):
+    """At each reset, a plant drawn from the wrapper's generator, set with ``set_plant``
+    before the env resets (so its start state is built on the new plant).
+
+    Args:
+        env: an env whose unwrapped object has ``set_plant(mass, length, friction)``.
+        mass, length: scale ranges ``(low, high)`` (uniform) or fixed numbers.
+        friction: ``(b, fc)`` as fractions of the torque limit, scaled by U(0, 1) if
+            ``random_friction``.
+    """
+
+    salt = 1
+
+    def __init__(self, env, mass=1.0, length=1.0, friction=(0.0, 0.0), random_friction=False):
+        super().__init__(env)
+        if not hasattr(env.unwrapped, "set_plant"):
+            raise ValueError(f"{type(env.unwrapped).__name__} cannot change its plant")
+        self.mass, self.length = mass, length
+        self.friction, self.random_friction = tuple(friction), bool(random_friction)
+        self.plant: dict = {}
+
+    @staticmethod
+    def _draw(rng, spec) -> float:
+        if isinstance(spec, (tuple, list)):
+            return float(rng.uniform(spec[0], spec[1]))
+        return float(spec)
+
+    def reset(self, *, seed=None, options=None):
+        self._reseed(seed)
+        base, rng = self.env.unwrapped, self._rng
+        mass, length = self._draw(rng, self.mass), self._draw(rng, self.length)
+        k = float(rng.uniform()) if self.random_friction else 1.0
+        limit = base.torque_limit
+        friction = (k * self.friction[0] * limit, k * self.friction[1] * limit)
+        base.set_plant(mass, length, friction)
+        self.plant = {"mass": mass, "length": length, "friction": friction}
+        obs, info = self.env.reset(seed=seed, options=options)
+        return obs, dict(info, plant=self.plant)
+
+    def step(self, action):
+        obs, r, term, trunc, info = self.env.step(action)
+        return obs, r, term, trunc, dict(info, plant=self.plant)
+
+
+class ActionDelay(_Seeded):
+    """Each action reaches the env ``delay`` steps late (zeros first); with a range
+    ``(0, k)`` the delay is drawn per episode."""
+
+    salt = 2
+
+    def __init__(self, env, delay=1):
+        super().__init__(env)
+        self.delay_spec = delay
+        self.delay = 0
+        self._queue: deque = deque()
+
+    def reset(self, *, seed=None, options=None):
+        self._reseed(seed)
+        obs, info = self.env.reset(seed=seed, options=options)
+        if isinstance(self.delay_spec, (tuple, list)):
+            lo, hi = self.delay_spec
+            self.delay = int(self._rng.integers(lo, hi + 1))
+        else:
+            self.delay = int(self.delay_spec)
+        zero = np.zeros(self.action_space.shape, dtype=np.float32)
+        self._queue = deque([zero] * self.delay)
+        return obs, info
+
+    def step(self, action):
+        self._queue.append(np.asarray(action, dtype=np.float32))
+        return self.env.step(self._queue.popleft())
+
+
+class ActionNoise(_Seeded):
+    """Gaussian noise of standard deviation ``sigma`` (a fraction of the torque limit, or
+    a range drawn per episode) on each action."""
+
+    salt = 3
+
+    def __init__(self, env, sigma=NOISE):
+        super().__init__(env)
+        self.sigma_spec = sigma
+        self.sigma = 0.0
+
+    def reset(self, *, seed=None, options=None):
+        self._reseed(seed)
+        obs, info = self.env.reset(seed=seed, options=options)
+        spec = self.sigma_spec
+        rng = self._rng
+        self.sigma = float(rng.uniform(*spec)) if isinstance(spec, (tuple, list)) else spec
+        return obs, info
+
+    def step(self, action):
+        a = np.asarray(action, dtype=np.float64)
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite, got {action!r}")
+        noise = self._rng.normal(0.0, self.sigma, a.shape) if self.sigma else 0.0
+        return self.env.step(np.clip(a + noise, -1.0, 1.0).astype(np.float32))
+
+
+def make_condition_env(env_id: str, condition: str, **env_kwargs) -> gym.Env:
+    """``gym.make(env_id, **env_kwargs)`` under a named condition of :data:`CONDITIONS`.
+
+    The env's ``nominal_params`` (what ``reference_policy`` builds on) stay nominal.
+    ValueError for an unknown condition, or one the env does not model (friction and
+    encoders exist for the Pendubot envs only).
+    """
+    if condition not in CONDITIONS:
+        raise ValueError(f"unknown condition {condition!r}; choose one of {', '.join(CONDITIONS)}")
+    pendubot = env_id in PENDUBOT_ENVS
+    if condition in ("friction", "encoder") and not pendubot:
+        raise ValueError(f"condition {condition!r} is modelled for {PENDUBOT_ENVS} only")
+    kw = dict(env_kwargs)
+    if condition == "encoder" or (condition == "randomized" and pendubot):
+        kw["sensor"] = "encoder"
+    env = gym.make(env_id, **kw)
+    if condition == "mass+20":
+        env = PlantPerturbation(env, mass=1.2)
+    elif condition == "mass-20":
+        env = PlantPerturbation(env, mass=0.8)
+    elif condition == "friction":
+        env = PlantPerturbation(env, friction=FRICTION)
+    elif condition == "delay":
+        env = ActionDelay(env, 1)
+    elif condition == "noise":
+        env = ActionNoise(env, NOISE)
+    elif condition == "randomized":
+        env = PlantPerturbation(
+            env,
+            mass=(0.8, 1.2),
+            length=(0.9, 1.1),
+            friction=FRICTION if pendubot else (0.0, 0.0),
+            random_friction=True,
+        )
+        env = ActionDelay(env, (0, 1))
+        env = ActionNoise(env, (0.0, NOISE))
+    return env
