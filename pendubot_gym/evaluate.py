@@ -5,6 +5,8 @@
     python -m pendubot_gym.evaluate --all [--out runs/demo] [--episodes N]
     python -m pendubot_gym.evaluate --env PendubotSwingUp-v0 --protocol realaigym-v2
         [--policy reference] [--save-trajectory PATH.csv] [--json PATH]
+    python -m pendubot_gym.evaluate --suite compare --env ID [--episodes N]
+        [--models baselines/models] [--out baselines]
 
 ``--all`` evaluates the reference policy on every registered env (and each of
 its demo variants), prints one table, and writes ``results.json`` and one GIF
@@ -239,6 +241,25 @@ def run_realaigym(args) -> int:
     return 0
 
 
+def run_compare(args, env_kwargs: dict) -> int:
+    """``--suite compare``: :func:`pendubot_gym.compare.compare`, printed and written."""
+    from pendubot_gym.compare import compare, markdown_table, write_results
+
+    result = compare(
+        args.env,
+        n_episodes=args.episodes,
+        seed=args.seed,
+        models_dir=args.models,
+        env_kwargs=env_kwargs or None,
+        progress=True,
+    )
+    print(markdown_table(result))
+    out = None if args.out == "runs/demo" else args.out
+    for path in write_results(result, out):
+        print(f"wrote {path}")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(
         prog="python -m pendubot_gym.evaluate",
@@ -273,6 +294,14 @@ def main(argv=None) -> int:
         metavar="PATH.csv",
         help="with --protocol: write time,pos1,pos2,vel1,vel2,tau1,tau2",
     )
+    ap.add_argument(
+        "--suite",
+        choices=["compare"],
+        help="compare: the reference and the shipped agents on every model-error condition",
+    )
+    ap.add_argument(
+        "--models", help="with --suite compare: folder of the agents (baselines/models)"
+    )
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
 
@@ -287,6 +316,10 @@ def main(argv=None) -> int:
 
     if args.all == bool(args.env):
         ap.error("give either --env ID or --all")
+    if args.suite:
+        if args.env not in gym.registry:
+            ap.error(f"unknown env id {args.env!r}; registered: {', '.join(pendubot_gym.ENV_IDS)}")
+        return run_compare(args, env_kwargs)
     if args.protocol:
         if args.env != "PendubotSwingUp-v0":
             ap.error("--protocol realaigym-v2 is defined for --env PendubotSwingUp-v0")

@@ -1,7 +1,7 @@
 """``python -m train``: train an agent on a pendubot_gym env with stable-baselines3.
 
     python -m train --env PendubotSwingUp-v0 --algo sac [--residual] [--timesteps N]
-        [--seed S] [--n-envs K] [--config PATH] [--hp key=value ...] [--out DIR]
+        [--seed S] [--n-envs K] [--condition C] [--config PATH] [--hp key=value ...] [--out DIR]
         [--resume] [--no-progress]
 
 Hyperparameters come from ``baselines/hyperparams/<algo>.yml`` (or ``--config``):
@@ -29,6 +29,10 @@ def main(argv=None) -> int:
     ap.add_argument("--timesteps", type=int, help="total environment steps (n_timesteps)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--n-envs", type=int, help="parallel training envs (n_envs)")
+    ap.add_argument(
+        "--condition",
+        help="model-error condition of the training envs (randomized = domain randomisation)",
+    )
     ap.add_argument("--config", help="a hyperparameter YAML file instead of baselines/hyperparams")
     ap.add_argument("--hp", nargs="*", default=[], metavar="KEY=VALUE", help="overrides")
     ap.add_argument("--out", help="run folder")
@@ -41,6 +45,8 @@ def main(argv=None) -> int:
             overrides["n_timesteps"] = args.timesteps
         if args.n_envs is not None:
             overrides["n_envs"] = args.n_envs
+        if args.condition is not None:
+            overrides["condition"] = args.condition
         config = load_config(args.env, args.algo, args.config, overrides)
     except ValueError as e:
         ap.error(str(e))

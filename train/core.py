@@ -51,6 +51,7 @@ RUN_KEYS = {
     "eval_episodes": 10,
     "checkpoint_freq": 10_000,
     "normalize": False,
+    "condition": "nominal",
 }
 
 
@@ -70,7 +71,13 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
         key, sep, value = item.partition("=")
         if not sep or not key:
             raise ValueError(f"a hyperparameter override must read key=value, got {item!r}")
-        out[key.strip()] = yaml.safe_load(value)
+        parsed = yaml.safe_load(value)
+        if isinstance(parsed, str):  # YAML 1.1 reads 1e-4 as a string
+            try:
+                parsed = float(parsed)
+            except ValueError:
+                pass
+        out[key.strip()] = parsed
     return out
 
 
@@ -108,9 +115,15 @@ def load_config(
     return config
 
 
-def make_env(env_id: str, env_kwargs: dict, residual: bool, residual_scale: float):
-    """One env, wrapped in :class:`~pendubot_gym.wrappers.ResidualAction` for ``residual``."""
-    env = gym.make(env_id, **env_kwargs)
+def make_env(
+    env_id: str, env_kwargs: dict, residual: bool, residual_scale: float, condition="nominal"
+):
+    """One env under a model-error ``condition`` (domain randomisation with
+    ``"randomized"``; see :mod:`pendubot_gym.wrappers.model_error`), wrapped in
+    :class:`~pendubot_gym.wrappers.ResidualAction` for ``residual``."""
+    from pendubot_gym.wrappers import make_condition_env
+
+    env = make_condition_env(env_id, condition, **env_kwargs)
     if residual:
         from pendubot_gym.wrappers import ResidualAction
 
@@ -211,7 +224,9 @@ class Run:
 
         def factory(i):
             def make():
-                env = make_env(self.env_id, c["env_kwargs"], self.residual, c["residual_scale"])
+                env = make_env(
+                    self.env_id, c["env_kwargs"], self.residual, c["residual_scale"], c["condition"]
+                )
                 if monitor:
                     (self.out / "monitor").mkdir(parents=True, exist_ok=True)
                     env = Monitor(env, str(self.out / "monitor" / f"env{i}"))
@@ -277,7 +292,9 @@ class Run:
             )
         model = self.build(resume)
         total = int(c["n_timesteps"])
-        eval_env = make_env(self.env_id, c["env_kwargs"], self.residual, c["residual_scale"])
+        eval_env = make_env(
+            self.env_id, c["env_kwargs"], self.residual, c["residual_scale"], c["condition"]
+        )
         run = self
         evals_path = self.out / "evaluations.json"
         evaluations = json.loads(evals_path.read_text()) if (resume and evals_path.exists()) else []

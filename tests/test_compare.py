@@ -1,0 +1,80 @@
+"""The comparison suite: shipped agents beside the reference on every condition."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from pendubot_gym.compare import compare, write_results  # noqa: E402
+from train.core import Run, load_config  # noqa: E402
+from train.ship import ship  # noqa: E402
+
+KW = {"dt": 0.01, "episode_time": 2.0}
+
+
+def _train(tmp_path, name, residual, steps=64):
+    over = dict(
+        n_timesteps=steps,
+        learning_starts=32,
+        batch_size=16,
+        buffer_size=500,
+        eval_freq=10**9,
+        checkpoint_freq=10**9,
+        eval_episodes=1,
+        env_kwargs=KW,
+        policy_kwargs={"net_arch": [8]},
+    )
+    run_dir = tmp_path / "runs" / name
+    Run(
+        run_dir,
+        "PendubotSwingUp-v0",
+        "sac",
+        residual=residual,
+        config=load_config("PendubotSwingUp-v0", "sac", overrides=over),
+    ).train(progress=False)
+    return ship(run_dir, name, "final", tmp_path / "models")
+
+
+def test_compare_writes_tables_and_a_zero_residual_matches_the_reference(tmp_path):
+    _train(tmp_path, "scratch", residual=False)
+    # A residual agent straight from its zero initialisation (0 training steps).
+    paths = _train(tmp_path, "residual", residual=True, steps=0)
+    meta = json.loads(paths[1].read_text())
+    assert meta["algo"] == "sac" and meta["residual"] and meta["env_kwargs"] == KW
+    result = compare(
+        "PendubotSwingUp-v0",
+        n_episodes=2,
+        models_dir=tmp_path / "models",
+        conditions=("nominal", "delay", "friction"),
+    )
+    policies = {(r["policy"], r["condition"]) for r in result["rows"]}
+    assert policies == {
+        (p, c)
+        for p in ("reference", "scratch", "residual")
+        for c in ("nominal", "delay", "friction")
+    }
+    assert result["env_kwargs"] == KW
+    rows = {(r["policy"], r["condition"]): r for r in result["rows"]}
+    for c in ("nominal", "delay", "friction"):  # the untrained residual is the reference
+        assert rows["residual", c]["return_mean"] == rows["reference", c]["return_mean"]
+        assert rows["residual", c]["success_rate"] == rows["reference", c]["success_rate"]
+    written = write_results(result, tmp_path / "out")
+    text = (tmp_path / "out" / "RESULTS.md").read_text()
+    assert "## PendubotSwingUp-v0" in text and "| nominal | reference |" in text
+    assert json.loads((tmp_path / "out" / "results.json").read_text())["PendubotSwingUp-v0"]
+    assert any(str(p).endswith(".png") for p in written)
+
+
+def test_compare_without_agents_reports_the_reference(tmp_path):
+    result = compare(
+        "TwoLinkFlip-v0",
+        n_episodes=1,
+        models_dir=tmp_path,
+        conditions=("nominal", "friction", "mass+20"),
+    )
+    assert [r["condition"] for r in result["rows"]] == ["nominal", "mass+20"]  # no friction model
+    assert all(r["policy"] == "reference" for r in result["rows"])
+    assert result["rows"][0]["success_rate"] == 1.0

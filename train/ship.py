@@ -1,0 +1,75 @@
+"""``python -m train.ship RUN_DIR --name scratch|residual [--model best|final]``: copy a
+trained run's model into ``baselines/models/<env>/<name>.zip`` with its metadata
+(``<name>.json``: algorithm, residual scale, env kwargs, training condition, steps,
+wall-clock time, versions, evaluations), for the comparison suite."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+from pathlib import Path
+
+import yaml
+
+from pendubot_gym.io import atomic_path, write_json_atomic
+
+ROOT = Path(__file__).resolve().parents[1]
+MAX_BYTES = 5 * 1024 * 1024
+
+
+def ship(run_dir, name: str, model: str = "best", models_dir=None) -> list[Path]:
+    """Copy ``<run_dir>/<model>_model.zip`` and write its metadata; returns the paths."""
+    run_dir = Path(run_dir)
+    cfg = yaml.safe_load((run_dir / "config.yml").read_text())
+    summary = json.loads((run_dir / "summary.json").read_text())
+    src = run_dir / f"{model}_model.zip"
+    if not src.exists():
+        raise ValueError(f"no {src}")
+    if src.stat().st_size > MAX_BYTES:
+        raise ValueError(
+            f"{src} is {src.stat().st_size / 1e6:.1f} MB, over the 5 MB a model may take"
+        )
+    out = Path(models_dir) if models_dir else ROOT / "baselines" / "models"
+    folder = out / cfg["env_id"]
+    folder.mkdir(parents=True, exist_ok=True)
+    with atomic_path(folder / f"{name}.zip") as tmp:
+        shutil.copyfile(src, tmp)
+    c = cfg["config"]
+    evals_path = run_dir / "evaluations.json"
+    meta = {
+        "algo": cfg["algo"],
+        "residual": cfg["residual"],
+        "residual_scale": c.get("residual_scale"),
+        "env_kwargs": c.get("env_kwargs", {}),
+        "condition": c.get("condition", "nominal"),
+        "timesteps": summary["num_timesteps"],
+        "wall_time_min": round(summary["wall_time_s"] / 60.0, 1),
+        "model": model,
+        "seed": cfg["seed"],
+        "config": c,
+        "versions": cfg["versions"],
+        "evaluations": json.loads(evals_path.read_text()) if evals_path.exists() else [],
+    }
+    return [folder / f"{name}.zip", write_json_atomic(folder / f"{name}.json", meta)]
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m train.ship", description=__doc__.splitlines()[0])
+    ap.add_argument("run_dir")
+    ap.add_argument("--name", required=True, choices=["scratch", "residual"])
+    ap.add_argument("--model", default="best", choices=["best", "final"])
+    ap.add_argument("--models", help="models folder (default baselines/models)")
+    args = ap.parse_args(argv)
+    try:
+        paths = ship(args.run_dir, args.name, args.model, args.models)
+    except (ValueError, FileNotFoundError) as e:
+        ap.error(str(e))
+    for p in paths:
+        print(f"wrote {p}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
