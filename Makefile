@@ -11,9 +11,11 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(PIP) install --upgrade pip
 
-# The demo needs the package and the render extra (pygame, Pillow for GIFs).
+# The demo needs the package, the render extra (pygame, Pillow for GIFs) and the
+# train extra for the shipped agents (torch from its CPU build).
 $(VENV)/.demo: pyproject.toml | $(BIN)/python
-	$(PIP) install -e ".[render]"
+	$(PIP) install torch==2.13.0
+	$(PIP) install -e ".[render,train]"
 	touch $@
 
 # The tests also need the train, lab and dev extras (stable-baselines3; torch from its CPU build,

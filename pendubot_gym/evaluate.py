@@ -241,6 +241,40 @@ def run_realaigym(args) -> int:
     return 0
 
 
+def shipped_agent_results(episodes: int, seed: int) -> list[tuple[str, EvaluationResult]]:
+    """The agents shipped in ``baselines/models/`` on their nominal envs, beside the
+    references of ``--all`` (none if stable-baselines3 is not installed)."""
+    from pendubot_gym.compare import AGENTS, ROOT, load_agent
+    from pendubot_gym.wrappers import ResidualAction
+
+    models = ROOT / "baselines" / "models"
+    if not any(models.glob("*/*.zip")):
+        return []
+    try:
+        import stable_baselines3  # noqa: F401
+    except ImportError:
+        log.warning("agents are shipped in %s; pip install '.[train]' to evaluate them", models)
+        return []
+    out = []
+    for env_id in pendubot_gym.ENV_IDS:
+        for name in AGENTS:
+            loaded = load_agent(models, env_id, name)
+            if loaded is None:
+                continue
+            model, meta = loaded
+            env = gym.make(env_id, **meta.get("env_kwargs", {}))
+            if meta.get("residual"):
+                env = ResidualAction(env, scale=meta["residual_scale"])
+            n = min(episodes, DEMO_EPISODES.get(env_id, episodes))
+            label = f"{meta['algo'].upper()} {name}"
+            r = evaluate_policy(
+                model, env, n_episodes=n, seed=seed, policy_name=name, progress=True
+            )
+            env.close()
+            out.append((f"{env_id} ({label})", r))
+    return out
+
+
 def run_compare(args, env_kwargs: dict) -> int:
     """``--suite compare``: :func:`pendubot_gym.compare.compare`, printed and written."""
     from pendubot_gym.compare import compare, markdown_table, write_results
@@ -368,6 +402,8 @@ def main(argv=None) -> int:
         if gif is not None:
             written.append(record_gif(env_id, kw, args.policy, gif, seed=args.seed))
 
+    if args.all:
+        results += shipped_agent_results(args.episodes, args.seed)
     print(format_table(results))
     print(f"({time.perf_counter() - t0:.1f} s)")
     if json_path is not None:
