@@ -153,3 +153,17 @@ def test_interrupted_run_resumes_without_losing_steps(tmp_path):
     model.load_replay_buffer(str(out / "checkpoint" / "replay_buffer.pkl"))
     assert model.replay_buffer.size() == 3000
     assert np.isfinite(summary["wall_time_s"])
+
+
+def test_residual_runs_take_the_residual_section(tmp_path):
+    cfg = tmp_path / "sac.yml"
+    cfg.write_text(
+        "default: {learning_rate: 1.0e-3}\n"
+        "PendubotSwingUp-v0: {batch_size: 64}\n"
+        "residual: {learning_rate: 3.0e-4, ent_coef: 0.01}\n"
+        "PendubotSwingUp-v0 residual: {batch_size: 32}\n"
+    )
+    plain = load_config("PendubotSwingUp-v0", "sac", cfg)
+    res = load_config("PendubotSwingUp-v0", "sac", cfg, residual=True)
+    assert (plain["learning_rate"], plain["batch_size"]) == (1e-3, 64) and "ent_coef" not in plain
+    assert (res["learning_rate"], res["batch_size"], res["ent_coef"]) == (3e-4, 32, 0.01)

@@ -47,7 +47,7 @@ def main(argv=None) -> int:
             overrides["n_envs"] = args.n_envs
         if args.condition is not None:
             overrides["condition"] = args.condition
-        config = load_config(args.env, args.algo, args.config, overrides)
+        config = load_config(args.env, args.algo, args.config, overrides, args.residual)
     except ValueError as e:
         ap.error(str(e))
     name = f"{args.env}-{args.algo}{'-residual' if args.residual else ''}-s{args.seed}"

@@ -82,12 +82,17 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
 
 
 def load_config(
-    env_id: str, algo: str, config_path: str | Path | None = None, overrides: dict | None = None
+    env_id: str,
+    algo: str,
+    config_path: str | Path | None = None,
+    overrides: dict | None = None,
+    residual: bool = False,
 ) -> dict[str, Any]:
     """The hyperparameters of ``env_id`` for ``algo``, with ``overrides`` applied.
 
     From ``config_path`` or ``baselines/hyperparams/<algo>.yml``: the section named
-    by the env id, over the file's ``default`` section. Keys are the run settings of
+    by the env id over the file's ``default`` section, and for ``residual`` runs the
+    sections ``residual`` and ``"<env id> residual"`` over those. Keys are the run settings of
     :data:`RUN_KEYS` and keyword arguments of the algorithm's constructor; anything
     else is a ValueError naming the key.
     """
@@ -103,6 +108,9 @@ def load_config(
     config = dict(RUN_KEYS)
     config.update(sections.get("default", {}) or {})
     config.update(sections.get(env_id, {}) or {})
+    if residual:
+        config.update(sections.get("residual", {}) or {})
+        config.update(sections.get(f"{env_id} residual", {}) or {})
     config.update(overrides or {})
     allowed = set(inspect.signature(cls.__init__).parameters) - {"self", "env"}
     unknown = sorted(k for k in config if k not in RUN_KEYS and k not in allowed)
@@ -185,7 +193,7 @@ class Run:
     ) -> None:
         self.out = Path(out)
         self.env_id, self.algo, self.residual, self.seed = env_id, algo, residual, seed
-        self.config = dict(config or load_config(env_id, algo))
+        self.config = dict(config or load_config(env_id, algo, residual=residual))
         self.argv = argv or []
         self.stop_requested = False
 

@@ -21,3 +21,8 @@ TwoLinkFlip-v0:
   n_timesteps: 100000
 SpringAcrobotBalance-v0:
   n_timesteps: 100000
+# Residual runs (--residual): small, fixed exploration around the reference.
+residual:
+  learning_rate: 3.0e-4
+  ent_coef: 0.01
+  policy_kwargs: {net_arch: [256, 256], log_std_init: -2.0}

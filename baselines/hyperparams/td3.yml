@@ -14,3 +14,6 @@ PendubotSwingUp-v0:
   env_kwargs: {dt: 0.01}
 PendubotThrow-v0:
   env_kwargs: {release: agent}
+# Residual runs (--residual): small exploration noise around the reference.
+residual:
+  learning_rate: 3.0e-4
