@@ -221,8 +221,8 @@ def _plot(result: dict, path: Path) -> Path:
             p = r["success_rate"] if r else np.nan
             lo, hi = r["success_ci95"] if r else (np.nan, np.nan)
             rates.append(p)
-            errs[0].append(p - lo)
-            errs[1].append(hi - p)
+            errs[0].append(max(p - lo, 0.0))  # Wilson bounds hug 0 and 1 to round-off
+            errs[1].append(max(hi - p, 0.0))
         x = np.arange(len(conditions)) + (k - (len(policies) - 1) / 2) * width
         ax.bar(x, rates, width, yerr=errs, capsize=2, label=name)
     ax.set_xticks(np.arange(len(conditions)), conditions, rotation=30, ha="right")
