@@ -17,12 +17,12 @@ from __future__ import annotations
 
 import json
 import logging
-import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from pendubot_gym.analysis.metrics import format_value
 from pendubot_gym.evaluation import evaluate_policy
 from pendubot_gym.io import atomic_path, write_json_atomic
 from pendubot_gym.wrappers import CONDITIONS, ResidualAction, make_condition_env
@@ -126,14 +126,6 @@ def compare(
     }
 
 
-def _fmt(v) -> str:
-    if v is None or (isinstance(v, float) and not math.isfinite(v)):
-        return "-"
-    if isinstance(v, float):
-        return f"{v:.3g}" if abs(v) < 1e-2 and v != 0 else f"{v:.2f}"
-    return str(v)
-
-
 def markdown_table(result: dict) -> str:
     """The section of one env in RESULTS.md."""
     env_id = result["env_id"]
@@ -148,7 +140,7 @@ def markdown_table(result: dict) -> str:
             kind += f" residual (scale {meta.get('residual_scale')})"
         lines.append(
             f"`{name}`: {kind}, trained on `{meta.get('condition', 'nominal')}` for "
-            f"{meta.get('timesteps', '?')} steps in {_fmt(meta.get('wall_time_min'))} min."
+            f"{meta.get('timesteps', '?')} steps in {format_value(meta.get('wall_time_min'))} min."
         )
     if not result["agents"]:
         lines.append("No trained agents are shipped for this env yet: the reference alone.")
@@ -166,8 +158,8 @@ def markdown_table(result: dict) -> str:
             r["condition"],
             r["policy"],
             f"{100 * r['success_rate']:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}]",
-            _fmt(r["return_mean"]),
-            *[_fmt(r.get(k)) for k in extra],
+            format_value(r["return_mean"]),
+            *[format_value(r.get(k)) for k in extra],
         ]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"

@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import math
 import sys
 import time
 from pathlib import Path
@@ -28,6 +27,7 @@ import gymnasium as gym
 import numpy as np
 
 import pendubot_gym
+from pendubot_gym.analysis.metrics import format_value
 from pendubot_gym.control.reference import reference_policy
 from pendubot_gym.evaluation import EvaluationResult, evaluate_policy, run_episode
 from pendubot_gym.io import atomic_path, write_json_atomic
@@ -145,14 +145,6 @@ def record_gif(
         env.close()
 
 
-def _fmt(v, digits=2) -> str:
-    if v is None or (isinstance(v, float) and not math.isfinite(v)):
-        return "-"
-    if v != 0 and abs(v) < 0.5 * 10.0**-digits:  # small errors: keep their size visible
-        return f"{v:.1e}"
-    return f"{v:.{digits}f}"
-
-
 #: Short titles of the task metrics in the table; others are shown by their key.
 TITLES = {
     "swingup_time": "t_up [s]",
@@ -196,7 +188,8 @@ def format_table(results: list[tuple[str, EvaluationResult]]) -> str:
         for key, m in s.items():
             if key in ("episodes", "success_rate", "success_ci95", "return", "diverged"):
                 continue
-            row += f" {TITLES.get(key, key)}={_fmt(m['mean'])}/{_fmt(m['median'])}"
+            mean, median = format_value(m["mean"]), format_value(m["median"])
+            row += f" {TITLES.get(key, key)}={mean}/{median}"
         lines.append(row)
     return "\n".join(lines)
 

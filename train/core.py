@@ -196,6 +196,8 @@ class Run:
         self.config = dict(config or load_config(env_id, algo, residual=residual))
         self.argv = argv or []
         self.stop_requested = False
+        # Training wall-clock time (s): before this process, and when this one started.
+        self._wall_prior, self._wall_start = 0.0, time.perf_counter()
 
     # --- files --------------------------------------------------------
     @property
@@ -220,7 +222,11 @@ class Run:
                 venv.save(tmp)
         write_json_atomic(
             d / "state.json",
-            {"num_timesteps": int(model.num_timesteps), "time": time.time()},
+            {
+                "num_timesteps": int(model.num_timesteps),
+                "time": time.time(),
+                "wall_time": self._wall_prior + time.perf_counter() - self._wall_start,
+            },
         )
 
     # --- building -----------------------------------------------------
@@ -306,8 +312,8 @@ class Run:
         run = self
         evals_path = self.out / "evaluations.json"
         evaluations = json.loads(evals_path.read_text()) if (resume and evals_path.exists()) else []
-        t_start = time.perf_counter()
-        prior = (self.checkpoint_state() or {}).get("wall_time", 0.0) if resume else 0.0
+        self._wall_start = time.perf_counter()
+        self._wall_prior = (self.checkpoint_state() or {}).get("wall_time", 0.0) if resume else 0.0
 
         class Periodic(BaseCallback):
             # Checkpoints are taken at the start of a rollout: every collected step is
@@ -353,15 +359,12 @@ class Run:
         finally:
             for s, h in old.items():
                 signal.signal(s, h)
-        wall = prior + time.perf_counter() - t_start
-        if not self.stop_requested:
-            self.save_checkpoint(model)
-        elif self.checkpoint_state() is None:  # stopped before the first rollout ended
+        # A stop has written its checkpoint already (unless it came before the first
+        # rollout ended); a finished run writes its last one now.
+        if not self.stop_requested or self.checkpoint_state() is None:
             self.save_checkpoint(model)
         state = self.checkpoint_state()
-        state["wall_time"] = wall
-        write_json_atomic(self.checkpoint_dir / "state.json", state)
-        summary = {"num_timesteps": int(state["num_timesteps"]), "wall_time_s": wall}
+        summary = {"num_timesteps": state["num_timesteps"], "wall_time_s": state["wall_time"]}
         if not self.stop_requested:
             with atomic_path(self.out / "final_model.zip") as tmp:
                 model.save(tmp)

@@ -6,7 +6,20 @@ import math
 
 import numpy as np
 
-__all__ = ["SWINGUP_METRICS", "swingup_metrics", "summarize"]
+__all__ = ["SWINGUP_METRICS", "format_value", "swingup_metrics", "summarize"]
+
+
+def format_value(v, digits: int = 2) -> str:
+    """A number for a results table: ``-`` if missing or not finite, small non-zero
+    values in scientific notation (so their size stays visible), else ``digits`` decimals."""
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "-"
+    if not isinstance(v, (int, float)) or isinstance(v, bool):
+        return str(v)
+    if v != 0 and abs(v) < 0.5 * 10.0**-digits:
+        return f"{v:.1e}"
+    return f"{v:.{digits}f}"
+
 
 #: Names of the metrics :func:`swingup_metrics` returns, besides success.
 SWINGUP_METRICS = (

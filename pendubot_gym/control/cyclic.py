@@ -27,7 +27,7 @@ from collections.abc import Callable
 import numpy as np
 
 from pendubot_gym.control.jets import TimeJets
-from pendubot_gym.control.policy import Controller
+from pendubot_gym.control.policy import Controller, mid_step_hold
 from pendubot_gym.models import chains
 
 __all__ = [
@@ -216,15 +216,10 @@ class CyclicOutputBalance(Controller):
 
     def torque(self, x: np.ndarray, memory: np.ndarray) -> np.ndarray:
         m = self.params.n_inputs
-        t, v_ext, u_prev = memory[0], memory[1:m], memory[m : 2 * m]
+        t, v_ext = memory[0], memory[1:m]
         u, w = self.law(x, v_ext, t)
-        held = u
-        if self.hold_compensation and memory[2 * m]:
-            held = 1.5 * u - 0.5 * u_prev
         memory[1:m] += w[1:] * self.dt
-        memory[m : 2 * m] = u
-        memory[2 * m] = 1.0
-        return held
+        return mid_step_hold(u, memory, m) if self.hold_compensation else u
 
 
 #: The paper's output gain ``K`` and triple error pole, by number of links:

@@ -51,7 +51,7 @@ import numpy as np
 from numpy.polynomial import polynomial as npoly
 
 from pendubot_gym.control.cyclic import normal_form_torque
-from pendubot_gym.control.policy import Controller
+from pendubot_gym.control.policy import Controller, mid_step_hold
 from pendubot_gym.models import chains
 
 __all__ = [
@@ -704,6 +704,4 @@ class FlipReference(Controller):
         if not self.feedback:
             return tracker.open_loop_torque(min(t + half, tracker.plan.T))
         u = tracker.torque(t, x)
-        held = 1.5 * u - 0.5 * memory[9] if (self.hold_compensation and memory[10]) else u
-        memory[9], memory[10] = u, 1.0
-        return held
+        return mid_step_hold(u, memory, 9) if self.hold_compensation else u

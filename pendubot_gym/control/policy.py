@@ -14,7 +14,24 @@ import math
 
 import numpy as np
 
-__all__ = ["Controller", "pendubot_state_from_obs"]
+__all__ = ["Controller", "mid_step_hold", "pendubot_state_from_obs"]
+
+
+def mid_step_hold(u, memory: np.ndarray, start: int):
+    """The torque ``u`` (float or (k,)) extrapolated half a step ahead,
+    ``u + (u - u_prev) / 2``, so that a torque held over a control period matches a
+    continuous law to second order in the period.
+
+    ``memory[start:start + k]`` keeps ``u_prev`` and ``memory[start + k]`` whether
+    it is set (the first step holds ``u`` itself); both are updated here.
+    """
+    u = np.asarray(u, dtype=np.float64)
+    k = u.size
+    prev = memory[start : start + k]
+    held = 1.5 * u - 0.5 * prev.reshape(u.shape) if memory[start + k] else u
+    memory[start : start + k] = u.reshape(-1)
+    memory[start + k] = 1.0
+    return held if u.ndim else float(held)
 
 
 def pendubot_state_from_obs(obs) -> np.ndarray:

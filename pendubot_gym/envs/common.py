@@ -8,9 +8,11 @@ import numbers
 import numpy as np
 
 __all__ = [
+    "ChainPlant",
     "action_vector",
     "check_render_mode",
     "positive_integer",
+    "positive_quantity",
     "positive_seconds",
     "reset_state",
 ]
@@ -40,11 +42,37 @@ def positive_integer(name: str, value) -> int:
     return int(value)
 
 
+def positive_quantity(name: str, value, unit: str) -> float:
+    """``value`` as a float; ValueError naming ``name`` unless a positive finite number."""
+    if not (
+        isinstance(value, numbers.Real)
+        and not isinstance(value, bool)
+        and math.isfinite(value)
+        and value > 0
+    ):
+        raise ValueError(f"{name} must be a positive finite number of {unit}, got {value!r}")
+    return float(value)
+
+
 def positive_seconds(name: str, value) -> float:
     """``value`` as a float; ValueError naming ``name`` unless a positive finite time (s)."""
-    if not (isinstance(value, numbers.Real) and math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be a positive number of seconds, got {value!r}")
-    return float(value)
+    return positive_quantity(name, value, "seconds")
+
+
+class ChainPlant:
+    """``set_plant`` for the envs of :mod:`pendubot_gym.models.chains` (a mixin: the env
+    has ``nominal_params`` and simulates ``params``)."""
+
+    def set_plant(self, mass: float = 1.0, length: float = 1.0, friction=(0.0, 0.0)) -> None:
+        """Simulate a perturbed chain from now on: the nominal one with every point mass
+        and link length scaled (:func:`~pendubot_gym.models.chains.scaled`).
+        ``nominal_params`` does not change. The chains have no joint friction model:
+        a non-zero ``friction`` is a ValueError."""
+        from pendubot_gym.models import chains
+
+        if any(friction):
+            raise ValueError(f"{type(self).__name__} has no joint friction model")
+        self.params = chains.scaled(self.nominal_params, mass, length)
 
 
 def reset_state(options: dict | None, n: int) -> np.ndarray | None:

@@ -12,9 +12,11 @@ from scipy.optimize import brentq
 
 from pendubot_gym.control.flip import LIFTOFF, TARGET, flight_time, liftoff_state
 from pendubot_gym.envs.common import (
+    ChainPlant,
     action_vector,
     check_render_mode,
     positive_integer,
+    positive_quantity,
     positive_seconds,
 )
 from pendubot_gym.models import chains
@@ -37,7 +39,7 @@ def _phi(x: np.ndarray) -> float:
     return -(abs(x[0] - q0T) + abs(x[1] - q1T) + 0.1 * abs(x[5] - dq1T))
 
 
-class TwoLinkFlipEnv(gym.Env):
+class TwoLinkFlipEnv(ChainPlant, gym.Env):
     """Land a two-link body on its far end after a flip through the air (IV-D).
 
     ## Description
@@ -130,8 +132,7 @@ class TwoLinkFlipEnv(gym.Env):
         params = chains.as_chain_params(params, default="flip_two_link")
         if params.base != "free" or params.n_links != 2:
             raise ValueError("TwoLinkFlip-v0 needs a free two-link chain (chains.flip_two_link)")
-        if not (isinstance(torque_limit, (int, float)) and 0 < torque_limit < math.inf):
-            raise ValueError(f"torque_limit must be a positive finite N m, got {torque_limit!r}")
+        positive_quantity("torque_limit", torque_limit, "N m")
         try:
             noise = tuple(float(v) for v in liftoff_noise)
         except (TypeError, ValueError):
@@ -176,15 +177,6 @@ class TwoLinkFlipEnv(gym.Env):
         self._trail: list[np.ndarray] = []
         self._ghost = None
         self._end: dict[str, Any] = {}
-
-    def set_plant(self, mass: float = 1.0, length: float = 1.0, friction=(0.0, 0.0)) -> None:
-        """Simulate a perturbed chain from now on: the nominal one with every point mass
-        and link length scaled (:func:`~pendubot_gym.models.chains.scaled`).
-        ``nominal_params`` does not change. The chains have no joint friction model:
-        a non-zero ``friction`` is a ValueError."""
-        if any(friction):
-            raise ValueError(f"{type(self).__name__} has no joint friction model")
-        self.params = chains.scaled(self.nominal_params, mass, length)
 
     # ------------------------------------------------------------------
     def _obs(self, x: np.ndarray) -> np.ndarray:
@@ -305,7 +297,8 @@ class TwoLinkFlipEnv(gym.Env):
         self._x = x
         self._t += tau
         self._steps += 1
-        self._trail.append(chains.positions(self.params, x))
+        if self.render_mode is not None:
+            self._trail.append(chains.positions(self.params, x))
         truncated = not terminated and self._steps >= self._max_steps
         if truncated:
             reward -= 10.0

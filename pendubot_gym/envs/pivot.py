@@ -16,9 +16,11 @@ import numpy as np
 from gymnasium import spaces
 
 from pendubot_gym.envs.common import (
+    ChainPlant,
     action_vector,
     check_render_mode,
     positive_integer,
+    positive_quantity,
     positive_seconds,
     reset_state,
 )
@@ -66,7 +68,7 @@ def knee_bend_reference(
     return R
 
 
-class PivotBalanceEnv(gym.Env):
+class PivotBalanceEnv(ChainPlant, gym.Env):
     """Common shell of the pivot-balancing envs (see the subclasses for the docs).
 
     Subclasses set ``env_id``, ``default_params``, ``start``, the equilibrium and
@@ -93,10 +95,7 @@ class PivotBalanceEnv(gym.Env):
         params = chains.as_chain_params(params, default=self.default_params)
         if params.base != "pivot":
             raise ValueError(f"{self.env_id} needs a chain on a pivot, got base={params.base!r}")
-        if not (isinstance(torque_limit, (int, float)) and math.isfinite(torque_limit)):
-            raise ValueError(f"torque_limit must be a finite number of N m, got {torque_limit!r}")
-        if torque_limit <= 0:
-            raise ValueError(f"torque_limit must be positive, got {torque_limit!r}")
+        positive_quantity("torque_limit", torque_limit, "N m")
         if not (isinstance(start_noise, (int, float)) and 0 <= start_noise < math.inf):
             raise ValueError(f"start_noise must be a number >= 0 (rad), got {start_noise!r}")
         positive_seconds("dt", dt)
@@ -126,15 +125,6 @@ class PivotBalanceEnv(gym.Env):
         self._steps = 0
         self._torque = np.zeros(params.n_inputs)
         self._renderer = None
-
-    def set_plant(self, mass: float = 1.0, length: float = 1.0, friction=(0.0, 0.0)) -> None:
-        """Simulate a perturbed chain from now on: the nominal one with every point mass
-        and link length scaled (:func:`~pendubot_gym.models.chains.scaled`).
-        ``nominal_params`` does not change. The chains have no joint friction model:
-        a non-zero ``friction`` is a ValueError."""
-        if any(friction):
-            raise ValueError(f"{type(self).__name__} has no joint friction model")
-        self.params = chains.scaled(self.nominal_params, mass, length)
 
     # --- hooks -----------------------------------------------------------
     def _extra_high(self) -> np.ndarray:

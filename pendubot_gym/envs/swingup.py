@@ -197,13 +197,7 @@ class PendubotSwingUpEnv(gym.Env):
         scaled (:func:`~pendubot_gym.models.pendubot.scaled`) and viscous and Coulomb
         friction ``(b, fc)`` added on both joints (torque unit s/rad, torque unit).
         ``nominal_params``, which controllers are built from, does not change."""
-        b, fc = friction
-        self.params = pb.scaled(self.nominal_params, mass, length).replace(
-            b1=self.nominal_params.b1 + b,
-            b2=self.nominal_params.b2 + b,
-            fc1=self.nominal_params.fc1 + fc,
-            fc2=self.nominal_params.fc2 + fc,
-        )
+        self.params = pb.scaled(self.nominal_params, mass, length, friction)
         self._sim.p[:] = self.params.vector
 
     # ------------------------------------------------------------------

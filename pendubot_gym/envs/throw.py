@@ -221,15 +221,8 @@ class PendubotThrowEnv(gym.Env):
         """Simulate a perturbed arm (and ball) from now on: the nominal ones with masses and
         lengths scaled and friction ``(b, fc)`` added on both joints; see
         :meth:`PendubotSwingUpEnv.set_plant`. ``nominal_params`` does not change."""
-        b, fc = friction
-
-        def perturb(p):
-            return pb.scaled(p, mass, length).replace(
-                b1=p.b1 + b, b2=p.b2 + b, fc1=p.fc1 + fc, fc2=p.fc2 + fc
-            )
-
-        self.params = perturb(self.nominal_params)
-        self.params_released = perturb(self._nominal_released)
+        self.params = pb.scaled(self.nominal_params, mass, length, friction)
+        self.params_released = pb.scaled(self._nominal_released, mass, length, friction)
         self._sim.p[:] = (self.params if self._held else self.params_released).vector
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):

@@ -287,19 +287,27 @@ class PendubotParams:
         return self.replace(torque_limit=torque_limit)
 
 
-def scaled(params: PendubotParams, mass: float = 1.0, length: float = 1.0) -> PendubotParams:
-    """The arm with every mass ``mass`` times and every length ``length`` times as large.
+def scaled(
+    params: PendubotParams, mass: float = 1.0, length: float = 1.0, friction=(0.0, 0.0)
+) -> PendubotParams:
+    """The arm with every mass ``mass`` times and every length ``length`` times as large,
+    and ``friction = (b, fc)`` viscous and Coulomb friction added on both joints.
 
     A uniform change of the hardware (inertias scale with mass length^2):
     theta1..theta3 scale by ``mass length^2``, theta4 and theta5 by ``mass
-    length``, l1 and l2 by ``length``; friction and the torque limit stay. Used
-    to perturb a plant while its controller keeps the nominal model.
+    length``, l1 and l2 by ``length``; the torque limit stays. Used to perturb a
+    plant while its controller keeps the nominal model.
     """
     for name, v in (("mass", mass), ("length", length)):
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
             raise ValueError(f"{name} scale must be a positive number, got {v!r}")
     i2, i1 = mass * length**2, mass * length
+    b, fc = friction
     return params.replace(
+        b1=params.b1 + b,
+        b2=params.b2 + b,
+        fc1=params.fc1 + fc,
+        fc2=params.fc2 + fc,
         theta1=params.theta1 * i2,
         theta2=params.theta2 * i2,
         theta3=params.theta3 * i2,

@@ -80,10 +80,8 @@ class ResidualAction(gym.Wrapper):
             raise ValueError(f"action must be finite, got {action!r}")
         a = np.clip(a, -1.0, 1.0)
         base = self._base
-        if np.any(a):
-            u = np.clip(base + self.scale * a, -1.0, 1.0).astype(np.float32)
-        else:
-            u = base  # exactly the reference's action
+        # With a = 0 this is base exactly (float32 -> float64 -> float32 round-trips).
+        u = np.clip(base + self.scale * a, -1.0, 1.0).astype(np.float32)
         obs, reward, terminated, truncated, info = self.env.step(u)
         info = dict(info, base_action=base.copy(), residual=a)
         return self._observe(obs, start=False), reward, terminated, truncated, info
