@@ -25,9 +25,9 @@ import numpy as np
 from pendubot_gym.analysis.metrics import format_value
 from pendubot_gym.evaluation import evaluate_policy
 from pendubot_gym.io import atomic_path, write_json_atomic
-from pendubot_gym.wrappers import CONDITIONS, ResidualAction, make_condition_env
+from pendubot_gym.wrappers import CONDITIONS, make_agent_env, make_condition_env
 
-__all__ = ["AGENTS", "compare", "load_agent", "write_results"]
+__all__ = ["AGENTS", "agent_env", "compare", "load_agent", "write_results"]
 
 log = logging.getLogger(__name__)
 
@@ -50,6 +50,19 @@ def load_agent(models_dir: str | Path, env_id: str, name: str) -> tuple[Any, dic
     if algo not in classes:
         raise ValueError(f"{meta_path}: 'algo' must be one of {sorted(classes)}, got {algo!r}")
     return classes[algo].load(str(zip_path), device="cpu"), meta
+
+
+def agent_env(env_id: str, meta: dict, condition: str = "nominal", env_kwargs=None):
+    """The env of a shipped agent (its metadata ``meta``; ``{}`` for the reference) under
+    ``condition``, with ``env_kwargs`` (default: the agent's)."""
+    return make_agent_env(
+        env_id,
+        meta.get("env_kwargs", {}) if env_kwargs is None else env_kwargs,
+        bool(meta.get("residual")),
+        meta.get("residual_scale") or 0.2,
+        condition,
+        meta.get("env_wrapper"),
+    )
 
 
 def compare(
@@ -89,16 +102,13 @@ def compare(
         except ValueError as e:
             log.info("skipping %s: %s", condition, e)
             continue
-        policies: list[tuple[str, Any, Any]] = [
-            ("reference", lambda env: reference_policy(env), None)
+        policies: list[tuple[str, Any, dict]] = [
+            ("reference", lambda env: reference_policy(env), {})
         ]
         for name, (model, meta) in agents.items():
-            scale = meta.get("residual_scale", 0.2) if meta.get("residual") else None
-            policies.append((name, model, scale))
-        for name, policy, scale in policies:
-            env = make_condition_env(env_id, condition, **env_kwargs)
-            if scale is not None:
-                env = ResidualAction(env, scale=scale)
+            policies.append((name, model, meta))
+        for name, policy, meta in policies:
+            env = agent_env(env_id, meta, condition, env_kwargs)
             result = evaluate_policy(
                 policy, env, n_episodes=n_episodes, seed=seed, policy_name=name, progress=progress
             )

@@ -237,8 +237,7 @@ def run_realaigym(args) -> int:
 def shipped_agent_results(episodes: int, seed: int) -> list[tuple[str, EvaluationResult]]:
     """The agents shipped in ``baselines/models/`` on their nominal envs, beside the
     references of ``--all`` (none if stable-baselines3 is not installed)."""
-    from pendubot_gym.compare import AGENTS, ROOT, load_agent
-    from pendubot_gym.wrappers import ResidualAction
+    from pendubot_gym.compare import AGENTS, ROOT, agent_env, load_agent
 
     models = ROOT / "baselines" / "models"
     if not any(models.glob("*/*.zip")):
@@ -255,9 +254,7 @@ def shipped_agent_results(episodes: int, seed: int) -> list[tuple[str, Evaluatio
             if loaded is None:
                 continue
             model, meta = loaded
-            env = gym.make(env_id, **meta.get("env_kwargs", {}))
-            if meta.get("residual"):
-                env = ResidualAction(env, scale=meta["residual_scale"])
+            env = agent_env(env_id, meta)
             n = min(episodes, DEMO_EPISODES.get(env_id, episodes))
             label = f"{meta['algo'].upper()} {name}"
             r = evaluate_policy(

@@ -6,14 +6,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import gymnasium as gym
 import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from pendubot_gym.compare import load_agent  # noqa: E402
+from pendubot_gym.compare import agent_env, load_agent  # noqa: E402
 from pendubot_gym.evaluation import run_episode  # noqa: E402
-from pendubot_gym.wrappers import ResidualAction  # noqa: E402
 
 MODELS = Path(__file__).resolve().parents[1] / "baselines" / "models"
 SHIPPED = sorted(MODELS.glob("*/*.zip"))
@@ -27,8 +25,6 @@ def test_shipped_agent_loads_and_runs(path):
     for key in ("algo", "residual", "env_kwargs", "condition", "timesteps", "wall_time_min"):
         assert key in meta, key
     model, _ = load_agent(MODELS, path.parent.name, path.stem)
-    env = gym.make(path.parent.name, **meta["env_kwargs"])
-    if meta["residual"]:
-        env = ResidualAction(env, scale=meta["residual_scale"])
+    env = agent_env(meta.get("env_id", path.parent.name), meta)
     ep = run_episode(model, env, seed=0)
     assert ep["length"] > 0 and ep["states"].shape[0] == ep["length"]

@@ -167,3 +167,39 @@ def test_residual_runs_take_the_residual_section(tmp_path):
     res = load_config("PendubotSwingUp-v0", "sac", cfg, residual=True)
     assert (plain["learning_rate"], plain["batch_size"]) == (1e-3, 64) and "ent_coef" not in plain
     assert (res["learning_rate"], res["batch_size"], res["ent_coef"]) == (3e-4, 32, 0.01)
+
+
+def test_random_starts_cover_the_circle_and_are_seeded():
+    import gymnasium as gym
+
+    from train.core import RandomStarts
+
+    def starts(seed, n=400):
+        env = RandomStarts(gym.make("PendubotSwingUp-v0", dt=0.01), p=0.5)
+        out = [env.reset(seed=seed)[1]["state"]]
+        out += [env.reset()[1]["state"] for _ in range(n - 1)]
+        return np.array(out)
+
+    x = starts(3)
+    np.testing.assert_array_equal(x, starts(3))
+    hanging = np.all(np.abs(x - [-np.pi / 2, 0, 0, 0]) <= 0.05 + 1e-12, axis=1)
+    # Binomial(400, 0.5): 200 +- 10; far outside +-60 would mean a wrong p.
+    assert 140 < hanging.sum() < 260
+    rand = x[~hanging]
+    assert rand[:, :2].min() < -2.8 and rand[:, :2].max() > 2.8  # the whole circle
+    assert np.abs(rand[:, 2:]).max() <= 2.0
+    # An explicit start is never replaced.
+    env = RandomStarts(gym.make("PendubotSwingUp-v0"), p=1.0)
+    x0 = np.array([0.1, 0.2, 0.3, 0.4])
+    np.testing.assert_array_equal(env.reset(seed=0, options={"state": x0})[1]["state"], x0)
+
+
+def test_random_starts_errors():
+    import gymnasium as gym
+
+    from train.core import RandomStarts
+
+    with pytest.raises(ValueError, match="PendubotSwingUp-v0"):
+        RandomStarts(gym.make("PendubotThrow-v0"), p=0.5)
+    with pytest.raises(ValueError, match="probability"):
+        RandomStarts(gym.make("PendubotSwingUp-v0"), p=1.5)

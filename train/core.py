@@ -52,6 +52,8 @@ RUN_KEYS = {
     "checkpoint_freq": 10_000,
     "normalize": False,
     "condition": "nominal",
+    "random_starts": 0.0,
+    "env_wrapper": None,
 }
 
 
@@ -123,19 +125,55 @@ def load_config(
     return config
 
 
-def make_env(
-    env_id: str, env_kwargs: dict, residual: bool, residual_scale: float, condition="nominal"
-):
-    """One env under a model-error ``condition`` (domain randomisation with
-    ``"randomized"``; see :mod:`pendubot_gym.wrappers.model_error`), wrapped in
-    :class:`~pendubot_gym.wrappers.ResidualAction` for ``residual``."""
-    from pendubot_gym.wrappers import make_condition_env
+class RandomStarts(gym.Wrapper):
+    """Training only: start a fraction ``p`` of the episodes from a random state of
+    the Pendubot, angles uniform on the circle and speeds uniform in +-``speed``
+    rad/s, instead of the env's own start (hanging). The agent then meets the
+    balancing region from its first episodes instead of only after it has learned
+    to swing up: exploration of the state space, not a change of the task (the
+    evaluation envs keep the env's own start). Draws from its own generator,
+    seeded by the first ``reset(seed=...)``."""
 
-    env = make_condition_env(env_id, condition, **env_kwargs)
-    if residual:
-        from pendubot_gym.wrappers import ResidualAction
+    def __init__(self, env: gym.Env, p: float, speed: float = 2.0) -> None:
+        super().__init__(env)
+        from pendubot_gym.envs.swingup import PendubotSwingUpEnv
 
-        env = ResidualAction(env, scale=residual_scale)
+        if not isinstance(env.unwrapped, PendubotSwingUpEnv):
+            raise ValueError(
+                f"random_starts is defined for PendubotSwingUp-v0, not {env.unwrapped.spec.id}"
+            )
+        if not 0.0 <= p <= 1.0:
+            raise ValueError(f"random_starts must be a probability in [0, 1], got {p!r}")
+        self.p, self.speed = float(p), float(speed)
+        self._rng = np.random.default_rng()
+
+    def reset(self, *, seed=None, options=None):
+        if seed is not None:
+            self._rng = np.random.default_rng([seed, 1])
+        if options is None and self._rng.random() < self.p:
+            q = self._rng.uniform(-np.pi, np.pi, 2)
+            dq = self._rng.uniform(-self.speed, self.speed, 2)
+            options = {"state": np.concatenate([q, dq])}
+        return self.env.reset(seed=seed, options=options)
+
+
+def make_env(env_id: str, config: dict, residual: bool, training: bool = True):
+    """The env of a run: :func:`~pendubot_gym.wrappers.make_agent_env` with the run's
+    env kwargs, condition (domain randomisation with ``"randomized"``), ``env_wrapper``
+    and residual scale, and for the training envs :class:`RandomStarts` with
+    probability ``random_starts``."""
+    from pendubot_gym.wrappers import make_agent_env
+
+    env = make_agent_env(
+        env_id,
+        config["env_kwargs"],
+        residual,
+        config["residual_scale"],
+        config["condition"],
+        config["env_wrapper"],
+    )
+    if training and config["random_starts"]:
+        env = RandomStarts(env, config["random_starts"])
     return env
 
 
@@ -238,9 +276,7 @@ class Run:
 
         def factory(i):
             def make():
-                env = make_env(
-                    self.env_id, c["env_kwargs"], self.residual, c["residual_scale"], c["condition"]
-                )
+                env = make_env(self.env_id, c, self.residual)
                 if monitor:
                     (self.out / "monitor").mkdir(parents=True, exist_ok=True)
                     env = Monitor(env, str(self.out / "monitor" / f"env{i}"))
@@ -306,9 +342,7 @@ class Run:
             )
         model = self.build(resume)
         total = int(c["n_timesteps"])
-        eval_env = make_env(
-            self.env_id, c["env_kwargs"], self.residual, c["residual_scale"], c["condition"]
-        )
+        eval_env = make_env(self.env_id, c, self.residual, training=False)
         run = self
         evals_path = self.out / "evaluations.json"
         evaluations = json.loads(evals_path.read_text()) if (resume and evals_path.exists()) else []

@@ -1,6 +1,7 @@
-"""``python -m train.ship RUN_DIR --name scratch|residual [--model best|final]``: copy a
-trained run's model into ``baselines/models/<env>/<name>.zip`` with its metadata
-(``<name>.json``: algorithm, residual scale, env kwargs, training condition, steps,
+"""``python -m train.ship RUN_DIR --name scratch|residual [--model best|final] [--task T]``:
+copy a trained run's model into ``baselines/models/<task>/<name>.zip`` (``<task>``: the
+env id unless given, e.g. ``realaigym``) with its metadata (``<name>.json``: env id,
+algorithm, residual scale, env kwargs and wrapper, training condition, steps,
 wall-clock time, versions, evaluations), for the comparison suite."""
 
 from __future__ import annotations
@@ -19,7 +20,9 @@ ROOT = Path(__file__).resolve().parents[1]
 MAX_BYTES = 5 * 1024 * 1024
 
 
-def ship(run_dir, name: str, model: str = "best", models_dir=None) -> list[Path]:
+def ship(
+    run_dir, name: str, model: str = "best", models_dir=None, task: str | None = None
+) -> list[Path]:
     """Copy ``<run_dir>/<model>_model.zip`` and write its metadata; returns the paths."""
     run_dir = Path(run_dir)
     cfg = yaml.safe_load((run_dir / "config.yml").read_text())
@@ -32,25 +35,33 @@ def ship(run_dir, name: str, model: str = "best", models_dir=None) -> list[Path]
             f"{src} is {src.stat().st_size / 1e6:.1f} MB, over the 5 MB a model may take"
         )
     out = Path(models_dir) if models_dir else ROOT / "baselines" / "models"
-    folder = out / cfg["env_id"]
+    folder = out / (task or cfg["env_id"])
     folder.mkdir(parents=True, exist_ok=True)
     with atomic_path(folder / f"{name}.zip") as tmp:
         shutil.copyfile(src, tmp)
     c = cfg["config"]
     evals_path = run_dir / "evaluations.json"
+    evaluations = json.loads(evals_path.read_text()) if evals_path.exists() else []
+    # The best model is the first evaluation with the best mean return (train.core).
+    best = max(evaluations, key=lambda e: e["return_mean"], default=None)
     meta = {
+        "env_id": cfg["env_id"],
         "algo": cfg["algo"],
         "residual": cfg["residual"],
         "residual_scale": c.get("residual_scale"),
         "env_kwargs": c.get("env_kwargs", {}),
+        "env_wrapper": c.get("env_wrapper"),
         "condition": c.get("condition", "nominal"),
         "timesteps": summary["num_timesteps"],
         "wall_time_min": round(summary["wall_time_s"] / 60.0, 1),
         "model": model,
+        "model_timesteps": (
+            summary["num_timesteps"] if model == "final" or best is None else best["num_timesteps"]
+        ),
         "seed": cfg["seed"],
         "config": c,
         "versions": cfg["versions"],
-        "evaluations": json.loads(evals_path.read_text()) if evals_path.exists() else [],
+        "evaluations": evaluations,
     }
     return [folder / f"{name}.zip", write_json_atomic(folder / f"{name}.json", meta)]
 
@@ -61,9 +72,10 @@ def main(argv=None) -> int:
     ap.add_argument("--name", required=True, choices=["scratch", "residual"])
     ap.add_argument("--model", default="best", choices=["best", "final"])
     ap.add_argument("--models", help="models folder (default baselines/models)")
+    ap.add_argument("--task", help="subfolder of the models folder (default: the env id)")
     args = ap.parse_args(argv)
     try:
-        paths = ship(args.run_dir, args.name, args.model, args.models)
+        paths = ship(args.run_dir, args.name, args.model, args.models, args.task)
     except (ValueError, FileNotFoundError) as e:
         ap.error(str(e))
     for p in paths:

@@ -15,4 +15,12 @@ default:
 PendubotSwingUp-v0:
   env_kwargs: {dt: 0.01}
 PendubotThrow-v0:
-  env_kwargs: {release: agent}
+  # A 10 ms control step: an episode of at most 300 decisions, the throw's reward
+  # at its end (the reference throws 1.26 m at this step, 1.30 m at 1 ms).
+  env_kwargs: {release: agent, dt: 0.01}
+  n_timesteps: 1500000
+  n_envs: 8
+  n_steps: 256
+  batch_size: 512
+  gamma: 0.999
+  policy_kwargs: {net_arch: [64, 64]}

@@ -14,6 +14,11 @@ default:
   checkpoint_freq: 20000
 PendubotSwingUp-v0:
   env_kwargs: {dt: 0.01}
+  n_timesteps: 1000000
+  buffer_size: 1000000
+  policy_kwargs: {net_arch: [128, 128]}
+  random_starts: 0.5
+  eval_freq: 25000
 PendubotThrow-v0:
   env_kwargs: {release: agent}
   n_timesteps: 200000
@@ -26,3 +31,9 @@ residual:
   learning_rate: 3.0e-4
   ent_coef: 0.01
   policy_kwargs: {net_arch: [256, 256], log_std_init: -2.0}
+PendubotSwingUp-v0 residual:
+  random_starts: 0.0
+  condition: randomized
+  residual_scale: 0.5
+  n_timesteps: 600000
+  policy_kwargs: {net_arch: [128, 128], log_std_init: -2.0}

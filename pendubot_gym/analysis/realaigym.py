@@ -41,6 +41,7 @@ __all__ = [
     "make_protocol_env",
     "run_protocol",
     "score",
+    "score_agent",
     "swingup_time",
     "to_realaigym",
     "write_trajectory_csv",
@@ -58,22 +59,22 @@ NORMALIZATION = {
     "torque_smoothness": 0.1,
     "velocity_cost": 400.0,
 }
+#: ``PendubotSwingUp-v0`` kwargs of the protocol: the arm, 6 N m, RK4 at 2 ms, 10 s.
+ENV_KWARGS = {
+    "params": "realaigym",
+    "target": "top",
+    "dt": DT,
+    "substeps": 1,
+    "torque_limit": 6.0,
+    "episode_time": DURATION,
+}
 #: Published pendubot scores of the v2 leaderboard to compare with.
 PUBLISHED_SCORES = {"best (SAC variant: 1.15 s, 7.67 J)": 0.682, "TVLQR": 0.526, "iLQR-MPC": 0.353}
 
 
 def make_protocol_env(**kwargs) -> gym.Env:
     """``PendubotSwingUp-v0`` set up as the protocol says (``kwargs``: e.g. ``render_mode``)."""
-    return gym.make(
-        "PendubotSwingUp-v0",
-        params="realaigym",
-        target="top",
-        dt=DT,
-        substeps=1,
-        torque_limit=6.0,
-        episode_time=DURATION,
-        **kwargs,
-    )
+    return gym.make("PendubotSwingUp-v0", **ENV_KWARGS, **kwargs)
 
 
 def to_realaigym(X: np.ndarray) -> np.ndarray:
@@ -159,6 +160,46 @@ def run_protocol(policy_factory) -> dict[str, Any]:
     finally:
         env.close()
     T = np.asarray(T)
+    X = to_realaigym(np.asarray(X))
+    U = np.column_stack([np.asarray(U), np.zeros(len(U))])
+    c = criteria(T, X, U)
+    return {"T": T, "X": X, "U": U, "criteria": c, "score": score(c)}
+
+
+def score_agent(model, meta: dict) -> dict[str, Any]:
+    """One protocol episode of a trained agent (stable-baselines3 ``predict``) whose
+    metadata ``meta`` names a :class:`~pendubot_gym.wrappers.TorqueRate` wrapper:
+    the protocol's env, exactly hanging, 10 s at 2 ms, the trajectory taken from the
+    wrapper's ``protocol_states`` / ``protocol_torques``. Returns what
+    :func:`run_protocol` returns (``U[-1]``, the torque at the last sample, which no
+    criterion but smoothness sees, repeats the last applied torque)."""
+    from pendubot_gym.wrappers.agent_env import make_agent_env, resolve_wrapper
+    from pendubot_gym.wrappers.torque_rate import TorqueRate
+
+    cls, _ = resolve_wrapper(meta.get("env_wrapper"))
+    if not issubclass(cls, TorqueRate):
+        raise ValueError(f"score_agent needs a TorqueRate agent, got env_wrapper {cls.__name__}")
+    env = make_agent_env(
+        "PendubotSwingUp-v0",
+        ENV_KWARGS,
+        bool(meta.get("residual")),
+        condition="nominal",
+        env_wrapper=meta["env_wrapper"],
+    )
+    try:
+        obs, info = env.reset(options={"state": [-np.pi / 2, 0.0, 0.0, 0.0]})
+        X, U = [info["state"]], []
+        done = False
+        while not done:
+            action, _ = model.predict(obs, deterministic=True)
+            obs, _, terminated, truncated, info = env.step(action)
+            X.extend(info["protocol_states"])
+            U.extend(info["protocol_torques"])
+            done = terminated or truncated
+    finally:
+        env.close()
+    U.append(U[-1])
+    T = DT * np.arange(len(X))
     X = to_realaigym(np.asarray(X))
     U = np.column_stack([np.asarray(U), np.zeros(len(U))])
     c = criteria(T, X, U)

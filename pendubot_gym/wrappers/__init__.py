@@ -1,5 +1,7 @@
-"""Wrappers: residual RL on top of the reference controllers, and model error."""
+"""Wrappers: residual RL on top of the reference controllers, model error, torque-rate
+agents for the RealAIGym protocol, and the env an agent meets."""
 
+from pendubot_gym.wrappers.agent_env import make_agent_env
 from pendubot_gym.wrappers.model_error import (
     CONDITIONS,
     ActionDelay,
@@ -8,6 +10,7 @@ from pendubot_gym.wrappers.model_error import (
     make_condition_env,
 )
 from pendubot_gym.wrappers.residual import ResidualAction
+from pendubot_gym.wrappers.torque_rate import TorqueRate
 
 __all__ = [
     "CONDITIONS",
@@ -15,5 +18,7 @@ __all__ = [
     "ActionNoise",
     "PlantPerturbation",
     "ResidualAction",
+    "TorqueRate",
+    "make_agent_env",
     "make_condition_env",
 ]
