@@ -80,6 +80,12 @@ class RandomPolicy:
         return self.rng.uniform(-1, 1, size=shape).astype(np.float32), state
 
 
+#: Shipped RealAIGym agents (``--protocol realaigym-v2 --policy scratch``), in
+#: ``baselines/models/realaigym/``.
+AGENT_POLICIES = ("scratch", "residual")
+REALAIGYM_TASK = "realaigym"
+
+
 def make_policy(name: str, env: gym.Env, seed: int = 0):
     """A policy by name: ``reference``, ``reference-fast``, ``zero`` or ``random``."""
     if name == "reference":
@@ -198,7 +204,16 @@ def run_realaigym(args) -> int:
     """The RealAIGym v2 protocol: one episode, its criteria and score, the published scores."""
     from pendubot_gym.analysis import realaigym
 
-    out = realaigym.run_protocol(lambda env: make_policy(args.policy, env, args.seed))
+    if args.policy in AGENT_POLICIES:
+        from pendubot_gym.compare import ROOT, load_agent
+
+        models = Path(args.models) if args.models else ROOT / "baselines" / "models"
+        loaded = load_agent(models, REALAIGYM_TASK, args.policy)
+        if loaded is None:
+            raise SystemExit(f"no agent {args.policy!r} in {models / REALAIGYM_TASK}")
+        out = realaigym.score_agent(*loaded)
+    else:
+        out = realaigym.run_protocol(lambda env: make_policy(args.policy, env, args.seed))
     c = out["criteria"]
     units = {
         "swingup_time": "s",
@@ -232,6 +247,32 @@ def run_realaigym(args) -> int:
         )
         print(f"wrote {path}")
     return 0
+
+
+def realaigym_agent_scores() -> list[tuple[str, float]]:
+    """The RealAIGym protocol scores of the reference and of the agents shipped in
+    ``baselines/models/realaigym/`` (empty if none are shipped or stable-baselines3
+    is missing), beside the published best."""
+    from pendubot_gym.analysis import realaigym
+    from pendubot_gym.compare import ROOT, load_agent
+
+    models = ROOT / "baselines" / "models"
+    if not any((models / REALAIGYM_TASK).glob("*.zip")):
+        return []
+    try:
+        import stable_baselines3  # noqa: F401
+    except ImportError:
+        return []
+    ref = realaigym.run_protocol(lambda env: make_policy("reference-fast", env))
+    out = [("reference-fast", ref["score"])]
+    for name in AGENT_POLICIES:
+        loaded = load_agent(models, REALAIGYM_TASK, name)
+        if loaded is not None:
+            label = f"{loaded[1]['algo'].upper()} {name}"
+            out.append((label, realaigym.score_agent(*loaded)["score"]))
+    best = max(realaigym.PUBLISHED_SCORES.items(), key=lambda kv: kv[1])
+    out.append((f"published {best[0]}", best[1]))
+    return out
 
 
 def shipped_agent_results(episodes: int, seed: int) -> list[tuple[str, EvaluationResult]]:
@@ -296,8 +337,10 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--policy",
         default="reference",
-        choices=["reference", "reference-fast", "zero", "random"],
-        help="reference (the paper's controller, default), reference-fast, zero or random",
+        choices=["reference", "reference-fast", "zero", "random", *AGENT_POLICIES],
+        help="reference (the paper's controller, default), reference-fast, zero or random; "
+        "with --protocol also the shipped RealAIGym agents scratch and residual "
+        "(baselines/models/realaigym/)",
     )
     ap.add_argument("--episodes", type=int, default=100, help="episodes per env (default 100)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
@@ -324,7 +367,8 @@ def main(argv=None) -> int:
         help="compare: the reference and the shipped agents on every model-error condition",
     )
     ap.add_argument(
-        "--models", help="with --suite compare: folder of the agents (baselines/models)"
+        "--models",
+        help="with --suite compare or --protocol: folder of the agents (baselines/models)",
     )
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.WARNING)
@@ -350,6 +394,8 @@ def main(argv=None) -> int:
         return run_realaigym(args)
     if args.save_trajectory:
         ap.error("--save-trajectory needs --protocol")
+    if args.policy in AGENT_POLICIES:
+        ap.error(f"--policy {args.policy} is a RealAIGym agent: use it with --protocol")
     if args.all:
         runs = [
             (env_id, label, kw)
@@ -395,6 +441,12 @@ def main(argv=None) -> int:
     if args.all:
         results += shipped_agent_results(args.episodes, args.seed)
     print(format_table(results))
+    if args.all:
+        scores = realaigym_agent_scores()
+        if scores:
+            print("\nRealAIGym pendubot v2 protocol (one episode from exactly hanging):")
+            for name, s in scores:
+                print(f"  {name:<34} score {s:.3f}")
     print(f"({time.perf_counter() - t0:.1f} s)")
     if json_path is not None:
         data = {

@@ -146,6 +146,11 @@ def test_interrupted_run_resumes_without_losing_steps(tmp_path):
     assert json.loads(state.read_text())["num_timesteps"] == 3000
     summary = json.loads((out / "summary.json").read_text())
     assert summary["num_timesteps"] == 3000 and not summary["stopped"]
+    # The Monitor log continued: 100-step episodes before and after the stop (the one
+    # cut by the stop is not logged), and the same configuration adds no history.
+    rows = (out / "monitor" / "env0.monitor.csv").read_text().splitlines()[2:]
+    assert sum(int(r.split(",")[1]) for r in rows) >= 3000 - 100
+    assert "history" not in (out / "config.yml").read_text()
     # The replay buffer came back with the checkpoint: it holds every step.
     from stable_baselines3 import SAC
 
@@ -203,3 +208,17 @@ def test_random_starts_errors():
         RandomStarts(gym.make("PendubotThrow-v0"), p=0.5)
     with pytest.raises(ValueError, match="probability"):
         RandomStarts(gym.make("PendubotSwingUp-v0"), p=1.5)
+
+
+def test_target_starts_are_near_the_target():
+    import gymnasium as gym
+
+    from train.core import RandomStarts
+
+    env = RandomStarts(gym.make("PendubotSwingUp-v0"), p=0.0, p_target=1.0, spread=(0.2, 0.5))
+    x = np.array([env.reset(seed=s)[1]["state"] for s in range(50)])
+    d = x - [np.pi / 2, 0, 0, 0]
+    assert np.abs(d[:, :2]).max() <= 0.2 and np.abs(d[:, 2:]).max() <= 0.5
+    assert np.abs(d[:, :2]).max() > 0.15  # spread, not the target itself
+    with pytest.raises(ValueError, match="<= 1"):
+        RandomStarts(gym.make("PendubotSwingUp-v0"), p=0.6, p_target=0.6)

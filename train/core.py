@@ -53,6 +53,8 @@ RUN_KEYS = {
     "normalize": False,
     "condition": "nominal",
     "random_starts": 0.0,
+    "target_starts": 0.0,
+    "target_spread": [0.2, 0.5],
     "env_wrapper": None,
 }
 
@@ -126,15 +128,23 @@ def load_config(
 
 
 class RandomStarts(gym.Wrapper):
-    """Training only: start a fraction ``p`` of the episodes from a random state of
-    the Pendubot, angles uniform on the circle and speeds uniform in +-``speed``
-    rad/s, instead of the env's own start (hanging). The agent then meets the
-    balancing region from its first episodes instead of only after it has learned
-    to swing up: exploration of the state space, not a change of the task (the
-    evaluation envs keep the env's own start). Draws from its own generator,
-    seeded by the first ``reset(seed=...)``."""
+    """Training only: start some episodes of the Pendubot elsewhere than the env's own
+    start (hanging): a fraction ``p_target`` near the target (its state plus uniform
+    noise of +-``spread`` = (rad, rad/s)) and a fraction ``p`` anywhere (angles uniform
+    on the circle, speeds uniform in +-``speed`` rad/s). The agent then meets the
+    balancing region from its first episodes instead of only after it has learned to
+    swing up: exploration of the state space, not a change of the task (the
+    evaluation envs keep the env's own start). Draws from its own generator, seeded
+    by the first ``reset(seed=...)``."""
 
-    def __init__(self, env: gym.Env, p: float, speed: float = 2.0) -> None:
+    def __init__(
+        self,
+        env: gym.Env,
+        p: float,
+        p_target: float = 0.0,
+        spread=(0.2, 0.5),
+        speed: float = 2.0,
+    ) -> None:
         super().__init__(env)
         from pendubot_gym.envs.swingup import PendubotSwingUpEnv
 
@@ -142,15 +152,23 @@ class RandomStarts(gym.Wrapper):
             raise ValueError(
                 f"random_starts is defined for PendubotSwingUp-v0, not {env.unwrapped.spec.id}"
             )
-        if not 0.0 <= p <= 1.0:
-            raise ValueError(f"random_starts must be a probability in [0, 1], got {p!r}")
-        self.p, self.speed = float(p), float(speed)
+        for name, value in (("random_starts", p), ("target_starts", p_target)):
+            if not 0.0 <= value <= 1.0:
+                raise ValueError(f"{name} must be a probability in [0, 1], got {value!r}")
+        if p + p_target > 1.0:
+            raise ValueError(f"random_starts + target_starts must be <= 1, got {p} + {p_target}")
+        self.p, self.p_target, self.speed = float(p), float(p_target), float(speed)
+        self.spread = np.repeat(np.asarray(spread, dtype=np.float64), 2)
         self._rng = np.random.default_rng()
 
     def reset(self, *, seed=None, options=None):
         if seed is not None:
             self._rng = np.random.default_rng([seed, 1])
-        if options is None and self._rng.random() < self.p:
+        u = self._rng.random()
+        if options is None and u < self.p_target:
+            x0 = self.env.unwrapped.target_state + self._rng.uniform(-self.spread, self.spread)
+            options = {"state": x0}
+        elif options is None and u < self.p_target + self.p:
             q = self._rng.uniform(-np.pi, np.pi, 2)
             dq = self._rng.uniform(-self.speed, self.speed, 2)
             options = {"state": np.concatenate([q, dq])}
@@ -172,8 +190,10 @@ def make_env(env_id: str, config: dict, residual: bool, training: bool = True):
         config["condition"],
         config["env_wrapper"],
     )
-    if training and config["random_starts"]:
-        env = RandomStarts(env, config["random_starts"])
+    if training and (config["random_starts"] or config["target_starts"]):
+        env = RandomStarts(
+            env, config["random_starts"], config["target_starts"], config["target_spread"]
+        )
     return env
 
 
@@ -268,7 +288,7 @@ class Run:
         )
 
     # --- building -----------------------------------------------------
-    def _vec_env(self, n_envs: int, seed: int, monitor: bool):
+    def _vec_env(self, n_envs: int, seed: int, monitor: bool, resume: bool = False):
         from stable_baselines3.common.monitor import Monitor
         from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -279,7 +299,10 @@ class Run:
                 env = make_env(self.env_id, c, self.residual)
                 if monitor:
                     (self.out / "monitor").mkdir(parents=True, exist_ok=True)
-                    env = Monitor(env, str(self.out / "monitor" / f"env{i}"))
+                    # A resumed run appends to its Monitor logs.
+                    env = Monitor(
+                        env, str(self.out / "monitor" / f"env{i}"), override_existing=not resume
+                    )
                 env.reset(seed=seed + i)
                 env.action_space.seed(seed + i)
                 return env
@@ -291,10 +314,12 @@ class Run:
     def build(self, resume: bool):
         cls = algorithm_class(self.algo)
         c = self.config
-        env = self._vec_env(int(c["n_envs"]), self.seed, monitor=True)
         state = self.checkpoint_state() if resume else None
         if resume and state is None:
             raise ValueError(f"--resume: no checkpoint in {self.checkpoint_dir}")
+        # A resumed run seeds its envs past the original seeds, not replaying its first episodes.
+        offset = state["num_timesteps"] if state else 0
+        env = self._vec_env(int(c["n_envs"]), self.seed + offset, monitor=True, resume=resume)
         if c["normalize"]:
             from stable_baselines3.common.vec_env import VecNormalize
 
@@ -327,19 +352,29 @@ class Run:
 
         self.out.mkdir(parents=True, exist_ok=True)
         c = self.config
-        if not resume:
-            _write_yaml(
-                self.out / "config.yml",
-                {
-                    "env_id": self.env_id,
-                    "algo": self.algo,
-                    "residual": self.residual,
-                    "seed": self.seed,
-                    "config": c,
-                    "argv": self.argv,
-                    "versions": versions(),
-                },
-            )
+        record = {
+            "env_id": self.env_id,
+            "algo": self.algo,
+            "residual": self.residual,
+            "seed": self.seed,
+            "config": c,
+            "argv": self.argv,
+            "versions": versions(),
+        }
+        if resume:
+            # A resumed run may change its configuration (a curriculum): the
+            # configurations before keep the step at which they ended.
+            old = yaml.safe_load((self.out / "config.yml").read_text())
+            history = old.pop("history", [])
+            if old["config"] != c:
+                steps = (self.checkpoint_state() or {}).get("num_timesteps")
+                history.append(
+                    {"until_timestep": steps, "config": old["config"], "argv": old["argv"]}
+                )
+                record["history"] = history
+                _write_yaml(self.out / "config.yml", record)
+        else:
+            _write_yaml(self.out / "config.yml", record)
         model = self.build(resume)
         total = int(c["n_timesteps"])
         eval_env = make_env(self.env_id, c, self.residual, training=False)

@@ -60,6 +60,7 @@ def ship(
         ),
         "seed": cfg["seed"],
         "config": c,
+        "config_history": cfg.get("history", []),
         "versions": cfg["versions"],
         "evaluations": evaluations,
     }

@@ -33,7 +33,17 @@ residual:
   policy_kwargs: {net_arch: [256, 256], log_std_init: -2.0}
 PendubotSwingUp-v0 residual:
   random_starts: 0.0
+  # 40 % of the training episodes start near the top: balancing under the
+  # randomized plant is where the reference fails first.
+  target_starts: 0.4
   condition: randomized
   residual_scale: 0.5
   n_timesteps: 600000
+  policy_kwargs: {net_arch: [128, 128], log_std_init: -2.0}
+TwoLinkFlip-v0 residual:
+  # 1 ms control steps and a costly reference: one gradient step per 4 env steps.
+  condition: randomized
+  n_timesteps: 150000
+  train_freq: 4
+  eval_freq: 10000
   policy_kwargs: {net_arch: [128, 128], log_std_init: -2.0}
