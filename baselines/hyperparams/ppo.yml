@@ -14,6 +14,15 @@ default:
   checkpoint_freq: 50000
 PendubotSwingUp-v0:
   env_kwargs: {dt: 0.01}
+  n_timesteps: 10000000
+  n_envs: 16
+  n_steps: 256
+  batch_size: 1024
+  policy_kwargs: {net_arch: [64, 64]}
+  random_starts: 0.3
+  target_starts: 0.2
+  eval_freq: 200000
+  checkpoint_freq: 200000
 PendubotThrow-v0:
   # A 10 ms control step: an episode of at most 300 decisions, the throw's reward
   # at its end (the reference throws 1.26 m at this step, 1.30 m at 1 ms).
@@ -24,3 +33,14 @@ PendubotThrow-v0:
   batch_size: 512
   gamma: 0.999
   policy_kwargs: {net_arch: [64, 64]}
+# Residual runs (--residual): the action net starts at zero, a small fixed-start std.
+residual:
+  policy_kwargs: {net_arch: [64, 64], log_std_init: -1.5}
+PendubotSwingUp-v0 residual:
+  condition: randomized
+  residual_scale: 0.5
+  random_starts: 0.0
+  # 40 % of the training episodes start near the top: balancing under the
+  # randomized plant is where the reference fails first.
+  target_starts: 0.4
+  n_timesteps: 6000000

@@ -17,7 +17,10 @@ PendubotSwingUp-v0:
   n_timesteps: 1000000
   buffer_size: 1000000
   policy_kwargs: {net_arch: [128, 128]}
-  random_starts: 0.5
+  # Training starts: 30 % anywhere, 20 % near the top, the rest hanging (the
+  # first 216 000 steps of the shipped run had 50 % anywhere and none near the top).
+  random_starts: 0.3
+  target_starts: 0.2
   eval_freq: 25000
 PendubotThrow-v0:
   env_kwargs: {release: agent}
@@ -46,4 +49,13 @@ TwoLinkFlip-v0 residual:
   n_timesteps: 150000
   train_freq: 4
   eval_freq: 10000
+  policy_kwargs: {net_arch: [128, 128], log_std_init: -2.0}
+ThreeLinkBalance-v0 residual:
+  # 10 ms steps, a costly reference (the cyclic controller's jets): one gradient
+  # step per 4 env steps.
+  condition: randomized
+  n_timesteps: 300000
+  train_freq: 4
+  eval_freq: 20000
+  eval_episodes: 5
   policy_kwargs: {net_arch: [128, 128], log_std_init: -2.0}
