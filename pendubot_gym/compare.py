@@ -177,7 +177,8 @@ def markdown_table(result: dict) -> str:
 
 def write_results(result: dict, out_dir: str | Path | None = None) -> list[Path]:
     """Merge ``result`` into ``results.json`` and ``RESULTS.md`` under ``out_dir``
-    (default ``baselines/``), and plot it; every file written atomically."""
+    (default ``baselines/``), and plot it; every file written atomically. ``NOTES.md``
+    in ``out_dir`` (the targets and the training runs) goes before the tables."""
     out = Path(out_dir) if out_dir is not None else ROOT / "baselines"
     json_path = out / "results.json"
     data = json.loads(json_path.read_text()) if json_path.exists() else {}
@@ -192,6 +193,9 @@ def write_results(result: dict, out_dir: str | Path | None = None) -> list[Path]
         "the nominal model).",
         "",
     ]
+    notes = out / "NOTES.md"
+    if notes.exists():  # the targets and the training runs, written by hand
+        md.append(notes.read_text().rstrip() + "\n")
     for env_id in sorted(data):
         md.append(markdown_table(data[env_id]))
     with atomic_path(out / "RESULTS.md") as tmp:

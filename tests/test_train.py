@@ -75,6 +75,17 @@ def test_residual_run_starts_as_the_reference(tmp_path, algo):
     run.train(progress=False)
     evals = json.loads((tmp_path / "evaluations.json").read_text())
     assert evals[-1]["num_timesteps"] >= 64
+    # The first evaluation, before any step, is the reference's on the same seeds.
+    import gymnasium as gym
+
+    import pendubot_gym
+    from pendubot_gym.evaluation import evaluate_policy
+    from train.core import EVAL_SEED
+
+    env = gym.make("TwoLinkFlip-v0", **SHORT["TwoLinkFlip-v0"])
+    ref = evaluate_policy(pendubot_gym.reference_policy(env), env, n_episodes=1, seed=EVAL_SEED)
+    assert evals[0]["num_timesteps"] == 0
+    assert evals[0]["return_mean"] == ref.summary()["return"]["mean"]
 
 
 @pytest.mark.parametrize(

@@ -331,10 +331,14 @@ class Run:
         if self.residual and self.algo in ("sac", "td3"):
             kwargs["learning_starts"] = 0  # no uniform random warm-up around the reference
         if state is not None:
+            # The run's (possibly changed) hyperparameters apply from the resume on;
+            # the network and the buffer's size are those of the checkpoint.
+            fixed = {"policy", "policy_kwargs", "buffer_size"}
             model = cls.load(
                 str(self.checkpoint_dir / "model.zip"),
                 env=env,
                 tensorboard_log=str(self.out / "tb"),
+                **{k: v for k, v in kwargs.items() if k not in fixed},
             )
             if (self.checkpoint_dir / "replay_buffer.pkl").exists():
                 model.load_replay_buffer(str(self.checkpoint_dir / "replay_buffer.pkl"))
@@ -414,6 +418,10 @@ class Run:
         def request_stop(signum, frame):
             run.stop_requested = True
 
+        if not resume:
+            # The untrained agent is evaluated too: for a residual run it is the
+            # reference, so the best model is never worse than the reference there.
+            self._evaluate(model, eval_env, 0, evaluations, evals_path)
         old = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
         try:
             remaining = total - model.num_timesteps

@@ -19,8 +19,13 @@ PendubotSwingUp-v0:
   n_steps: 256
   batch_size: 1024
   policy_kwargs: {net_arch: [64, 64]}
+  # The shipped run: 30 % of the training episodes start anywhere, 20 % near the
+  # top, for 13.7M steps at learning_rate 3e-4 and batch 1024; then (its history in
+  # config.yml) 30 % near the top at 1e-4 and batch 2048 to refine the balance.
   random_starts: 0.3
-  target_starts: 0.2
+  target_starts: 0.3
+  learning_rate: 1.0e-4
+  batch_size: 2048
   eval_freq: 200000
   checkpoint_freq: 200000
 PendubotThrow-v0:
@@ -40,7 +45,9 @@ PendubotSwingUp-v0 residual:
   condition: randomized
   residual_scale: 0.5
   random_starts: 0.0
-  # 40 % of the training episodes start near the top: balancing under the
-  # randomized plant is where the reference fails first.
-  target_starts: 0.4
-  n_timesteps: 6000000
+  # Half of the training episodes start near the top: balancing under the
+  # randomized plant (elbow friction, encoders) is where the reference fails first.
+  target_starts: 0.5
+  n_timesteps: 8000000
+  # Exploration of 4 % of the limit: balancing torques are a few % of it.
+  policy_kwargs: {net_arch: [64, 64], log_std_init: -2.5}

@@ -18,10 +18,14 @@ PendubotSwingUp-v0:
     {params: realaigym, target: top, dt: 0.002, substeps: 1, torque_limit: 6.0, episode_time: 10.0}
   env_wrapper:
     pendubot_gym.wrappers.torque_rate:TorqueRate: {max_rate: 20.0, repeat: 5}
-  random_starts: 0.5
+  # Training starts: 30 % anywhere, 20 % near the top, the rest hanging (the
+  # shipped run's first 73 000 steps had 50 % anywhere and none near the top).
+  random_starts: 0.3
+  target_starts: 0.2
 # Residual SAC: the torque-rate correction on reference_policy(env, swingup="energy_fast").
 residual:
   random_starts: 0.0
+  target_starts: 0.0
   ent_coef: 0.01
   n_timesteps: 300000
   policy_kwargs: {net_arch: [128, 128], log_std_init: -2.0}
