@@ -136,6 +136,16 @@ def compare(
     }
 
 
+def _conditions(meta: dict) -> str:
+    """The training condition(s) of an agent, e.g. "`randomized`" or a mixture."""
+    c = meta.get("condition", "nominal")
+    if isinstance(c, str):
+        return f"`{c}`"
+    counts = {name: c.count(name) for name in dict.fromkeys(c)}
+    parts = [f"`{name}` ({k}/{len(c)} of the envs)" for name, k in counts.items()]
+    return "a mixture of " + " and ".join(parts)
+
+
 def markdown_table(result: dict) -> str:
     """The section of one env in RESULTS.md."""
     env_id = result["env_id"]
@@ -149,7 +159,7 @@ def markdown_table(result: dict) -> str:
         if meta.get("residual"):
             kind += f" residual (scale {meta.get('residual_scale')})"
         lines.append(
-            f"`{name}`: {kind}, trained on `{meta.get('condition', 'nominal')}` for "
+            f"`{name}`: {kind}, trained on {_conditions(meta)} for "
             f"{meta.get('timesteps', '?')} steps in {format_value(meta.get('wall_time_min'))} min."
         )
     if not result["agents"]:

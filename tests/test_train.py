@@ -233,3 +233,40 @@ def test_target_starts_are_near_the_target():
     assert np.abs(d[:, :2]).max() > 0.15  # spread, not the target itself
     with pytest.raises(ValueError, match="<= 1"):
         RandomStarts(gym.make("PendubotSwingUp-v0"), p=0.6, p_target=0.6)
+
+
+def test_a_list_of_conditions_is_a_mixture_over_the_training_envs(tmp_path):
+    from pendubot_gym.envs.hardware import IdealSensor
+    from train.core import make_env
+
+    config = tiny_config("PendubotSwingUp-v0", "ppo", condition=["nominal", "randomized"])
+    sensors = [
+        make_env("PendubotSwingUp-v0", config, False, index=i).unwrapped.sensor for i in range(4)
+    ]
+    assert [isinstance(s, IdealSensor) for s in sensors] == [True, False, True, False]
+    # The evaluation env takes the last condition.
+    assert not isinstance(
+        make_env("PendubotSwingUp-v0", config, False).unwrapped.sensor, IdealSensor
+    )
+
+
+def test_top_bonus_peaks_at_rest_on_the_target():
+    import gymnasium as gym
+
+    from train.core import TopBonus
+
+    def reward(wrapped, x0):
+        env = (
+            TopBonus(gym.make("PendubotSwingUp-v0"), 2.0)
+            if wrapped
+            else gym.make("PendubotSwingUp-v0")
+        )
+        env.reset(options={"state": x0})
+        return env.step(np.zeros(1))[1]
+
+    top, hanging = [np.pi / 2, 0, 0, 0], [-np.pi / 2, 0, 0, 0]
+    # One 5 ms step from rest at the top stays within 1e-4 of it: the bonus is ~2.
+    assert reward(True, top) - reward(False, top) == pytest.approx(2.0, abs=1e-3)
+    assert reward(True, hanging) - reward(False, hanging) < 1e-10
+    with pytest.raises(ValueError, match="PendubotSwingUp-v0"):
+        TopBonus(gym.make("PendubotThrow-v0"), 1.0)

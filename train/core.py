@@ -55,6 +55,7 @@ RUN_KEYS = {
     "random_starts": 0.0,
     "target_starts": 0.0,
     "target_spread": [0.2, 0.5],
+    "top_bonus": 0.0,
     "env_wrapper": None,
 }
 
@@ -175,21 +176,62 @@ class RandomStarts(gym.Wrapper):
         return self.env.reset(seed=seed, options=options)
 
 
-def make_env(env_id: str, config: dict, residual: bool, training: bool = True):
+class TopBonus(gym.Wrapper):
+    """Training only: add ``weight * exp(-(e1^2 + e2^2) / 0.05 - (dq1^2 + dq2^2) / 2)``
+    to the Pendubot swing-up reward (``e`` the wrapped errors from the target, rad;
+    ``dq`` rad/s): a smooth bonus that peaks at rest on the target, where the env's
+    own +1 is a box. It rewards holding still at the top over passing through the
+    box; evaluation keeps the env's reward."""
+
+    def __init__(self, env: gym.Env, weight: float) -> None:
+        super().__init__(env)
+        from pendubot_gym.envs.swingup import PendubotSwingUpEnv
+
+        if not isinstance(env.unwrapped, PendubotSwingUpEnv):
+            raise ValueError(
+                f"top_bonus is defined for PendubotSwingUp-v0, not {env.unwrapped.spec.id}"
+            )
+        if not (isinstance(weight, (int, float)) and weight >= 0):
+            raise ValueError(f"top_bonus must be a weight >= 0, got {weight!r}")
+        self.weight = float(weight)
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        x = info["state"]
+        e1, e2 = self.env.unwrapped._errors(x[0], x[1])
+        c = (e1 * e1 + e2 * e2) / 0.05 + (x[2] * x[2] + x[3] * x[3]) / 2.0
+        return obs, reward + self.weight * float(np.exp(-c)), terminated, truncated, info
+
+
+def conditions_of(config: dict) -> list[str]:
+    """The run's model-error conditions: ``condition`` is one name or a list of them
+    (training env ``i`` takes entry ``i`` modulo the list's length: a mixture; the
+    evaluation env takes the last)."""
+    c = config["condition"]
+    names = list(c) if isinstance(c, (list, tuple)) else [c]
+    if not names:
+        raise ValueError("condition must name at least one condition")
+    return names
+
+
+def make_env(env_id: str, config: dict, residual: bool, training: bool = True, index: int = -1):
     """The env of a run: :func:`~pendubot_gym.wrappers.make_agent_env` with the run's
-    env kwargs, condition (domain randomisation with ``"randomized"``), ``env_wrapper``
-    and residual scale, and for the training envs :class:`RandomStarts` with
-    probability ``random_starts``."""
+    env kwargs, condition (domain randomisation with ``"randomized"``; entry ``index``
+    of a list of conditions), ``env_wrapper`` and residual scale, and for the training
+    envs :class:`RandomStarts` with probability ``random_starts``."""
     from pendubot_gym.wrappers import make_agent_env
 
+    names = conditions_of(config)
     env = make_agent_env(
         env_id,
         config["env_kwargs"],
         residual,
         config["residual_scale"],
-        config["condition"],
+        names[index % len(names)],
         config["env_wrapper"],
     )
+    if training and config["top_bonus"]:
+        env = TopBonus(env, config["top_bonus"])
     if training and (config["random_starts"] or config["target_starts"]):
         env = RandomStarts(
             env, config["random_starts"], config["target_starts"], config["target_spread"]
@@ -296,7 +338,7 @@ class Run:
 
         def factory(i):
             def make():
-                env = make_env(self.env_id, c, self.residual)
+                env = make_env(self.env_id, c, self.residual, index=i)
                 if monitor:
                     (self.out / "monitor").mkdir(parents=True, exist_ok=True)
                     # A resumed run appends to its Monitor logs.

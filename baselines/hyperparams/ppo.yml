@@ -26,6 +26,8 @@ PendubotSwingUp-v0:
   target_starts: 0.3
   learning_rate: 1.0e-4
   batch_size: 2048
+  # From 22M steps on: a smooth bonus for holding still at the top (train.core.TopBonus).
+  top_bonus: 1.0
   eval_freq: 200000
   checkpoint_freq: 200000
 PendubotThrow-v0:
@@ -42,12 +44,14 @@ PendubotThrow-v0:
 residual:
   policy_kwargs: {net_arch: [64, 64], log_std_init: -1.5}
 PendubotSwingUp-v0 residual:
-  condition: randomized
-  residual_scale: 0.5
+  # A quarter of the training envs nominal, the rest randomized (trained on
+  # randomized alone, the residual lost the nominal swing-up).
+  condition: [nominal, randomized, randomized, randomized]
+  residual_scale: 0.3
   random_starts: 0.0
   # Half of the training episodes start near the top: balancing under the
   # randomized plant (elbow friction, encoders) is where the reference fails first.
   target_starts: 0.5
-  n_timesteps: 8000000
-  # Exploration of 4 % of the limit: balancing torques are a few % of it.
+  n_timesteps: 10000000
+  # Exploration of 2.5 % of the limit: balancing torques are a few % of it.
   policy_kwargs: {net_arch: [64, 64], log_std_init: -2.5}

@@ -26,6 +26,7 @@ PendubotSwingUp-v0:
 residual:
   random_starts: 0.0
   target_starts: 0.0
-  ent_coef: 0.01
+  # The residual is a torque *rate*: exploration noise integrates, so keep it small.
+  ent_coef: 0.005
   n_timesteps: 300000
-  policy_kwargs: {net_arch: [128, 128], log_std_init: -2.0}
+  policy_kwargs: {net_arch: [128, 128], log_std_init: -3.0}
