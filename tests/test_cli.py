@@ -3,9 +3,11 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
+import pendubot_gym
 from pendubot_gym import evaluate, reproduce
 
 
@@ -56,7 +58,18 @@ def test_evaluate_all_writes_demo_outputs(tmp_path, capsys):
     text = capsys.readouterr().out
     data = json.loads((tmp_path / "results.json").read_text())
     labels = [r["label"] for r in data["results"]]
-    assert labels == [
+    # The shipped agents follow the references, one row each (from baselines/models/).
+    models = Path(__file__).resolve().parents[1] / "baselines" / "models"
+    agents = []
+    for env_id in pendubot_gym.ENV_IDS:
+        for name in ("scratch", "residual"):
+            meta = models / env_id / f"{name}.json"
+            if meta.exists():
+                agents.append(f"{env_id} ({json.loads(meta.read_text())['algo'].upper()} {name})")
+    assert labels[10:] == agents
+    if (models / "realaigym").exists():
+        assert "RealAIGym pendubot v2 protocol" in text
+    assert labels[:10] == [
         "PendubotSwingUp-v0 (top)",
         "PendubotSwingUp-v0 (mid)",
         "PendubotThrow-v0 (paper release)",
@@ -84,7 +97,7 @@ def test_evaluate_all_writes_demo_outputs(tmp_path, capsys):
     throw = data["results"][3]["summary"]
     assert throw["landing_x"]["mean"] > 1.0 and throw["success_rate"] == 1.0
     # Every reference of the cyclic-variable systems succeeds in its demo episode.
-    assert all(r["summary"]["success_rate"] == 1.0 for r in data["results"][4:])
+    assert all(r["summary"]["success_rate"] == 1.0 for r in data["results"][4:10])
     assert "success" in text
 
 
