@@ -249,19 +249,32 @@ def run_realaigym(args) -> int:
     return 0
 
 
+def _shipped_models(pattern: str) -> Path | None:
+    """``baselines/models/`` if it holds agents matching ``pattern`` and
+    stable-baselines3 is installed to run them (else None, with a warning if agents
+    are shipped but cannot run)."""
+    from pendubot_gym.compare import ROOT
+
+    models = ROOT / "baselines" / "models"
+    if not any(models.glob(pattern)):
+        return None
+    try:
+        import stable_baselines3  # noqa: F401
+    except ImportError:
+        log.warning("agents are shipped in %s; pip install '.[train]' to evaluate them", models)
+        return None
+    return models
+
+
 def realaigym_agent_scores() -> list[tuple[str, float]]:
     """The RealAIGym protocol scores of the reference and of the agents shipped in
     ``baselines/models/realaigym/`` (empty if none are shipped or stable-baselines3
     is missing), beside the published best."""
     from pendubot_gym.analysis import realaigym
-    from pendubot_gym.compare import ROOT, load_agent
+    from pendubot_gym.compare import load_agent
 
-    models = ROOT / "baselines" / "models"
-    if not any((models / REALAIGYM_TASK).glob("*.zip")):
-        return []
-    try:
-        import stable_baselines3  # noqa: F401
-    except ImportError:
+    models = _shipped_models(f"{REALAIGYM_TASK}/*.zip")
+    if models is None:
         return []
     ref = realaigym.run_protocol(lambda env: make_policy("reference-fast", env))
     out = [("reference-fast", ref["score"])]
@@ -278,15 +291,10 @@ def realaigym_agent_scores() -> list[tuple[str, float]]:
 def shipped_agent_results(episodes: int, seed: int) -> list[tuple[str, EvaluationResult]]:
     """The agents shipped in ``baselines/models/`` on their nominal envs, beside the
     references of ``--all`` (none if stable-baselines3 is not installed)."""
-    from pendubot_gym.compare import AGENTS, ROOT, agent_env, load_agent
+    from pendubot_gym.compare import AGENTS, agent_env, load_agent
 
-    models = ROOT / "baselines" / "models"
-    if not any(models.glob("*/*.zip")):
-        return []
-    try:
-        import stable_baselines3  # noqa: F401
-    except ImportError:
-        log.warning("agents are shipped in %s; pip install '.[train]' to evaluate them", models)
+    models = _shipped_models("*/*.zip")
+    if models is None:
         return []
     out = []
     for env_id in pendubot_gym.ENV_IDS:

@@ -147,12 +147,9 @@ class RandomStarts(gym.Wrapper):
         speed: float = 2.0,
     ) -> None:
         super().__init__(env)
-        from pendubot_gym.envs.swingup import PendubotSwingUpEnv
+        from pendubot_gym.envs.swingup import require_swingup
 
-        if not isinstance(env.unwrapped, PendubotSwingUpEnv):
-            raise ValueError(
-                f"random_starts is defined for PendubotSwingUp-v0, not {env.unwrapped.spec.id}"
-            )
+        require_swingup(env, "random_starts")
         for name, value in (("random_starts", p), ("target_starts", p_target)):
             if not 0.0 <= value <= 1.0:
                 raise ValueError(f"{name} must be a probability in [0, 1], got {value!r}")
@@ -185,12 +182,9 @@ class TopBonus(gym.Wrapper):
 
     def __init__(self, env: gym.Env, weight: float) -> None:
         super().__init__(env)
-        from pendubot_gym.envs.swingup import PendubotSwingUpEnv
+        from pendubot_gym.envs.swingup import require_swingup
 
-        if not isinstance(env.unwrapped, PendubotSwingUpEnv):
-            raise ValueError(
-                f"top_bonus is defined for PendubotSwingUp-v0, not {env.unwrapped.spec.id}"
-            )
+        require_swingup(env, "top_bonus")
         if not (isinstance(weight, (int, float)) and weight >= 0):
             raise ValueError(f"top_bonus must be a weight >= 0, got {weight!r}")
         self.weight = float(weight)

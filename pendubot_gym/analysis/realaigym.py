@@ -59,6 +59,8 @@ NORMALIZATION = {
     "torque_smoothness": 0.1,
     "velocity_cost": 400.0,
 }
+#: The protocol's start, exactly hanging at rest (our convention).
+HANGING = (-np.pi / 2, 0.0, 0.0, 0.0)
 #: ``PendubotSwingUp-v0`` kwargs of the protocol: the arm, 6 N m, RK4 at 2 ms, 10 s.
 ENV_KWARGS = {
     "params": "realaigym",
@@ -141,7 +143,7 @@ def run_protocol(policy_factory) -> dict[str, Any]:
     env = make_protocol_env()
     try:
         policy = policy_factory(env)
-        obs, info = env.reset(options={"state": [-np.pi / 2, 0.0, 0.0, 0.0]})
+        obs, info = env.reset(options={"state": HANGING})
         T, X, U = [0.0], [info["state"]], []
         state, start, done = None, True, False
         while True:
@@ -159,7 +161,13 @@ def run_protocol(policy_factory) -> dict[str, Any]:
             done = terminated or truncated
     finally:
         env.close()
-    T = np.asarray(T)
+    return _scored(T, X, U)
+
+
+def _scored(T, X, U) -> dict[str, Any]:
+    """The result of a protocol episode from its times (N,), states (N, 4) in our
+    convention and shoulder torques (N,) in N m: trajectory, criteria and score."""
+    T = np.asarray(T, dtype=np.float64)
     X = to_realaigym(np.asarray(X))
     U = np.column_stack([np.asarray(U), np.zeros(len(U))])
     c = criteria(T, X, U)
@@ -187,7 +195,7 @@ def score_agent(model, meta: dict) -> dict[str, Any]:
         env_wrapper=meta["env_wrapper"],
     )
     try:
-        obs, info = env.reset(options={"state": [-np.pi / 2, 0.0, 0.0, 0.0]})
+        obs, info = env.reset(options={"state": HANGING})
         X, U = [info["state"]], []
         done = False
         while not done:
@@ -199,11 +207,7 @@ def score_agent(model, meta: dict) -> dict[str, Any]:
     finally:
         env.close()
     U.append(U[-1])
-    T = DT * np.arange(len(X))
-    X = to_realaigym(np.asarray(X))
-    U = np.column_stack([np.asarray(U), np.zeros(len(U))])
-    c = criteria(T, X, U)
-    return {"T": T, "X": X, "U": U, "criteria": c, "score": score(c)}
+    return _scored(DT * np.arange(len(X)), X, U)
 
 
 def write_trajectory_csv(path, T, X, U) -> None:

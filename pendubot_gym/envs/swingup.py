@@ -15,7 +15,7 @@ from pendubot_gym.envs.hardware import IdealSensor, TorqueActuator, make_sensor
 from pendubot_gym.models import pendubot as pb
 from pendubot_gym.sim import Simulator
 
-__all__ = ["PendubotSwingUpEnv", "resolve_target"]
+__all__ = ["PendubotSwingUpEnv", "require_swingup", "resolve_target"]
 
 #: Observation bounds of the joint velocities (rad/s); the true state is never clipped.
 VELOCITY_BOUNDS = (8.0 * np.pi, 16.0 * np.pi)
@@ -40,6 +40,16 @@ def resolve_target(target: str | float) -> float:
     if not math.isfinite(target):
         raise ValueError(f"target q1 must be finite, got {target!r}")
     return float(target)
+
+
+def require_swingup(env: gym.Env, what: str) -> PendubotSwingUpEnv:
+    """``env.unwrapped`` if it is a ``PendubotSwingUp-v0`` env, else a ValueError saying
+    that ``what`` (a wrapper or an option) is defined for that env only."""
+    base = env.unwrapped
+    if not isinstance(base, PendubotSwingUpEnv):
+        name = base.spec.id if base.spec is not None else type(base).__name__
+        raise ValueError(f"{what} is defined for PendubotSwingUp-v0, not {name}")
+    return base
 
 
 class PendubotSwingUpEnv(gym.Env):

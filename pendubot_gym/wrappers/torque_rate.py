@@ -44,17 +44,20 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from pendubot_gym.analysis.realaigym import NORMALIZATION
 from pendubot_gym.models import pendubot as pb
 
 __all__ = ["TorqueRate"]
 
+#: The protocol's normalisations of energy, torque cost and velocity cost.
+N_ENERGY, N_TORQUE, N_VELOCITY = (
+    NORMALIZATION[k] for k in ("energy", "torque_cost", "velocity_cost")
+)
 #: Exchange rate (s per unit of summed normalised criterion) of the score near zero.
-K_SECONDS = 20.0 / (math.pi / 5.0)
+K_SECONDS = NORMALIZATION["swingup_time"] / (math.pi / 5.0)
 #: Price (per second at full rate) of commanding torque rate: about what the
 #: smoothness criterion charges at max_rate = 20 N m/s and an rms rate of half of it.
 W_RATE = 1.0
-#: The protocol's normalisations of energy, torque cost and velocity cost.
-N_ENERGY, N_TORQUE, N_VELOCITY = 60.0, 20.0, 400.0
 
 
 class TorqueRate(gym.Wrapper):
@@ -76,11 +79,9 @@ class TorqueRate(gym.Wrapper):
         self, env: gym.Env, max_rate: float = 30.0, repeat: int = 5, residual: bool = False
     ) -> None:
         super().__init__(env)
-        from pendubot_gym.envs.swingup import PendubotSwingUpEnv
+        from pendubot_gym.envs.swingup import require_swingup
 
-        base = env.unwrapped
-        if not isinstance(base, PendubotSwingUpEnv):
-            raise ValueError(f"TorqueRate wraps PendubotSwingUp-v0, not {base.spec.id}")
+        base = require_swingup(env, "TorqueRate")
         if not (isinstance(max_rate, (int, float)) and math.isfinite(max_rate) and max_rate > 0):
             raise ValueError(f"max_rate must be a positive number of N m/s, got {max_rate!r}")
         if isinstance(repeat, bool) or not isinstance(repeat, int) or repeat < 1:
