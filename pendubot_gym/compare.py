@@ -27,7 +27,7 @@ from pendubot_gym.evaluation import evaluate_policy
 from pendubot_gym.io import atomic_path, write_json_atomic
 from pendubot_gym.wrappers import CONDITIONS, make_agent_env, make_condition_env
 
-__all__ = ["AGENTS", "agent_env", "compare", "load_agent", "write_results"]
+__all__ = ["AGENTS", "NormalizedAgent", "agent_env", "compare", "load_agent", "write_results"]
 
 log = logging.getLogger(__name__)
 
@@ -49,7 +49,39 @@ def load_agent(models_dir: str | Path, env_id: str, name: str) -> tuple[Any, dic
     classes = {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO}
     if algo not in classes:
         raise ValueError(f"{meta_path}: 'algo' must be one of {sorted(classes)}, got {algo!r}")
-    return classes[algo].load(str(zip_path), device="cpu"), meta
+    model = classes[algo].load(str(zip_path), device="cpu")
+    if meta.get("observation_normalization"):
+        model = NormalizedAgent(model, **meta["observation_normalization"])
+    return model, meta
+
+
+class NormalizedAgent:
+    """A model trained behind stable-baselines3's VecNormalize, acting on raw
+    observations: ``predict`` feeds it ``clip((obs - mean) / sqrt(var + epsilon),
+    -clip, clip)`` (VecNormalize's formula, with the statistics frozen at shipping)."""
+
+    def __init__(self, model, mean, var, epsilon: float, clip: float) -> None:
+        self.model = model
+        self.mean = np.asarray(mean, dtype=np.float64)
+        self.scale = np.sqrt(np.asarray(var, dtype=np.float64) + epsilon)
+        self.clip = float(clip)
+        if self.mean.shape != model.observation_space.shape or self.scale.shape != self.mean.shape:
+            raise ValueError(
+                f"normalisation statistics of shape {self.mean.shape} / {self.scale.shape} do "
+                f"not fit the model's observations {model.observation_space.shape}"
+            )
+
+    @property
+    def observation_space(self):
+        return self.model.observation_space
+
+    @property
+    def action_space(self):
+        return self.model.action_space
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        obs = np.clip((np.asarray(observation) - self.mean) / self.scale, -self.clip, self.clip)
+        return self.model.predict(obs.astype(np.float32), state, episode_start, deterministic)
 
 
 def agent_env(env_id: str, meta: dict, condition: str = "nominal", env_kwargs=None):

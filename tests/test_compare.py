@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 pytest.importorskip("stable_baselines3")
@@ -78,3 +79,55 @@ def test_compare_without_agents_reports_the_reference(tmp_path):
     assert [r["condition"] for r in result["rows"]] == ["nominal", "mass+20"]  # no friction model
     assert all(r["policy"] == "reference" for r in result["rows"])
     assert result["rows"][0]["success_rate"] == 1.0
+
+
+def test_a_normalised_run_ships_its_statistics_and_acts_on_raw_observations(tmp_path):
+    """A PPO run behind VecNormalize: the shipped agent (load_agent) on a raw observation
+    acts as stable-baselines3's own VecNormalize.normalize_obs + predict does."""
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from pendubot_gym.compare import NormalizedAgent, load_agent
+
+    over = dict(
+        n_timesteps=256,
+        n_envs=2,
+        n_steps=64,
+        batch_size=32,
+        n_epochs=1,
+        normalize=True,
+        eval_freq=128,
+        checkpoint_freq=10**9,
+        eval_episodes=1,
+        env_kwargs=KW,
+        policy_kwargs={"net_arch": [8]},
+    )
+    run_dir = tmp_path / "run"
+    Run(
+        run_dir,
+        "PendubotSwingUp-v0",
+        "ppo",
+        config=load_config("PendubotSwingUp-v0", "ppo", overrides=over),
+    ).train(progress=False)
+    for name in ("best", "final"):
+        assert (run_dir / f"{name}_vecnormalize.pkl").exists()
+        ship(run_dir, "scratch", name, tmp_path / "models")
+        agent, meta = load_agent(tmp_path / "models", "PendubotSwingUp-v0", "scratch")
+        assert isinstance(agent, NormalizedAgent) and meta["observation_normalization"]
+        venv = VecNormalize.load(
+            str(run_dir / f"{name}_vecnormalize.pkl"),
+            DummyVecEnv([lambda: gym.make("PendubotSwingUp-v0", **KW)]),
+        )
+        model = PPO.load(str(run_dir / f"{name}_model.zip"), device="cpu")
+        env = gym.make("PendubotSwingUp-v0", **KW)
+        obs, _ = env.reset(seed=3)
+        for _ in range(20):
+            a, _ = agent.predict(obs, deterministic=True)
+            b, _ = model.predict(venv.normalize_obs(obs[None])[0], deterministic=True)
+            np.testing.assert_array_equal(a, b)
+            obs, *_ = env.step(a)
+    # A normalised run without the statistics of the model asked for is an error.
+    (run_dir / "best_vecnormalize.pkl").unlink()
+    with pytest.raises(ValueError, match="best_vecnormalize.pkl"):
+        ship(run_dir, "scratch", "best", tmp_path / "models")

@@ -10,6 +10,8 @@ A run folder holds::
                         state.json (the step count; written last, so a checkpoint is
                         complete when state.json names it)
     best_model.zip      the best evaluated model;  final_model.zip  the last one
+    best_vecnormalize.pkl, final_vecnormalize.pkl   their observation statistics
+                        (runs with ``normalize: true``)
 
 Every file is written atomically (a temporary file, then a rename). SIGINT and
 SIGTERM make the run write a checkpoint at the current step and stop, so
@@ -479,8 +481,7 @@ class Run:
         state = self.checkpoint_state()
         summary = {"num_timesteps": state["num_timesteps"], "wall_time_s": state["wall_time"]}
         if not self.stop_requested:
-            with atomic_path(self.out / "final_model.zip") as tmp:
-                model.save(tmp)
+            save_model(model, self.out, "final")
             if not evaluations or evaluations[-1]["num_timesteps"] != model.num_timesteps:
                 self._evaluate(model, eval_env, model.num_timesteps, evaluations, evals_path)
             summary["final_evaluation"] = evaluations[-1]
@@ -505,8 +506,19 @@ class Run:
         evaluations.append(row)
         write_json_atomic(path, evaluations)
         if row["return_mean"] > best:
-            with atomic_path(self.out / "best_model.zip") as tmp:
-                model.save(tmp)
+            save_model(model, self.out, "best")
+
+
+def save_model(model, out: Path, name: str) -> None:
+    """Write ``<name>_model.zip`` and, if the model learns behind VecNormalize, the
+    observation statistics it was evaluated with, ``<name>_vecnormalize.pkl``
+    (both atomically; the statistics first, so a model file always has its own)."""
+    venv = model.get_vec_normalize_env()
+    if venv is not None:
+        with atomic_path(out / f"{name}_vecnormalize.pkl") as tmp:
+            venv.save(tmp)
+    with atomic_path(out / f"{name}_model.zip") as tmp:
+        model.save(tmp)
 
 
 class _NormalizedPolicy:

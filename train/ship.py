@@ -2,12 +2,14 @@
 copy a trained run's model into ``baselines/models/<task>/<name>.zip`` (``<task>``: the
 env id unless given, e.g. ``realaigym``) with its metadata (``<name>.json``: env id,
 algorithm, residual scale, env kwargs and wrapper, training condition, steps,
-wall-clock time, versions, evaluations), for the comparison suite."""
+wall-clock time, versions, evaluations, and the observation statistics of a run
+trained behind VecNormalize), for the comparison suite."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import pickle
 import shutil
 import sys
 from pathlib import Path
@@ -46,6 +48,7 @@ def ship(
     best = max(evaluations, key=lambda e: e["return_mean"], default=None)
     meta = {
         "env_id": cfg["env_id"],
+        "observation_normalization": _normalization(run_dir, model, c),
         "algo": cfg["algo"],
         "residual": cfg["residual"],
         "residual_scale": c.get("residual_scale"),
@@ -65,6 +68,25 @@ def ship(
         "evaluations": evaluations,
     }
     return [folder / f"{name}.zip", write_json_atomic(folder / f"{name}.json", meta)]
+
+
+def _normalization(run_dir: Path, model: str, config: dict) -> dict | None:
+    """The observation statistics of a run trained behind VecNormalize (``normalize:
+    true``), as :func:`pendubot_gym.compare.load_agent` applies them: ``mean``,
+    ``var`` (lists, the observation's shape), ``epsilon``, ``clip``; None otherwise."""
+    if not config.get("normalize"):
+        return None
+    path = run_dir / f"{model}_vecnormalize.pkl"
+    if not path.exists():
+        raise ValueError(f"{run_dir} normalises observations but has no {path.name}")
+    with open(path, "rb") as f:
+        venv = pickle.load(f)
+    return {
+        "mean": venv.obs_rms.mean.tolist(),
+        "var": venv.obs_rms.var.tolist(),
+        "epsilon": float(venv.epsilon),
+        "clip": float(venv.clip_obs),
+    }
 
 
 def main(argv=None) -> int:

@@ -59,3 +59,13 @@ ThreeLinkBalance-v0 residual:
   eval_freq: 20000
   eval_episodes: 5
   policy_kwargs: {net_arch: [128, 128], log_std_init: -2.0}
+SpringAcrobotBalance-v0 residual:
+  # 10 ms steps, a costly reference (3 ms a step): two envs, one nominal and one
+  # randomized, and one gradient step per two env steps each; evaluated on randomized.
+  condition: [nominal, randomized]
+  n_envs: 2
+  n_timesteps: 100000
+  train_freq: 2
+  eval_freq: 10000
+  eval_episodes: 4
+  policy_kwargs: {net_arch: [128, 128], log_std_init: -2.0}
