@@ -235,6 +235,44 @@ def test_target_starts_are_near_the_target():
         RandomStarts(gym.make("PendubotSwingUp-v0"), p=0.6, p_target=0.6)
 
 
+def test_balance_first_starts_every_episode_near_the_target_then_the_mixture():
+    """balance_first = N: the run's first N steps (over all its envs) start near the
+    target; a resumed env counts from the run's step count."""
+    from train.core import make_env
+
+    def starts(start_step, n_steps=400):
+        config = tiny_config(
+            "PendubotSwingUp-v0",
+            "ppo",
+            balance_first=400,
+            target_starts=0.0,
+            random_starts=0.0,
+            n_envs=2,
+        )
+        env = make_env("PendubotSwingUp-v0", config, False, index=0, start_step=start_step)
+        near, t = [], 0
+        _, info = env.reset(seed=0)
+        while t < n_steps:
+            near.append((t, bool(np.abs(info["state"][0] - np.pi / 2) < 0.35)))
+            for _ in range(25):  # 25 steps an episode
+                env.step(env.action_space.sample())
+                t += 1
+            _, info = env.reset()
+        return near
+
+    # 2 envs: each balances for its first 200 steps, then starts hanging (target_starts 0).
+    assert all(near for t, near in starts(0) if t < 200)
+    assert not any(near for t, near in starts(0) if t >= 200)
+    # Resumed at step 300 of the run: 50 more steps each.
+    assert [near for t, near in starts(300) if t < 100] == [True, True, False, False]
+    with pytest.raises(ValueError, match="balance_first"):
+        make_env(
+            "PendubotSwingUp-v0",
+            tiny_config("PendubotSwingUp-v0", "ppo", balance_first="3e6"),
+            False,
+        )
+
+
 def test_a_list_of_conditions_is_a_mixture_over_the_training_envs(tmp_path):
     from pendubot_gym.envs.hardware import IdealSensor
     from train.core import make_env

@@ -56,6 +56,7 @@ RUN_KEYS = {
     "condition": "nominal",
     "random_starts": 0.0,
     "target_starts": 0.0,
+    "balance_first": 0,
     "target_spread": [0.2, 0.5],
     "top_bonus": 0.0,
     "env_wrapper": None,
@@ -137,8 +138,10 @@ class RandomStarts(gym.Wrapper):
     on the circle, speeds uniform in +-``speed`` rad/s). The agent then meets the
     balancing region from its first episodes instead of only after it has learned to
     swing up: exploration of the state space, not a change of the task (the
-    evaluation envs keep the env's own start). Draws from its own generator, seeded
-    by the first ``reset(seed=...)``."""
+    evaluation envs keep the env's own start). For its first ``balance_steps`` steps
+    every episode starts near the target (a balance-first curriculum: the agent
+    learns to hold the top before it learns to get there). Draws from its own
+    generator, seeded by the first ``reset(seed=...)``."""
 
     def __init__(
         self,
@@ -147,11 +150,15 @@ class RandomStarts(gym.Wrapper):
         p_target: float = 0.0,
         spread=(0.2, 0.5),
         speed: float = 2.0,
+        balance_steps: int = 0,
     ) -> None:
         super().__init__(env)
         from pendubot_gym.envs.swingup import require_swingup
 
         require_swingup(env, "random_starts")
+        if not _is_count(balance_steps):
+            raise ValueError(f"balance_steps must be a whole number >= 0, got {balance_steps!r}")
+        self.balance_steps, self.steps = balance_steps, 0
         for name, value in (("random_starts", p), ("target_starts", p_target)):
             if not 0.0 <= value <= 1.0:
                 raise ValueError(f"{name} must be a probability in [0, 1], got {value!r}")
@@ -165,7 +172,7 @@ class RandomStarts(gym.Wrapper):
         if seed is not None:
             self._rng = np.random.default_rng([seed, 1])
         u = self._rng.random()
-        if options is None and u < self.p_target:
+        if options is None and (self.steps < self.balance_steps or u < self.p_target):
             x0 = self.env.unwrapped.target_state + self._rng.uniform(-self.spread, self.spread)
             options = {"state": x0}
         elif options is None and u < self.p_target + self.p:
@@ -173,6 +180,10 @@ class RandomStarts(gym.Wrapper):
             dq = self._rng.uniform(-self.speed, self.speed, 2)
             options = {"state": np.concatenate([q, dq])}
         return self.env.reset(seed=seed, options=options)
+
+    def step(self, action):
+        self.steps += 1
+        return self.env.step(action)
 
 
 class TopBonus(gym.Wrapper):
@@ -199,6 +210,10 @@ class TopBonus(gym.Wrapper):
         return obs, reward + self.weight * float(np.exp(-c)), terminated, truncated, info
 
 
+def _is_count(value) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 0
+
+
 def conditions_of(config: dict) -> list[str]:
     """The run's model-error conditions: ``condition`` is one name or a list of them
     (training env ``i`` takes entry ``i`` modulo the list's length: a mixture; the
@@ -210,11 +225,21 @@ def conditions_of(config: dict) -> list[str]:
     return names
 
 
-def make_env(env_id: str, config: dict, residual: bool, training: bool = True, index: int = -1):
+def make_env(
+    env_id: str,
+    config: dict,
+    residual: bool,
+    training: bool = True,
+    index: int = -1,
+    start_step: int = 0,
+):
     """The env of a run: :func:`~pendubot_gym.wrappers.make_agent_env` with the run's
     env kwargs, condition (domain randomisation with ``"randomized"``; entry ``index``
     of a list of conditions), ``env_wrapper`` and residual scale, and for the training
-    envs :class:`RandomStarts` with probability ``random_starts``."""
+    envs :class:`TopBonus` and :class:`RandomStarts` (``random_starts``,
+    ``target_starts``, and ``balance_first``: the run's first steps, of all its
+    ``n_envs`` envs together, start near the target; ``start_step`` is the run's step
+    count when this env is built, on a resume)."""
     from pendubot_gym.wrappers import make_agent_env
 
     names = conditions_of(config)
@@ -228,9 +253,17 @@ def make_env(env_id: str, config: dict, residual: bool, training: bool = True, i
     )
     if training and config["top_bonus"]:
         env = TopBonus(env, config["top_bonus"])
-    if training and (config["random_starts"] or config["target_starts"]):
+    first = config["balance_first"]
+    if not _is_count(first):
+        raise ValueError(f"balance_first must be a whole number of steps >= 0, got {first!r}")
+    if training and (config["random_starts"] or config["target_starts"] or first):
+        n_envs = int(config["n_envs"])
         env = RandomStarts(
-            env, config["random_starts"], config["target_starts"], config["target_spread"]
+            env,
+            config["random_starts"],
+            config["target_starts"],
+            config["target_spread"],
+            balance_steps=-(-max(0, first - start_step) // n_envs),
         )
     return env
 
@@ -326,7 +359,9 @@ class Run:
         )
 
     # --- building -----------------------------------------------------
-    def _vec_env(self, n_envs: int, seed: int, monitor: bool, resume: bool = False):
+    def _vec_env(
+        self, n_envs: int, seed: int, monitor: bool, resume: bool = False, start_step: int = 0
+    ):
         from stable_baselines3.common.monitor import Monitor
         from stable_baselines3.common.vec_env import DummyVecEnv
 
@@ -334,7 +369,7 @@ class Run:
 
         def factory(i):
             def make():
-                env = make_env(self.env_id, c, self.residual, index=i)
+                env = make_env(self.env_id, c, self.residual, index=i, start_step=start_step)
                 if monitor:
                     (self.out / "monitor").mkdir(parents=True, exist_ok=True)
                     # A resumed run appends to its Monitor logs.
@@ -357,7 +392,9 @@ class Run:
             raise ValueError(f"--resume: no checkpoint in {self.checkpoint_dir}")
         # A resumed run seeds its envs past the original seeds, not replaying its first episodes.
         offset = state["num_timesteps"] if state else 0
-        env = self._vec_env(int(c["n_envs"]), self.seed + offset, monitor=True, resume=resume)
+        env = self._vec_env(
+            int(c["n_envs"]), self.seed + offset, monitor=True, resume=resume, start_step=offset
+        )
         if c["normalize"]:
             from stable_baselines3.common.vec_env import VecNormalize
 

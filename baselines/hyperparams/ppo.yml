@@ -18,15 +18,20 @@ PendubotSwingUp-v0:
   n_envs: 16
   n_steps: 256
   batch_size: 1024
+  gamma: 0.995
   policy_kwargs: {net_arch: [64, 64]}
-  # The shipped run: 30 % of the training episodes start anywhere, 20 % near the
-  # top, for 13.7M steps at learning_rate 3e-4 and batch 1024; then (its history in
-  # config.yml) 30 % near the top at 1e-4 and batch 2048 to refine the balance.
+  # Observations normalised (VecNormalize; the statistics ship with the model).
+  normalize: true
+  # A balance-first curriculum: for the first 3M steps every training episode
+  # starts near the top (within target_spread), so the agent learns to hold it
+  # before it can swing up; then 40 % near the top, 30 % anywhere, 30 % hanging.
+  # (Without it, 35M steps of PPO swung up and passed through the top but never
+  # learned its feedback: the policy's gain there had the wrong sign.)
+  balance_first: 3000000
+  target_starts: 0.4
   random_starts: 0.3
-  target_starts: 0.3
-  learning_rate: 1.0e-4
-  batch_size: 2048
-  # From 22M steps on: a smooth bonus for holding still at the top (train.core.TopBonus).
+  target_spread: [0.3, 1.0]
+  # A smooth bonus for holding still at the top (train.core.TopBonus).
   top_bonus: 1.0
   eval_freq: 200000
   checkpoint_freq: 200000
