@@ -273,6 +273,32 @@ def test_balance_first_starts_every_episode_near_the_target_then_the_mixture():
         )
 
 
+def test_success_bonus_pays_exactly_the_successful_steps():
+    """On SpringAcrobotBalance-v0 started at rest at its equilibrium (successful at
+    once) and pushed off it by a full torque, the wrapper adds the weight on the
+    steps the env calls successful and nothing on the others."""
+    import gymnasium as gym
+
+    from pendubot_gym.models.chains import SPRING_TWO_LINK_EQUILIBRIUM as QE
+    from train.core import SuccessBonus
+
+    x0 = np.concatenate([QE, [0.0, 0.0]])
+    plain, wrapped = (gym.make("SpringAcrobotBalance-v0") for _ in range(2))
+    wrapped = SuccessBonus(wrapped, 0.5)
+    plain.reset(seed=0, options={"state": x0})
+    wrapped.reset(seed=0, options={"state": x0})
+    flags = []
+    for k in range(40):
+        a = np.array([0.0 if k < 10 else 1.0], np.float32)
+        _, r0, *_, info = plain.step(a)
+        _, r1, *_ = wrapped.step(a)
+        flags.append(info["is_success"])
+        assert r1 - r0 == pytest.approx(0.5 if info["is_success"] else 0.0, abs=1e-12)
+    assert flags[:10] == [True] * 10 and not any(flags[20:])
+    with pytest.raises(ValueError, match="success_bonus"):
+        SuccessBonus(plain, -1.0)
+
+
 def test_a_list_of_conditions_is_a_mixture_over_the_training_envs(tmp_path):
     from pendubot_gym.envs.hardware import IdealSensor
     from train.core import make_env

@@ -59,6 +59,7 @@ RUN_KEYS = {
     "balance_first": 0,
     "target_spread": [0.2, 0.5],
     "top_bonus": 0.0,
+    "success_bonus": 0.0,
     "env_wrapper": None,
 }
 
@@ -210,6 +211,25 @@ class TopBonus(gym.Wrapper):
         return obs, reward + self.weight * float(np.exp(-c)), terminated, truncated, info
 
 
+class SuccessBonus(gym.Wrapper):
+    """Training only: add ``weight`` to the reward of every step whose ``info`` says
+    ``is_success`` (any env). Where the env's reward cannot tell the success
+    tolerance from near misses (the pivot envs': within 0.01 rad and 0.05 rad/s,
+    where ``exp(-|q - q^e|^2)`` is flat), it pays for the precision the evaluation
+    asks; evaluation keeps the env's reward."""
+
+    def __init__(self, env: gym.Env, weight: float) -> None:
+        super().__init__(env)
+        if not (isinstance(weight, (int, float)) and not isinstance(weight, bool) and weight >= 0):
+            raise ValueError(f"success_bonus must be a weight >= 0, got {weight!r}")
+        self.weight = float(weight)
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        bonus = self.weight if info.get("is_success") else 0.0
+        return obs, reward + bonus, terminated, truncated, info
+
+
 def _is_count(value) -> bool:
     return isinstance(value, int) and not isinstance(value, bool) and value >= 0
 
@@ -236,7 +256,7 @@ def make_env(
     """The env of a run: :func:`~pendubot_gym.wrappers.make_agent_env` with the run's
     env kwargs, condition (domain randomisation with ``"randomized"``; entry ``index``
     of a list of conditions), ``env_wrapper`` and residual scale, and for the training
-    envs :class:`TopBonus` and :class:`RandomStarts` (``random_starts``,
+    envs :class:`TopBonus`, :class:`SuccessBonus` and :class:`RandomStarts` (``random_starts``,
     ``target_starts``, and ``balance_first``: the run's first steps, of all its
     ``n_envs`` envs together, start near the target; ``start_step`` is the run's step
     count when this env is built, on a resume)."""
@@ -253,6 +273,8 @@ def make_env(
     )
     if training and config["top_bonus"]:
         env = TopBonus(env, config["top_bonus"])
+    if training and config["success_bonus"]:
+        env = SuccessBonus(env, config["success_bonus"])
     first = config["balance_first"]
     if not _is_count(first):
         raise ValueError(f"balance_first must be a whole number of steps >= 0, got {first!r}")

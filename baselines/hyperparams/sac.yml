@@ -63,6 +63,9 @@ SpringAcrobotBalance-v0 residual:
   # 10 ms steps, a costly reference (3 ms a step): two envs, one nominal and one
   # randomized, and one gradient step per two env steps each; evaluated on randomized.
   condition: [nominal, randomized]
+  # The reward exp(-|q - q^e|^2 ...) is flat within the success tolerance (0.01 rad):
+  # pay for being inside it, or the residual trades success for speed.
+  success_bonus: 1.0
   n_envs: 2
   n_timesteps: 100000
   train_freq: 2
