@@ -88,6 +88,30 @@ def test_residual_run_starts_as_the_reference(tmp_path, algo):
     assert evals[0]["return_mean"] == ref.summary()["return"]["mean"]
 
 
+def test_residual_warmup_keeps_the_agent_the_reference_while_the_critic_learns(tmp_path):
+    """residual_warmup: the actor's output stays zero for the first steps, so the
+    evaluations within it (and a model saved within it) are the reference's exactly;
+    without it, the actor moves off the reference at once."""
+    from train.core import algorithm_class
+
+    def run(out, warmup):
+        config = tiny_config("TwoLinkFlip-v0", "sac", n_timesteps=256, eval_freq=64)
+        config["residual_warmup"] = warmup
+        Run(out, "TwoLinkFlip-v0", "sac", residual=True, config=config).train(progress=False)
+        return json.loads((out / "evaluations.json").read_text())
+
+    held = run(tmp_path / "held", 10**6)
+    assert len(held) >= 4 and len({e["return_mean"] for e in held}) == 1
+    model = algorithm_class("sac").load(str(tmp_path / "held" / "final_model.zip"))
+    mu = model.policy.actor.mu
+    assert not mu.weight.detach().abs().sum() and not mu.bias.detach().abs().sum()
+    # Without the warm-up the same run's actor moves off the reference.
+    free = run(tmp_path / "free", 0)
+    assert len({e["return_mean"] for e in free}) > 1
+    with pytest.raises(ValueError, match="residual_warmup"):
+        run(tmp_path / "bad", -1)
+
+
 @pytest.mark.parametrize(
     "kwargs, match",
     [

@@ -60,6 +60,7 @@ RUN_KEYS = {
     "target_spread": [0.2, 0.5],
     "top_bonus": 0.0,
     "success_bonus": 0.0,
+    "residual_warmup": 0,
     "env_wrapper": None,
 }
 
@@ -480,6 +481,11 @@ class Run:
         total = int(c["n_timesteps"])
         eval_env = make_env(self.env_id, c, self.residual, training=False)
         run = self
+        warmup = c["residual_warmup"]
+        if not _is_count(warmup):
+            raise ValueError(
+                f"residual_warmup must be a whole number of steps >= 0, got {warmup!r}"
+            )
         evals_path = self.out / "evaluations.json"
         evaluations = json.loads(evals_path.read_text()) if (resume and evals_path.exists()) else []
         self._wall_start = time.perf_counter()
@@ -498,6 +504,10 @@ class Run:
 
             def _on_rollout_start(self) -> None:
                 n = self.model.num_timesteps
+                if run.residual and n < warmup:
+                    # Critic warm-up: the actor's output stays zero (the agent acts as
+                    # the reference) while the critic learns the reference's values.
+                    zero_output_layer(self.model)
                 if run.stop_requested:
                     run.save_checkpoint(self.model)
                     self.stop_saved = True
@@ -511,6 +521,10 @@ class Run:
 
             def _on_step(self) -> bool:
                 return not self.stop_saved
+
+            def _on_training_end(self) -> None:
+                if run.residual and self.model.num_timesteps < warmup:
+                    zero_output_layer(self.model)  # saved as it acted: the reference
 
         def request_stop(signum, frame):
             run.stop_requested = True
