@@ -88,6 +88,31 @@ def test_residual_run_starts_as_the_reference(tmp_path, algo):
     assert evals[0]["return_mean"] == ref.summary()["return"]["mean"]
 
 
+def test_eval_conditions_evaluate_each_condition_on_the_same_seeds(tmp_path):
+    """eval_conditions: the step-0 evaluation of a residual run is the reference's on
+    each condition (computed apart), and the row's figures are their means."""
+    import pendubot_gym
+    from pendubot_gym.evaluation import evaluate_policy
+    from pendubot_gym.wrappers.model_error import make_condition_env
+    from train.core import EVAL_SEED
+
+    config = tiny_config("PendubotSwingUp-v0", "ppo", eval_episodes=2)
+    config["eval_conditions"] = ["nominal", "delay"]
+    Run(tmp_path, "PendubotSwingUp-v0", "ppo", residual=True, config=config).train(progress=False)
+    first = json.loads((tmp_path / "evaluations.json").read_text())[0]
+    assert set(first["conditions"]) == {"nominal", "delay"}
+    for name, row in first["conditions"].items():
+        env = make_condition_env("PendubotSwingUp-v0", name, **SHORT["PendubotSwingUp-v0"])
+        ref = evaluate_policy(pendubot_gym.reference_policy(env), env, n_episodes=2, seed=EVAL_SEED)
+        assert row["return_mean"] == ref.summary()["return"]["mean"]
+    returns = [r["return_mean"] for r in first["conditions"].values()]
+    assert first["return_mean"] == pytest.approx(np.mean(returns))
+    assert returns[0] != returns[1]
+    with pytest.raises(ValueError, match="eval_conditions"):
+        config["eval_conditions"] = "nominal"
+        Run(tmp_path / "bad", "PendubotSwingUp-v0", "ppo", config=config).train(progress=False)
+
+
 def test_residual_warmup_keeps_the_agent_the_reference_while_the_critic_learns(tmp_path):
     """residual_warmup: the actor's output stays zero for the first steps, so the
     evaluations within it (and a model saved within it) are the reference's exactly;

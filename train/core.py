@@ -61,6 +61,7 @@ RUN_KEYS = {
     "top_bonus": 0.0,
     "success_bonus": 0.0,
     "residual_warmup": 0,
+    "eval_conditions": None,
     "env_wrapper": None,
 }
 
@@ -244,6 +245,17 @@ def conditions_of(config: dict) -> list[str]:
     if not names:
         raise ValueError("condition must name at least one condition")
     return names
+
+
+def eval_conditions(config: dict) -> list[str]:
+    """The conditions a run is evaluated on: ``eval_conditions`` (a list), else the last
+    of ``condition``; the best model is the best mean return over them."""
+    names = config["eval_conditions"]
+    if names is None:
+        return conditions_of(config)[-1:]
+    if not isinstance(names, (list, tuple)) or not names:
+        raise ValueError(f"eval_conditions must be a list of condition names, got {names!r}")
+    return list(names)
 
 
 def make_env(
@@ -479,7 +491,10 @@ class Run:
             _write_yaml(self.out / "config.yml", record)
         model = self.build(resume)
         total = int(c["n_timesteps"])
-        eval_env = make_env(self.env_id, c, self.residual, training=False)
+        eval_envs = [
+            make_env(self.env_id, dict(c, condition=name), self.residual, training=False)
+            for name in eval_conditions(c)
+        ]
         run = self
         warmup = c["residual_warmup"]
         if not _is_count(warmup):
@@ -517,7 +532,7 @@ class Run:
                     self.last_ckpt = n
                 if n - self.last_eval >= c["eval_freq"]:
                     self.last_eval = n
-                    run._evaluate(self.model, eval_env, n, evaluations, evals_path)
+                    run._evaluate(self.model, eval_envs, n, evaluations, evals_path)
 
             def _on_step(self) -> bool:
                 return not self.stop_saved
@@ -532,7 +547,7 @@ class Run:
         if not resume:
             # The untrained agent is evaluated too: for a residual run it is the
             # reference, so the best model is never worse than the reference there.
-            self._evaluate(model, eval_env, 0, evaluations, evals_path)
+            self._evaluate(model, eval_envs, 0, evaluations, evals_path)
         old = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
         try:
             remaining = total - model.num_timesteps
@@ -556,25 +571,32 @@ class Run:
         if not self.stop_requested:
             save_model(model, self.out, "final")
             if not evaluations or evaluations[-1]["num_timesteps"] != model.num_timesteps:
-                self._evaluate(model, eval_env, model.num_timesteps, evaluations, evals_path)
+                self._evaluate(model, eval_envs, model.num_timesteps, evaluations, evals_path)
             summary["final_evaluation"] = evaluations[-1]
         summary["stopped"] = self.stop_requested
         write_json_atomic(self.out / "summary.json", summary)
         return summary
 
-    def _evaluate(self, model, eval_env, n, evaluations, path) -> None:
-        result = evaluate_policy(
-            _NormalizedPolicy(model),
-            eval_env,
-            n_episodes=int(self.config["eval_episodes"]),
-            seed=EVAL_SEED,
-        )
-        s = result.summary()
+    def _evaluate(self, model, eval_envs, n, evaluations, path) -> None:
+        """Evaluate on each evaluation env (the same seeds); the row's success rate and
+        mean return are the means over the envs (and, with several, per condition)."""
+        names = eval_conditions(self.config)
+        rows = {}
+        for name, env in zip(names, eval_envs, strict=True):
+            s = evaluate_policy(
+                _NormalizedPolicy(model),
+                env,
+                n_episodes=int(self.config["eval_episodes"]),
+                seed=EVAL_SEED,
+            ).summary()
+            rows[name] = {"success_rate": s["success_rate"], "return_mean": s["return"]["mean"]}
         row = {
             "num_timesteps": int(n),
-            "success_rate": s["success_rate"],
-            "return_mean": s["return"]["mean"],
+            "success_rate": float(np.mean([r["success_rate"] for r in rows.values()])),
+            "return_mean": float(np.mean([r["return_mean"] for r in rows.values()])),
         }
+        if len(rows) > 1:
+            row["conditions"] = rows
         best = max((e["return_mean"] for e in evaluations), default=-np.inf)
         evaluations.append(row)
         write_json_atomic(path, evaluations)

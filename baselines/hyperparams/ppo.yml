@@ -49,14 +49,15 @@ PendubotThrow-v0:
 residual:
   policy_kwargs: {net_arch: [64, 64], log_std_init: -1.5}
 PendubotSwingUp-v0 residual:
-  # A quarter of the training envs nominal, the rest randomized (trained on
-  # randomized alone, the residual lost the nominal swing-up).
-  condition: [nominal, randomized, randomized, randomized]
-  residual_scale: 0.3
+  # Half the training envs nominal, half randomized, and every evaluation on both
+  # (the best model: the best mean return over them). On randomized the reference
+  # fails mostly in the swing-up, not the balance: the elbow's friction stalls
+  # link 2 below the top while the shoulder holds link 1 up.
+  condition: [nominal, randomized]
+  eval_conditions: [nominal, randomized]
+  residual_scale: 0.5
+  balance_first: 0
   random_starts: 0.0
-  # Half of the training episodes start near the top: balancing under the
-  # randomized plant (elbow friction, encoders) is where the reference fails first.
-  target_starts: 0.5
+  target_starts: 0.2
   n_timesteps: 10000000
-  # Exploration of 2.5 % of the limit: balancing torques are a few % of it.
-  policy_kwargs: {net_arch: [64, 64], log_std_init: -2.5}
+  policy_kwargs: {net_arch: [64, 64], log_std_init: -1.5}
