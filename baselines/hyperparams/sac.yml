@@ -63,12 +63,16 @@ SpringAcrobotBalance-v0 residual:
   # 10 ms steps, a costly reference (3 ms a step): two envs, one nominal and one
   # randomized, and one gradient step per two env steps each; evaluated on randomized.
   condition: [nominal, randomized]
-  # The reward exp(-|q - q^e|^2 ...) is flat within the success tolerance (0.01 rad):
-  # pay for being inside it, or the residual trades success for speed.
-  success_bonus: 1.0
   n_envs: 2
-  n_timesteps: 100000
+  n_timesteps: 60000
   train_freq: 2
   eval_freq: 10000
   eval_episodes: 4
+  # Success is within 0.01 rad of q^e at the end, and a constant torque of 0.2 %
+  # of the limit already moves the equilibrium 0.012 rad: a small residual (2 %),
+  # the critic trained for 10k steps before the actor moves (residual_warmup), and
+  # a bonus for the successful steps (the reward is flat within the tolerance).
+  residual_scale: 0.02
+  residual_warmup: 10000
+  success_bonus: 1.0
   policy_kwargs: {net_arch: [128, 128], log_std_init: -2.0}
