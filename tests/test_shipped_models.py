@@ -28,3 +28,19 @@ def test_shipped_agent_loads_and_runs(path):
     env = agent_env(meta.get("env_id", path.parent.name), meta)
     ep = run_episode(model, env, seed=0)
     assert ep["length"] > 0 and ep["states"].shape[0] == ep["length"]
+
+
+# The shipped agents that meet a target keep meeting it: success on the first
+# nominal seeds of the comparison (baselines/RESULTS.md: 50 of 50 and 4 of 4).
+TARGETS = [("PendubotSwingUp-v0", "scratch", 5), ("SpringAcrobotBalance-v0", "residual", 1)]
+
+
+@pytest.mark.parametrize("env_id, name, episodes", TARGETS, ids=lambda v: str(v))
+def test_shipped_agent_succeeds_on_nominal(env_id, name, episodes):
+    loaded = load_agent(MODELS, env_id, name)
+    if loaded is None:
+        pytest.skip(f"no {name} agent shipped for {env_id}")
+    model, meta = loaded
+    env = agent_env(env_id, meta)
+    for seed in range(episodes):
+        assert run_episode(model, env, seed=seed)["is_success"], seed
