@@ -27,7 +27,15 @@ from pendubot_gym.evaluation import evaluate_policy
 from pendubot_gym.io import atomic_path, write_json_atomic
 from pendubot_gym.wrappers import CONDITIONS, make_agent_env, make_condition_env
 
-__all__ = ["AGENTS", "NormalizedAgent", "agent_env", "compare", "load_agent", "write_results"]
+__all__ = [
+    "AGENTS",
+    "NormalizedAgent",
+    "agent_env",
+    "compare",
+    "load_agent",
+    "normalization_stats",
+    "write_results",
+]
 
 log = logging.getLogger(__name__)
 
@@ -55,10 +63,22 @@ def load_agent(models_dir: str | Path, env_id: str, name: str) -> tuple[Any, dic
     return model, meta
 
 
+def normalization_stats(venv) -> dict:
+    """The observation statistics of a stable-baselines3 VecNormalize, as
+    :class:`NormalizedAgent` takes them: ``mean``, ``var`` (lists), ``epsilon``, ``clip``."""
+    return {
+        "mean": venv.obs_rms.mean.tolist(),
+        "var": venv.obs_rms.var.tolist(),
+        "epsilon": float(venv.epsilon),
+        "clip": float(venv.clip_obs),
+    }
+
+
 class NormalizedAgent:
     """A model trained behind stable-baselines3's VecNormalize, acting on raw
     observations: ``predict`` feeds it ``clip((obs - mean) / sqrt(var + epsilon),
-    -clip, clip)`` (VecNormalize's formula, with the statistics frozen at shipping)."""
+    -clip, clip)`` (VecNormalize's formula, with the statistics given: those shipped
+    with the model, or, in training's evaluations, the run's current ones)."""
 
     def __init__(self, model, mean, var, epsilon: float, clip: float) -> None:
         self.model = model

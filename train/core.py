@@ -201,9 +201,7 @@ class TopBonus(gym.Wrapper):
         from pendubot_gym.envs.swingup import require_swingup
 
         require_swingup(env, "top_bonus")
-        if not (isinstance(weight, (int, float)) and weight >= 0):
-            raise ValueError(f"top_bonus must be a weight >= 0, got {weight!r}")
-        self.weight = float(weight)
+        self.weight = _weight("top_bonus", weight)
 
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
@@ -222,14 +220,19 @@ class SuccessBonus(gym.Wrapper):
 
     def __init__(self, env: gym.Env, weight: float) -> None:
         super().__init__(env)
-        if not (isinstance(weight, (int, float)) and not isinstance(weight, bool) and weight >= 0):
-            raise ValueError(f"success_bonus must be a weight >= 0, got {weight!r}")
-        self.weight = float(weight)
+        self.weight = _weight("success_bonus", weight)
 
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
         bonus = self.weight if info.get("is_success") else 0.0
         return obs, reward + bonus, terminated, truncated, info
+
+
+def _weight(name: str, value) -> float:
+    """``value`` as a reward weight (a number >= 0), else a ValueError naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
+        raise ValueError(f"{name} must be a weight >= 0, got {value!r}")
+    return float(value)
 
 
 def _is_count(value) -> bool:
@@ -375,15 +378,10 @@ class Run:
     def save_checkpoint(self, model) -> None:
         d = self.checkpoint_dir
         d.mkdir(parents=True, exist_ok=True)
-        with atomic_path(d / "model.zip") as tmp:
-            model.save(tmp)
+        save_model(model, d)
         if hasattr(model, "replay_buffer") and model.replay_buffer is not None:
             with atomic_path(d / "replay_buffer.pkl") as tmp:
                 model.save_replay_buffer(tmp)
-        venv = model.get_vec_normalize_env()
-        if venv is not None:
-            with atomic_path(d / "vecnormalize.pkl") as tmp:
-                venv.save(tmp)
         write_json_atomic(
             d / "state.json",
             {
@@ -491,10 +489,10 @@ class Run:
             _write_yaml(self.out / "config.yml", record)
         model = self.build(resume)
         total = int(c["n_timesteps"])
-        eval_envs = [
-            make_env(self.env_id, dict(c, condition=name), self.residual, training=False)
+        eval_envs = {
+            name: make_env(self.env_id, dict(c, condition=name), self.residual, training=False)
             for name in eval_conditions(c)
-        ]
+        }
         run = self
         warmup = c["residual_warmup"]
         if not _is_count(warmup):
@@ -569,7 +567,7 @@ class Run:
         state = self.checkpoint_state()
         summary = {"num_timesteps": state["num_timesteps"], "wall_time_s": state["wall_time"]}
         if not self.stop_requested:
-            save_model(model, self.out, "final")
+            save_model(model, self.out, "final_")
             if not evaluations or evaluations[-1]["num_timesteps"] != model.num_timesteps:
                 self._evaluate(model, eval_envs, model.num_timesteps, evaluations, evals_path)
             summary["final_evaluation"] = evaluations[-1]
@@ -577,14 +575,18 @@ class Run:
         write_json_atomic(self.out / "summary.json", summary)
         return summary
 
-    def _evaluate(self, model, eval_envs, n, evaluations, path) -> None:
-        """Evaluate on each evaluation env (the same seeds); the row's success rate and
-        mean return are the means over the envs (and, with several, per condition)."""
-        names = eval_conditions(self.config)
+    def _evaluate(self, model, eval_envs: dict, n, evaluations, path) -> None:
+        """Evaluate on each evaluation env ({condition: env}, the same seeds); the row's
+        success rate and mean return are the means over the envs (and, with several,
+        per condition). A model behind VecNormalize acts on its current statistics."""
+        from pendubot_gym.compare import NormalizedAgent, normalization_stats
+
+        venv = model.get_vec_normalize_env()
+        policy = model if venv is None else NormalizedAgent(model, **normalization_stats(venv))
         rows = {}
-        for name, env in zip(names, eval_envs, strict=True):
+        for name, env in eval_envs.items():
             s = evaluate_policy(
-                _NormalizedPolicy(model),
+                policy,
                 env,
                 n_episodes=int(self.config["eval_episodes"]),
                 seed=EVAL_SEED,
@@ -601,31 +603,16 @@ class Run:
         evaluations.append(row)
         write_json_atomic(path, evaluations)
         if row["return_mean"] > best:
-            save_model(model, self.out, "best")
+            save_model(model, self.out, "best_")
 
 
-def save_model(model, out: Path, name: str) -> None:
-    """Write ``<name>_model.zip`` and, if the model learns behind VecNormalize, the
-    observation statistics it was evaluated with, ``<name>_vecnormalize.pkl``
-    (both atomically; the statistics first, so a model file always has its own)."""
+def save_model(model, out: Path, prefix: str = "") -> None:
+    """Write ``<prefix>model.zip`` and, if the model learns behind VecNormalize, the
+    observation statistics it acts with, ``<prefix>vecnormalize.pkl`` (both
+    atomically; the statistics first, so a model file always has its own)."""
     venv = model.get_vec_normalize_env()
     if venv is not None:
-        with atomic_path(out / f"{name}_vecnormalize.pkl") as tmp:
+        with atomic_path(out / f"{prefix}vecnormalize.pkl") as tmp:
             venv.save(tmp)
-    with atomic_path(out / f"{name}_model.zip") as tmp:
+    with atomic_path(out / f"{prefix}model.zip") as tmp:
         model.save(tmp)
-
-
-class _NormalizedPolicy:
-    """A model's deterministic ``predict`` on raw observations (normalised first if the
-    model was trained behind VecNormalize)."""
-
-    def __init__(self, model) -> None:
-        self.model = model
-        self.venv = model.get_vec_normalize_env()
-
-    def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        obs = np.asarray(observation)
-        if self.venv is not None:
-            obs = self.venv.normalize_obs(obs)
-        return self.model.predict(obs, state, episode_start, deterministic=True)

@@ -79,14 +79,10 @@ def _normalization(run_dir: Path, model: str, config: dict) -> dict | None:
     path = run_dir / f"{model}_vecnormalize.pkl"
     if not path.exists():
         raise ValueError(f"{run_dir} normalises observations but has no {path.name}")
+    from pendubot_gym.compare import normalization_stats
+
     with open(path, "rb") as f:
-        venv = pickle.load(f)
-    return {
-        "mean": venv.obs_rms.mean.tolist(),
-        "var": venv.obs_rms.var.tolist(),
-        "epsilon": float(venv.epsilon),
-        "clip": float(venv.clip_obs),
-    }
+        return normalization_stats(pickle.load(f))
 
 
 def main(argv=None) -> int:
