@@ -114,6 +114,7 @@ def agent_env(env_id: str, meta: dict, condition: str = "nominal", env_kwargs=No
         meta.get("residual_scale") or 0.2,
         condition,
         meta.get("env_wrapper"),
+        meta.get("residual_gate"),
     )
 
 
@@ -209,7 +210,9 @@ def markdown_table(result: dict) -> str:
     for name, meta in result["agents"].items():
         kind = meta.get("algo", "?").upper()
         if meta.get("residual"):
-            kind += f" residual (scale {meta.get('residual_scale')})"
+            gate = meta.get("residual_gate")
+            kind += f" residual (scale {meta.get('residual_scale')}"
+            kind += f", acting in the {gate} only)" if gate else ")"
         lines.append(
             f"`{name}`: {kind}, trained on {_conditions(meta)} for "
             f"{meta.get('timesteps', '?')} steps in {format_value(meta.get('wall_time_min'))} min."

@@ -73,3 +73,54 @@ def test_residual_adds_scaled_action_and_appends_the_base():
         env.step(np.array([np.nan]))
     with pytest.raises(ValueError, match="scale"):
         ResidualAction(gym.make("PendubotSwingUp-v0"), scale=0.0)
+
+
+def _gated_episode(gate, actions, x0):
+    from pendubot_gym.wrappers import make_agent_env
+
+    env = make_agent_env("PendubotSwingUp-v0", {}, True, 1.0, "nominal", None, gate)
+    obs, info = env.reset(seed=0, options={"state": x0})
+    states = [info["state"]]
+    for a in actions:
+        obs, _, term, trunc, info = env.step(a)
+        states.append(info["state"])
+        if term or trunc:
+            break
+    return np.array(states)
+
+
+def test_swingup_gate_leaves_the_balancing_to_the_reference():
+    """Started on the top, the reference balances from the first step: with
+    ``gate="swingup"`` a random residual of full authority changes nothing (the
+    episode is the reference's bit for bit); without the gate it does."""
+    x0 = [np.pi / 2 + 0.02, -0.02, 0.0, 0.0]
+    env = gym.make("PendubotSwingUp-v0")
+    ep = run_episode(pendubot_gym.reference_policy(env), env, seed=0, options={"state": x0})
+    ref_states = np.vstack([ep["states"], ep["info"]["state"]])
+    assert ep["info"]["is_success"]
+    actions = np.random.default_rng(0).uniform(-1, 1, (len(ref_states) - 1, 1)).astype(np.float32)
+    assert np.array_equal(_gated_episode("swingup", actions, x0), ref_states)
+    ungated = _gated_episode(None, actions, x0)
+    assert not np.array_equal(ungated[: len(ref_states)], ref_states[: len(ungated)])
+
+
+def test_swingup_gate_lets_the_residual_act_in_the_swing_up():
+    from pendubot_gym.wrappers import make_agent_env
+
+    env = make_agent_env("PendubotSwingUp-v0", {}, True, 0.5, "nominal", None, "swingup")
+    env.reset(seed=0)  # hanging: the reference swings up
+    _, _, _, _, info = env.step(np.array([0.5], dtype=np.float32))
+    expected = np.clip(info["base_action"][0] + 0.25, -1, 1) * env.unwrapped.torque_limit
+    assert info["residual"][0] == 0.5 and np.isclose(info["torque"], expected, rtol=1e-6)
+
+
+def test_gate_errors_name_the_problem():
+    from pendubot_gym.wrappers import make_agent_env
+
+    base = gym.make("PendubotSwingUp-v0")
+    with pytest.raises(ValueError, match="gate must be one of"):
+        ResidualAction(base, gate="top")
+    with pytest.raises(ValueError, match="balancing"):
+        ResidualAction(gym.make("PendubotThrow-v0"), gate="swingup")
+    with pytest.raises(ValueError, match="residual agents only"):
+        make_agent_env("PendubotSwingUp-v0", {}, False, 0.2, "nominal", None, "swingup")

@@ -383,3 +383,38 @@ def test_top_bonus_peaks_at_rest_on_the_target():
     assert reward(True, hanging) - reward(False, hanging) < 1e-10
     with pytest.raises(ValueError, match="PendubotSwingUp-v0"):
         TopBonus(gym.make("PendubotThrow-v0"), 1.0)
+
+
+def test_energy_shaping_is_potential_based():
+    """The shaped rewards differ from the env's by ``gamma Phi(x') - Phi(x)``: over a
+    random episode their discounted sum telescopes to ``gamma^T Phi(x_T) - Phi(x_0)``;
+    ``Phi`` is 0 at the top and ``-weight`` hanging at rest, where the energy gap of
+    the model's parametrisation is ``2 (theta4 + theta5) g``."""
+    import gymnasium as gym
+
+    from train.core import EnergyShaping
+
+    gamma, weight = 0.9, 3.0
+    plain = gym.make("PendubotSwingUp-v0")
+    shaped = EnergyShaping(gym.make("PendubotSwingUp-v0"), weight, gamma)
+    p = plain.unwrapped.nominal_params
+    assert shaped._span == pytest.approx(2 * (p.theta4 + p.theta5) * p.g, rel=1e-12)
+    assert shaped.potential([np.pi / 2, 0, 0, 0]) == pytest.approx(0.0, abs=1e-12)
+    assert shaped.potential([-np.pi / 2, 0, 0, 0]) == pytest.approx(-weight, rel=1e-12)
+    _, info = plain.reset(seed=4)
+    shaped.reset(seed=4)
+    phi0 = shaped.potential(info["state"])
+    rng = np.random.default_rng(0)
+    total, discount = 0.0, 1.0
+    for _ in range(300):
+        a = rng.uniform(-1, 1, 1).astype(np.float32)
+        _, r0, term, trunc, info = plain.step(a)
+        _, r1, *_ = shaped.step(a)
+        total += discount * (r1 - r0)
+        discount *= gamma
+    expected = discount * shaped.potential(info["state"]) - phi0
+    assert total == pytest.approx(expected, abs=1e-9)
+    with pytest.raises(ValueError, match="energy_shaping"):
+        EnergyShaping(gym.make("PendubotSwingUp-v0"), -1.0, gamma)
+    with pytest.raises(ValueError, match="PendubotSwingUp-v0"):
+        EnergyShaping(gym.make("PendubotThrow-v0"), 1.0, gamma)

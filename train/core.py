@@ -49,6 +49,7 @@ RUN_KEYS = {
     "n_envs": 1,
     "env_kwargs": {},
     "residual_scale": 0.2,
+    "residual_gate": None,
     "eval_freq": 10_000,
     "eval_episodes": 10,
     "checkpoint_freq": 10_000,
@@ -59,6 +60,7 @@ RUN_KEYS = {
     "balance_first": 0,
     "target_spread": [0.2, 0.5],
     "top_bonus": 0.0,
+    "energy_shaping": 0.0,
     "success_bonus": 0.0,
     "residual_warmup": 0,
     "eval_conditions": None,
@@ -211,6 +213,50 @@ class TopBonus(gym.Wrapper):
         return obs, reward + self.weight * float(np.exp(-c)), terminated, truncated, info
 
 
+class EnergyShaping(gym.Wrapper):
+    """Training only: potential-based shaping (Ng, Harada & Russell, ICML 1999) of the
+    Pendubot swing-up reward by the energy, ``F = gamma Phi(x') - Phi(x)`` with
+    ``Phi(x) = -weight |E(x) - E*| / (E* - E_hang)`` (``E`` the total energy of the
+    true state in the nominal model, J; ``E*`` that of the target equilibrium,
+    ``E_hang`` that of the hanging rest) and ``Phi = 0`` after a termination.
+    Shaping of this form leaves the optimal policies of the discounted task
+    unchanged; it pays at once for the energy a swing-up must gain, where the
+    env's reward pays only once link 2 is up. Evaluation keeps the env's reward."""
+
+    def __init__(self, env: gym.Env, weight: float, gamma: float) -> None:
+        super().__init__(env)
+        from pendubot_gym.envs.swingup import require_swingup
+        from pendubot_gym.models import pendubot as pb
+
+        require_swingup(env, "energy_shaping")
+        self.weight = _weight("energy_shaping", weight)
+        self.gamma = float(gamma)
+        base = env.unwrapped
+        self._params = base.nominal_params
+        self._energy = pb.total_energy
+        self._target = float(pb.total_energy(self._params, base.target_state))
+        hang = float(pb.total_energy(self._params, np.array([-np.pi / 2, 0.0, 0.0, 0.0])))
+        self._span = self._target - hang
+        self._phi = 0.0
+
+    def potential(self, x) -> float:
+        """``Phi(x)`` of the true state ``x`` (4,)."""
+        e = float(self._energy(self._params, np.asarray(x, dtype=np.float64)))
+        return -self.weight * abs(e - self._target) / self._span
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        self._phi = self.potential(info["state"])
+        return obs, info
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        phi = 0.0 if terminated else self.potential(info["state"])
+        shaped = reward + self.gamma * phi - self._phi
+        self._phi = phi
+        return obs, shaped, terminated, truncated, info
+
+
 class SuccessBonus(gym.Wrapper):
     """Training only: add ``weight`` to the reward of every step whose ``info`` says
     ``is_success`` (any env). Where the env's reward cannot tell the success
@@ -286,9 +332,12 @@ def make_env(
         config["residual_scale"],
         names[index % len(names)],
         config["env_wrapper"],
+        config["residual_gate"] if residual else None,
     )
     if training and config["top_bonus"]:
         env = TopBonus(env, config["top_bonus"])
+    if training and config["energy_shaping"]:
+        env = EnergyShaping(env, config["energy_shaping"], config.get("gamma", 0.99))
     if training and config["success_bonus"]:
         env = SuccessBonus(env, config["success_bonus"])
     first = config["balance_first"]

@@ -52,6 +52,7 @@ def ship(
         "algo": cfg["algo"],
         "residual": cfg["residual"],
         "residual_scale": c.get("residual_scale"),
+        "residual_gate": c.get("residual_gate"),
         "env_kwargs": c.get("env_kwargs", {}),
         "env_wrapper": c.get("env_wrapper"),
         "condition": c.get("condition", "nominal"),

@@ -52,6 +52,11 @@ class SwitchingController(Controller):
         self.output_limit = float(output_fraction) * self.torque_limit
         self.exit_windows = None if exit_windows is None else tuple(float(e) for e in exit_windows)
 
+    @staticmethod
+    def balancing(memory: np.ndarray) -> bool:
+        """Whether the last output for ``memory`` (one row) was the balancing controller's."""
+        return bool(memory[1] == 1.0)
+
     def torque(self, x: np.ndarray, memory: np.ndarray) -> float:
         e = self.balance.error(x, memory)
         if memory[1] == 1.0 and self.exit_windows is not None:

@@ -2,7 +2,7 @@
 
 An agent's run configuration (or the metadata of a shipped agent) names the env id,
 its kwargs, the model-error condition, whether the agent is a residual on the
-reference (and its scale) and, optionally, an ``env_wrapper`` (rl-baselines3-zoo's
+reference (its scale and gate) and, optionally, an ``env_wrapper`` (rl-baselines3-zoo's
 key): ``"module:Class"`` or ``{"module:Class": {kwargs}}``, applied over the
 condition. A wrapper class with ``residual_capable = True`` (e.g.
 :class:`~pendubot_gym.wrappers.torque_rate.TorqueRate`) is built with
@@ -52,9 +52,13 @@ def make_agent_env(
     residual_scale: float = 0.2,
     condition: str = "nominal",
     env_wrapper=None,
+    residual_gate=None,
 ) -> gym.Env:
     """``env_id`` with ``env_kwargs`` under ``condition``, the ``env_wrapper`` over it and,
-    for a ``residual`` agent, the residual action (see the module docstring)."""
+    for a ``residual`` agent, the residual action of ``residual_scale`` and
+    ``residual_gate`` (see :class:`~pendubot_gym.wrappers.ResidualAction`)."""
+    if residual_gate is not None and not residual:
+        raise ValueError(f"residual_gate={residual_gate!r} is for residual agents only")
     env = make_condition_env(env_id, condition, **(env_kwargs or {}))
     handled = False
     if env_wrapper:
@@ -63,5 +67,7 @@ def make_agent_env(
             kwargs["residual"], handled = True, True
         env = cls(env, **kwargs)
     if residual and not handled:
-        env = ResidualAction(env, scale=residual_scale)
+        env = ResidualAction(env, scale=residual_scale, gate=residual_gate)
+    elif residual_gate is not None:
+        raise ValueError(f"residual_gate is not supported by the env_wrapper {env_wrapper!r}")
     return env

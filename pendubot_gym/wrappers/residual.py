@@ -7,7 +7,10 @@ the agent's action ``a`` in [-1, 1]^k and the reference's normalised action
 
     u = clip(a_ref(obs) + scale * a, -1, 1)
 
-so ``scale`` is the largest correction as a fraction of the torque limit. The
+so ``scale`` is the largest correction as a fraction of the torque limit. With
+``gate="swingup"`` the correction acts only while the reference swings up
+(``a`` is ignored while its supervisor balances): the residual then corrects the
+swing-up and leaves the paper's balancing controller as it is. The
 observation is the env's with ``a_ref`` appended (k more entries in [-1, 1]), so
 the agent sees what the reference is about to do. With ``a = 0`` the episode is
 exactly the reference's, bit for bit (tested), which is why a residual agent
@@ -20,7 +23,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-__all__ = ["ResidualAction"]
+__all__ = ["GATES", "ResidualAction"]
+
+#: Gates of the residual: None (always on) or ``"swingup"`` (off while balancing).
+GATES = (None, "swingup")
 
 
 class ResidualAction(gym.Wrapper):
@@ -31,12 +37,17 @@ class ResidualAction(gym.Wrapper):
         reference: a policy with the stable-baselines3 ``predict`` contract, built
             for ``env`` (default: ``pendubot_gym.reference_policy(env)``).
         scale: the residual's authority, a fraction of the torque limit in (0, 2].
+        gate: None (the residual acts on every step) or ``"swingup"`` (only while
+            the reference's supervisor is not balancing; the reference must have
+            a ``balancing(memory)`` method, as
+            :class:`~pendubot_gym.control.supervisor.SwitchingController` has).
 
     ``info`` gains ``base_action`` (the reference's normalised action) and
-    ``residual`` (the agent's, clipped) on every step.
+    ``residual`` (the agent's as applied: clipped, and 0 where the gate holds it)
+    on every step.
     """
 
-    def __init__(self, env: gym.Env, reference=None, scale: float = 0.2) -> None:
+    def __init__(self, env: gym.Env, reference=None, scale: float = 0.2, gate=None) -> None:
         super().__init__(env)
         space = env.action_space
         if not (
@@ -49,8 +60,16 @@ class ResidualAction(gym.Wrapper):
             from pendubot_gym import reference_policy
 
             reference = reference_policy(env)
+        if gate not in GATES:
+            raise ValueError(f"gate must be one of {GATES}, got {gate!r}")
+        if gate is not None and not callable(getattr(reference, "balancing", None)):
+            raise ValueError(
+                f"gate={gate!r} needs a reference with a balancing(memory) method "
+                f"(a SwitchingController), got {type(reference).__name__}"
+            )
         self.reference = reference
         self.scale = float(scale)
+        self.gate = gate
         obs = env.observation_space
         if not isinstance(obs, spaces.Box) or len(obs.shape) != 1:
             raise ValueError(f"ResidualAction needs a flat Box observation space, got {obs}")
@@ -79,6 +98,8 @@ class ResidualAction(gym.Wrapper):
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action must be finite, got {action!r}")
         a = np.clip(a, -1.0, 1.0)
+        if self.gate == "swingup" and self.reference.balancing(self._memory[0]):
+            a = np.zeros_like(a)
         base = self._base
         # With a = 0 this is base exactly (float32 -> float64 -> float32 round-trips).
         u = np.clip(base + self.scale * a, -1.0, 1.0).astype(np.float32)
