@@ -418,3 +418,15 @@ def test_energy_shaping_is_potential_based():
         EnergyShaping(gym.make("PendubotSwingUp-v0"), -1.0, gamma)
     with pytest.raises(ValueError, match="PendubotSwingUp-v0"):
         EnergyShaping(gym.make("PendubotThrow-v0"), 1.0, gamma)
+
+
+def test_every_hp_override_applies_when_the_flag_repeats():
+    from train.__main__ import parse
+
+    _, _, config = parse(
+        ["--env", "PendubotSwingUp-v0", "--algo", "ppo", "--residual"]
+        + ["--hp", "residual_scale=1.0", "--hp", "residual_gate=swingup", "energy_shaping=2"]
+        + ["--hp", "residual_scale=0.7"]
+    )
+    assert config["residual_scale"] == 0.7  # the last of a key wins
+    assert config["residual_gate"] == "swingup" and config["energy_shaping"] == 2

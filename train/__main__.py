@@ -20,8 +20,9 @@ import sys
 from train.core import ALGOS, Run, load_config, parse_overrides
 
 
-def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
+def parse(argv: list[str]) -> tuple[argparse.ArgumentParser, argparse.Namespace, dict]:
+    """The parser, the arguments and the run's configuration of a command line
+    (``--hp`` may be given several times; every override applies, the last of a key wins)."""
     ap = argparse.ArgumentParser(prog="python -m train", description=__doc__.splitlines()[0])
     ap.add_argument("--env", required=True, help="env id, e.g. PendubotSwingUp-v0")
     ap.add_argument("--algo", required=True, help=f"one of {', '.join(ALGOS)}")
@@ -34,7 +35,9 @@ def main(argv=None) -> int:
         help="model-error condition of the training envs (randomized = domain randomisation)",
     )
     ap.add_argument("--config", help="a hyperparameter YAML file instead of baselines/hyperparams")
-    ap.add_argument("--hp", nargs="*", default=[], metavar="KEY=VALUE", help="overrides")
+    ap.add_argument(
+        "--hp", nargs="+", action="extend", default=[], metavar="KEY=VALUE", help="overrides"
+    )
     ap.add_argument("--out", help="run folder")
     ap.add_argument("--resume", action="store_true", help="continue the run in --out")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -50,6 +53,12 @@ def main(argv=None) -> int:
         config = load_config(args.env, args.algo, args.config, overrides, args.residual)
     except ValueError as e:
         ap.error(str(e))
+    return ap, args, config
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    ap, args, config = parse(argv)
     name = f"{args.env}-{args.algo}{'-residual' if args.residual else ''}-s{args.seed}"
     out = args.out or f"runs/train/{name}"
     run = Run(out, args.env, args.algo, args.residual, args.seed, config, argv)
