@@ -212,7 +212,7 @@ def markdown_table(result: dict) -> str:
         if meta.get("residual"):
             gate = meta.get("residual_gate")
             kind += f" residual (scale {meta.get('residual_scale')}"
-            kind += f", acting in the {gate} only)" if gate else ")"
+            kind += f", gate {gate})" if gate else ")"
         lines.append(
             f"`{name}`: {kind}, trained on {_conditions(meta)} for "
             f"{meta.get('timesteps', '?')} steps in {format_value(meta.get('wall_time_min'))} min."

@@ -131,3 +131,35 @@ def test_a_normalised_run_ships_its_statistics_and_acts_on_raw_observations(tmp_
     (run_dir / "best_vecnormalize.pkl").unlink()
     with pytest.raises(ValueError, match="best_vecnormalize.pkl"):
         ship(run_dir, "scratch", "best", tmp_path / "models")
+
+
+def test_a_gated_residual_ships_its_gate_and_is_evaluated_through_it(tmp_path):
+    from pendubot_gym.compare import agent_env
+    from pendubot_gym.wrappers import ResidualAction
+
+    over = dict(
+        n_timesteps=0,
+        eval_freq=10**9,
+        checkpoint_freq=10**9,
+        eval_episodes=1,
+        env_kwargs=KW,
+        residual_gate="swingup",
+        policy_kwargs={"net_arch": [8]},
+    )
+    run_dir = tmp_path / "run"
+    Run(
+        run_dir,
+        "PendubotSwingUp-v0",
+        "sac",
+        residual=True,
+        config=load_config("PendubotSwingUp-v0", "sac", overrides=over, residual=True),
+    ).train(progress=False)
+    meta = json.loads(ship(run_dir, "residual", "final", tmp_path / "models")[1].read_text())
+    assert meta["residual_gate"] == "swingup"
+    env = agent_env("PendubotSwingUp-v0", meta, "delay")
+    assert isinstance(env, ResidualAction) and env.gate == "swingup"
+    models = tmp_path / "models"
+    result = compare("PendubotSwingUp-v0", 1, models_dir=models, conditions=["nominal"])
+    write_results(result, tmp_path / "out")
+    text = (tmp_path / "out" / "RESULTS.md").read_text()
+    assert f"residual (scale {meta['residual_scale']}, gate swingup)" in text

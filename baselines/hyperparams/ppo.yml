@@ -52,8 +52,9 @@ residual:
 PendubotSwingUp-v0 residual:
   # Half the training envs nominal, half randomized, and every evaluation on both
   # (the best model: the best mean return over them). On randomized the reference
-  # fails mostly in the swing-up, not the balance: the elbow's friction stalls
-  # link 2 below the top while the shoulder holds link 1 up.
+  # ends most episodes stalled (the elbow's friction stops link 2 below the top
+  # while the shoulder holds link 1 up), and even from the top it holds in only
+  # 2 of 50: the elbow's friction topples its LQR (baselines/NOTES.md).
   condition: [nominal, randomized]
   eval_conditions: [nominal, randomized]
   residual_scale: 0.5
