@@ -7,7 +7,10 @@ import numpy as np
 import pytest
 
 import pendubot_gym  # noqa: F401
-from pendubot_gym.analysis.controllability import controllability_profile
+from pendubot_gym.analysis.controllability import (
+    controllability_profile,
+    uncontrollable_elbow_damping,
+)
 from pendubot_gym.control.balance import LQRBalance, SteppedBalance
 from pendubot_gym.evaluation import run_episode
 from pendubot_gym.lab import figure7
@@ -44,27 +47,25 @@ def test_controllability_is_lost_at_q1_zero_and_pi():
     assert d[1] / d[2] == pytest.approx(10.0, rel=0.05)
 
 
-def test_elbow_damping_makes_the_top_uncontrollable_at_theta3_lambda():
-    """With viscous damping b2 on the elbow, the linearisation at the top is
-    D ddq + diag(b1, b2) dq + K q = e1 u. A mode lambda is uncontrollable when the
-    second row of D lambda^2 + diag(b) lambda + K vanishes (its left null vector
-    is e2, orthogonal to the input): with K21 = K22 = -g theta5, D21 = theta2 +
-    theta3 and D22 = theta2 at the top this is lambda^2 = g theta5 / (theta2 +
-    theta3) and b2 = theta3 lambda (0.0988 on the Block & Spong arm: the
-    ``friction`` condition adds 0.1)."""
-    p = pb.PendubotParams.preset("block_spong")
-    lam = math.sqrt(p.g * p.theta5 / (p.theta2 + p.theta3))
-    b_star = p.theta3 * lam
-    assert b_star == pytest.approx(0.0988, abs=1e-4)
+@pytest.mark.parametrize("preset", ["block_spong", "realaigym"])
+def test_elbow_damping_makes_the_top_uncontrollable_at_theta3_lambda(preset):
+    """The closed form of ``uncontrollable_elbow_damping`` against the PBH distance
+    (singular values of [A - lambda I, B]) of the numerically linearised arm: zero at
+    b2 = theta3 lambda, with lambda an eigenvalue of A, and clear of zero elsewhere."""
+    p = pb.PendubotParams.preset(preset)
+    b_star, lam = uncontrollable_elbow_damping(p)
+    if preset == "block_spong":
+        assert (round(b_star, 4), round(lam, 2)) == (0.0988, 4.82)
 
-    def pbh(b2):
-        return controllability_profile(p.replace(b2=b2), math.pi / 2)["pbh_distance"][0]
+    def pbh(b2, b1=0.0):
+        return controllability_profile(p.replace(b1=b1, b2=b2), math.pi / 2)["pbh_distance"][0]
 
-    assert pbh(b_star) < 1e-9
-    assert pbh(0.0) > 0.2 and pbh(0.5 * b_star) > 0.05 and pbh(2.0 * b_star) > 0.05
+    scale = pbh(0.0)
+    assert pbh(b_star) < 1e-9 * max(1.0, scale) and pbh(b_star, b1=0.3 * b_star) < 1e-9
+    assert min(pbh(0.5 * b_star), pbh(2.0 * b_star)) > 0.02 * scale
     x_eq, u_eq = pb.equilibrium(p.replace(b2=b_star), math.pi / 2)
     A, _ = pb.linearize(p.replace(b2=b_star), x_eq, u_eq)
-    assert np.min(np.abs(np.linalg.eigvals(A) - lam)) < 1e-9  # the mode is the unstable one
+    assert np.min(np.abs(np.linalg.eigvals(A) - lam)) < 1e-9 * lam
 
 
 def test_figure7_steps_from_mid_hold_each_pose():

@@ -3,6 +3,10 @@
 Spong & Block (1995, sec. 4.1): the linearisation loses controllability at
 q1 = 0, +-pi (link 1 horizontal), and the controllability matrix becomes
 increasingly ill-conditioned as the arm approaches those poses.
+
+Friction at the unactuated elbow takes controllability away at the top as well:
+:func:`uncontrollable_elbow_damping` gives the viscous elbow damping at which the
+top's unstable mode cannot be moved by the shoulder torque.
 """
 
 from __future__ import annotations
@@ -11,7 +15,7 @@ import numpy as np
 
 from pendubot_gym.models import pendubot as pb
 
-__all__ = ["controllability_matrix", "controllability_profile"]
+__all__ = ["controllability_matrix", "controllability_profile", "uncontrollable_elbow_damping"]
 
 
 def controllability_matrix(A: np.ndarray, B: np.ndarray) -> np.ndarray:
@@ -55,3 +59,20 @@ def controllability_profile(params: pb.PendubotParams, q1) -> dict[str, np.ndarr
         "smallest_singular_value": smin,
         "pbh_distance": pbh,
     }
+
+
+def uncontrollable_elbow_damping(params: pb.PendubotParams) -> tuple[float, float]:
+    """``(b2, lam)``: the viscous elbow damping b2 (torque unit s/rad) at which the
+    top's linearisation loses controllability, and the unstable mode ``lam`` (1/s)
+    it loses.
+
+    Linearised at the top, ``D ddq + diag(b1, b2) dq + K q = e1 u``. A mode
+    ``lam`` is uncontrollable when some left null vector ``y`` of
+    ``P(lam) = D lam^2 + diag(b) lam + K`` is orthogonal to the input, ``y = e2``:
+    when the second row of ``P(lam)`` vanishes. At the top ``D21 = theta2 +
+    theta3``, ``D22 = theta2`` and ``K21 = K22 = -g theta5``, so
+    ``lam^2 = g theta5 / (theta2 + theta3)`` and ``b2 = theta3 lam``, whatever b1.
+    (The Block & Spong arm: b2 = 0.0988 V s/rad, lam = 4.82 1/s.)
+    """
+    lam = float(np.sqrt(params.g * params.theta5 / (params.theta2 + params.theta3)))
+    return float(params.theta3 * lam), lam
