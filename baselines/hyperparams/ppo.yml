@@ -26,8 +26,10 @@ PendubotSwingUp-v0:
   # starts near the top (within target_spread), so the agent learns to hold it
   # before it can swing up; then 40 % near the top, 30 % anywhere, 30 % hanging.
   # (Without it, 35M steps of PPO swung up and passed through the top but never
-  # learned its feedback: the policy's gain there had the wrong sign.) The shipped
-  # agent is --seed 3's best evaluation (2.4M steps); seeds 0 and 1 do not learn.
+  # learned its feedback: the policy's gain there had the wrong sign.) --seed 3's
+  # best evaluation (2.4M steps) holds the top in 100 % of nominal episodes; seeds
+  # 0 and 1 do not learn. The shipped agent is TD3's (td3.yml), which learns with
+  # either seed tried.
   balance_first: 3000000
   target_starts: 0.4
   random_starts: 0.3

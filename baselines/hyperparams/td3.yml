@@ -12,8 +12,25 @@ default:
   checkpoint_freq: 20000
 PendubotSwingUp-v0:
   env_kwargs: {dt: 0.01}
+  # The balance-first curriculum of ppo.yml: every training episode of the first
+  # 150k steps starts near the top (within target_spread), then 40 % there, 30 %
+  # anywhere and 30 % hanging; a smooth bonus for holding still at the top.
+  n_timesteps: 600000
+  buffer_size: 600000
+  balance_first: 150000
+  target_starts: 0.4
+  random_starts: 0.3
+  target_spread: [0.3, 1.0]
+  top_bonus: 1.0
+  eval_freq: 25000
+  checkpoint_freq: 25000
 PendubotThrow-v0:
   env_kwargs: {release: agent}
 # Residual runs (--residual): small exploration noise around the reference.
 residual:
   learning_rate: 3.0e-4
+PendubotSwingUp-v0 residual:
+  balance_first: 0
+  target_starts: 0.0
+  random_starts: 0.0
+  top_bonus: 0.0
