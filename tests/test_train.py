@@ -430,3 +430,27 @@ def test_every_hp_override_applies_when_the_flag_repeats():
     )
     assert config["residual_scale"] == 0.7  # the last of a key wins
     assert config["residual_gate"] == "swingup" and config["energy_shaping"] == 2
+
+
+def test_action_rate_penalty_prices_exactly_the_change_of_action():
+    import gymnasium as gym
+
+    from train.core import ActionRatePenalty
+
+    plain = gym.make("PendubotSwingUp-v0")
+    wrapped = ActionRatePenalty(gym.make("PendubotSwingUp-v0"), 0.25)
+    for env in (plain, wrapped):
+        env.reset(seed=2)
+    actions = [0.5, 0.5, -1.0, 3.0, 0.0]  # 3.0 is applied, and priced, as 1.0
+    expected = [0.0, 0.0, 0.25 * 1.5**2, 0.25 * 2.0**2, 0.25 * 1.0**2]
+    for a, e in zip(actions, expected, strict=True):
+        _, r0, *_ = plain.step(np.array([a], np.float32))
+        _, r1, *_ = wrapped.step(np.array([a], np.float32))
+        assert r0 - r1 == pytest.approx(e, abs=1e-12)
+    wrapped.reset(seed=2)  # a new episode: no price on its first step
+    plain.reset(seed=2)
+    _, r0, *_ = plain.step(np.array([-1.0], np.float32))
+    _, r1, *_ = wrapped.step(np.array([-1.0], np.float32))
+    assert r1 == r0
+    with pytest.raises(ValueError, match="action_rate_penalty"):
+        ActionRatePenalty(plain, -0.1)

@@ -61,6 +61,7 @@ RUN_KEYS = {
     "target_spread": [0.2, 0.5],
     "top_bonus": 0.0,
     "energy_shaping": 0.0,
+    "action_rate_penalty": 0.0,
     "success_bonus": 0.0,
     "residual_warmup": 0,
     "eval_conditions": None,
@@ -257,6 +258,30 @@ class EnergyShaping(gym.Wrapper):
         return obs, shaped, terminated, truncated, info
 
 
+class ActionRatePenalty(gym.Wrapper):
+    """Training only: subtract ``weight * |a - a_prev|^2`` (the agent's actions, in
+    [-1, 1]^k, of this step and the one before; nothing on an episode's first step)
+    from the reward (any env): a price on the torque chatter a deterministic policy
+    falls into when nothing else prices it. Evaluation keeps the env's reward."""
+
+    def __init__(self, env: gym.Env, weight: float) -> None:
+        super().__init__(env)
+        self.weight = _weight("action_rate_penalty", weight)
+        self._previous = None
+
+    def reset(self, **kwargs):
+        self._previous = None
+        return self.env.reset(**kwargs)
+
+    def step(self, action):
+        a = np.clip(np.asarray(action, dtype=np.float64).reshape(-1), -1.0, 1.0)
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        if self._previous is not None:
+            reward -= self.weight * float(np.sum((a - self._previous) ** 2))
+        self._previous = a
+        return obs, reward, terminated, truncated, info
+
+
 class SuccessBonus(gym.Wrapper):
     """Training only: add ``weight`` to the reward of every step whose ``info`` says
     ``is_success`` (any env). Where the env's reward cannot tell the success
@@ -338,6 +363,8 @@ def make_env(
         env = TopBonus(env, config["top_bonus"])
     if training and config["energy_shaping"]:
         env = EnergyShaping(env, config["energy_shaping"], config.get("gamma", 0.99))
+    if training and config["action_rate_penalty"]:
+        env = ActionRatePenalty(env, config["action_rate_penalty"])
     if training and config["success_bonus"]:
         env = SuccessBonus(env, config["success_bonus"])
     first = config["balance_first"]
