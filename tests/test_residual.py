@@ -18,9 +18,11 @@ CASES = [
 ]
 
 
-def _residual_episode(env_id, kw, agent_action, seed=0):
-    env = ResidualAction(gym.make(env_id, **kw))
-    obs, info = env.reset(seed=seed)
+def _residual_episode(env_id, kw, agent_action, seed=0, env=None, options=None):
+    """States (T + 1, 4) and return of one episode of ``env`` (default: the reference's
+    ResidualAction on ``gym.make(env_id, **kw)``) under ``agent_action(obs)``."""
+    env = env or ResidualAction(gym.make(env_id, **kw))
+    obs, info = env.reset(seed=seed, options=options)
     states, done = [info["state"]], False
     total = 0.0
     while not done:
@@ -79,14 +81,8 @@ def _gated_episode(gate, actions, x0):
     from pendubot_gym.wrappers import make_agent_env
 
     env = make_agent_env("PendubotSwingUp-v0", {}, True, 1.0, "nominal", None, gate)
-    obs, info = env.reset(seed=0, options={"state": x0})
-    states = [info["state"]]
-    for a in actions:
-        obs, _, term, trunc, info = env.step(a)
-        states.append(info["state"])
-        if term or trunc:
-            break
-    return np.array(states)
+    steps = iter(actions)
+    return _residual_episode(None, None, lambda obs: next(steps), env=env, options={"state": x0})[0]
 
 
 def test_swingup_gate_leaves_the_balancing_to_the_reference():

@@ -59,12 +59,12 @@ class SwitchingController(Controller):
 
     def torque(self, x: np.ndarray, memory: np.ndarray) -> float:
         e = self.balance.error(x, memory)
-        if memory[1] == 1.0 and self.exit_windows is not None:
+        if self.balancing(memory) and self.exit_windows is not None:
             if abs(e[0]) <= self.exit_windows[0] and abs(e[1]) <= self.exit_windows[1]:
                 return self.balance.torque(x, memory)
             memory[1] = 0.0
         elif abs(e[0]) < self.q1_window and abs(e[1]) < self.q2_window:
-            if memory[1] != 1.0:
+            if not self.balancing(memory):
                 memory[2] = memory[0]
                 memory[1] = 1.0
             u = self.balance.torque(x, memory)

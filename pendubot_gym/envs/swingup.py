@@ -15,7 +15,7 @@ from pendubot_gym.envs.hardware import IdealSensor, TorqueActuator, make_sensor
 from pendubot_gym.models import pendubot as pb
 from pendubot_gym.sim import Simulator
 
-__all__ = ["PendubotSwingUpEnv", "require_swingup", "resolve_target"]
+__all__ = ["HANGING_STATE", "PendubotSwingUpEnv", "require_swingup", "resolve_target"]
 
 #: Observation bounds of the joint velocities (rad/s); the true state is never clipped.
 VELOCITY_BOUNDS = (8.0 * np.pi, 16.0 * np.pi)
@@ -23,6 +23,8 @@ VELOCITY_BOUNDS = (8.0 * np.pi, 16.0 * np.pi)
 DIVERGENCE_SPEED = 200.0
 #: Balancing region (Block & Spong catch region plus a speed bound).
 REGION_Q1, REGION_Q2, REGION_DQ = 0.1, 0.2, 1.0
+#: The hanging rest (q1, q2, dq1, dq2): the env's start (before its noise).
+HANGING_STATE = (-np.pi / 2, 0.0, 0.0, 0.0)
 #: Time (s) the state must stay in the region at the end for success.
 SUCCESS_HOLD = 2.0
 
@@ -260,7 +262,7 @@ class PendubotSwingUpEnv(gym.Env):
         super().reset(seed=seed)
         x0 = reset_state(options, 4)
         if x0 is None:
-            x0 = np.array([-np.pi / 2, 0.0, 0.0, 0.0]) + self.np_random.uniform(-0.05, 0.05, size=4)
+            x0 = np.array(HANGING_STATE) + self.np_random.uniform(-0.05, 0.05, size=4)
         self._sim.set_state(x0)
         self._steps = 0
         self._torque = self._command = 0.0
