@@ -94,3 +94,90 @@ def test_observation_carries_the_torque_and_errors_are_clear():
         make_agent_env("PendubotSwingUp-v0", env_wrapper="TorqueRate")
     with pytest.raises(ValueError, match="cannot be imported"):
         make_agent_env("PendubotSwingUp-v0", env_wrapper="pendubot_gym.wrappers:Nope")
+
+
+CATCH = {
+    "pendubot_gym.wrappers.torque_rate:TorqueRate": {
+        "max_rate": 30.0,
+        "repeat": 5,
+        "catch": True,
+        "catch_horizon": 1.0,
+        "catch_bonus": 20.0,
+        "rate_price": 3.0,
+    }
+}
+NEAR_TOP = (math.pi / 2 + 0.05, -0.05, 0.3, 0.0)
+
+
+def test_catch_hands_the_top_to_the_lqr_without_a_torque_jump():
+    from pendubot_gym.control.reference import reference_policy
+    from pendubot_gym.wrappers.torque_rate import CATCH_TAU
+
+    spec = {k: dict(v, catch_horizon=None) for k, v in CATCH.items()}
+    env = make_agent_env("PendubotSwingUp-v0", ra.ENV_KWARGS, env_wrapper=spec)
+    obs, info = env.reset(options={"state": NEAR_TOP})
+    lqr = reference_policy(env, swingup="energy_fast").balance
+    X, U, done = [info["state"]], [], False
+    while not done:  # full torque rate asked throughout: the LQR's output overrides it
+        obs, _, term, trunc, info = env.step(np.array([1.0]))
+        X.extend(info["protocol_states"])
+        U.extend(info["protocol_torques"])
+        done = term or trunc
+    X, U = np.asarray(X), np.asarray(U)
+    assert len(U) == 5000 and info["caught"]
+    # The applied torque: the LQR's at each state plus the torque difference at
+    # the catch (0 - the LQR's first output), decaying with CATCH_TAU.
+    u_lqr = np.array([lqr.torque(x.copy()) for x in X[:-1]])
+    t = ra.DT * np.arange(len(U))
+    expected = np.clip(u_lqr - u_lqr[0] * np.exp(-t / CATCH_TAU), -6, 6)
+    np.testing.assert_allclose(U, expected, atol=1e-5)  # float32 actions
+    assert U[0] == 0.0 and np.abs(np.diff(U)).max() < 0.1  # no jump at the catch
+    assert np.abs(X[-1] - [math.pi / 2, 0, 0, 0]).max() < 1e-6  # and it holds the top
+
+
+def test_catch_horizon_ends_the_episode_with_the_bonus_and_prices_what_it_scores():
+    env = make_agent_env("PendubotSwingUp-v0", ra.ENV_KWARGS, env_wrapper=CATCH)
+    obs, info = env.reset(options={"state": NEAR_TOP})
+    x0 = info["state"]
+    obs, r, term, trunc, info = env.step(np.array([1.0]))
+    X = np.vstack([x0, info["protocol_states"]])
+    U = np.asarray(info["protocol_torques"])
+    assert term and not trunc and len(U) == 5 + 500  # the step, then 1 s with the LQR
+    # The reward recomputed from the trajectory: criteria costs, the applied
+    # torque's steps priced at rate_price, no time cost once caught, and the bonus.
+    dt, tau = ra.DT, U
+    cost = (
+        np.sum(tau**2) * dt / 20
+        + np.sum(np.abs(np.diff(X[:, 0]) * tau)) / 60
+        + np.sum(X[:-1, 2] ** 2 + X[:-1, 3] ** 2) * dt / 400
+    )
+    du = np.diff(np.concatenate([[0.0], U])) / (30.0 * dt)
+    expected = -K_SECONDS * (math.pi / 5) * cost - dt * 3.0 * np.sum(du**2) + 20.0
+    assert r == pytest.approx(expected, rel=1e-6)
+
+
+def test_catch_is_scored_over_the_protocols_whole_episode_and_errors_are_clear(monkeypatch):
+    monkeypatch.setattr(ra, "HANGING", NEAR_TOP)  # caught at the first step
+    out = ra.score_agent(Constant(iter(lambda: 0.0, 1)), {"env_wrapper": CATCH})
+    assert len(out["X"]) == 5001  # catch_horizon is for training only: 10 s, not 1 s
+    assert out["criteria"]["success"] == 1.0
+    import gymnasium as gym
+
+    with pytest.raises(ValueError, match="catch_horizon"):
+        TorqueRate(gym.make("PendubotSwingUp-v0"), catch_horizon=1.0)
+    with pytest.raises(ValueError, match="catch_bonus"):
+        TorqueRate(gym.make("PendubotSwingUp-v0"), catch=True, catch_bonus=-1.0)
+
+
+def test_residual_catch_leaves_the_balance_to_the_reference(monkeypatch):
+    # Started where the reference catches at once, a residual with catch is the
+    # reference exactly whatever it asks; without catch, its torque is added.
+    monkeypatch.setattr(ra, "HANGING", NEAR_TOP)
+    spec = {k: dict(v, catch_horizon=None) for k, v in CATCH.items()}
+    ref = ra.run_protocol(lambda env: make_policy("reference-fast", env))
+    rng = np.random.default_rng(2)
+    actions = rng.uniform(-1, 1, 1000)
+    caught = ra.score_agent(Constant(iter(actions)), {"residual": True, "env_wrapper": spec})
+    np.testing.assert_allclose(caught["U"][:-1], ref["U"][:-1], atol=1e-5)  # float32
+    free = ra.score_agent(Constant(iter(actions)), {"residual": True, "env_wrapper": WRAPPER})
+    assert np.abs(free["U"][:-1, 0] - ref["U"][:-1, 0]).max() > 0.5

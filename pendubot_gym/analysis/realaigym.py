@@ -184,15 +184,17 @@ def score_agent(model, meta: dict) -> dict[str, Any]:
     from pendubot_gym.wrappers.agent_env import make_agent_env, resolve_wrapper
     from pendubot_gym.wrappers.torque_rate import TorqueRate
 
-    cls, _ = resolve_wrapper(meta.get("env_wrapper"))
+    cls, kwargs = resolve_wrapper(meta.get("env_wrapper"))
     if not issubclass(cls, TorqueRate):
         raise ValueError(f"score_agent needs a TorqueRate agent, got env_wrapper {cls.__name__}")
+    # Training ends an episode after a catch (catch_horizon); the protocol runs 10 s.
+    kwargs = {k: v for k, v in kwargs.items() if k != "catch_horizon"}
     env = make_agent_env(
         "PendubotSwingUp-v0",
         ENV_KWARGS,
         bool(meta.get("residual")),
         condition="nominal",
-        env_wrapper=meta["env_wrapper"],
+        env_wrapper={f"{cls.__module__}:{cls.__name__}": kwargs},
     )
     try:
         obs, info = env.reset(options={"state": HANGING})

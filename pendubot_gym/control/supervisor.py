@@ -57,7 +57,12 @@ class SwitchingController(Controller):
         """Whether the last output for ``memory`` (one row) was the balancing controller's."""
         return bool(memory[1] == 1.0)
 
-    def torque(self, x: np.ndarray, memory: np.ndarray) -> float:
+    def balance_output(self, x: np.ndarray, memory: np.ndarray) -> float | None:
+        """The balancing torque if the rule picks balancing at ``x``, else None.
+
+        Updates the mode in ``memory`` (one row) as :meth:`torque` does; a caller
+        with a swing-up of its own (e.g. a learned one) uses this for the catch.
+        """
         e = self.balance.error(x, memory)
         if self.balancing(memory) and self.exit_windows is not None:
             if abs(e[0]) <= self.exit_windows[0] and abs(e[1]) <= self.exit_windows[1]:
@@ -71,7 +76,11 @@ class SwitchingController(Controller):
             if abs(u) < self.output_limit:
                 return u
         memory[1] = 0.0
-        return self.swingup.torque(x, memory)
+        return None
+
+    def torque(self, x: np.ndarray, memory: np.ndarray) -> float:
+        u = self.balance_output(x, memory)
+        return self.swingup.torque(x, memory) if u is None else u
 
 
 class TimedHandover(Controller):

@@ -30,6 +30,30 @@ exchange rate of criteria for seconds of swing-up time in the score
 ``1 - 1/5 sum tanh(pi c_i / n_i)`` near zero (the normalisations 20 s, 60 J,
 20 N^2 m^2 s, 400 rad^2/s of the protocol), and ``W_RATE`` a small price on rate.
 
+``catch=True`` hands the arm to the balancing LQR of the
+reference (``reference_policy(env, swingup="energy_fast")``: the LQR on the
+nominal model at the top, caught and released by Block & Spong's switching
+rule, :meth:`~pendubot_gym.control.supervisor.SwitchingController.balance_output`),
+so the agent learns the swing-up and the LQR holds the top, the division of the
+leaderboard's SAC + LQR entries. At the catch the torque does not jump: the
+applied torque is the LQR's plus the difference at the catch, decaying with
+``CATCH_TAU`` (50 ms); if the LQR loses the arm, the agent's torque goes on from
+the applied one. A residual with ``catch`` follows its reference's own switch:
+from the reference's catch on, the applied torque is the reference's LQR plus the
+residual at the catch, decaying with ``CATCH_TAU``, so the residual shapes the
+swing-up only. With ``catch`` the reward per 2 ms step is::
+
+    -dt (1 + (1 - h) / 2) [not caught] - K (pi / 5) (criteria costs as above)
+      - dt * rate_price * (du / (max_rate dt))^2
+
+(``du`` the applied torque's step, so the catch's blend is priced too): every
+second before the catch costs 1 to 2 units, and the caught top costs only its
+criteria. ``catch_horizon`` (s, for training) goes on with the LQR inside the
+step for that long after a catch and ends the episode there with ``catch_bonus``
+(the worth of a success: about 0.6 of score, at pi / 100 of score per unit) if the
+LQR still holds; if it loses the arm, the agent's episode goes on. Without
+``catch_horizon`` (the protocol's scoring) the episode runs its full length.
+
 ``info`` carries the protocol's trajectory: ``protocol_states`` (repeat, 4), the
 true state after each 2 ms step, and ``protocol_torques`` (repeat,), the torques
 applied from the state before it (N m), for scoring with the protocol's criteria
@@ -58,6 +82,8 @@ K_SECONDS = NORMALIZATION["swingup_time"] / (math.pi / 5.0)
 #: Price (per second at full rate) of commanding torque rate: about what the
 #: smoothness criterion charges at max_rate = 20 N m/s and an rms rate of half of it.
 W_RATE = 1.0
+#: Time constant (s) of the blend from the agent's torque to the LQR's at a catch.
+CATCH_TAU = 0.05
 
 
 class TorqueRate(gym.Wrapper):
@@ -76,7 +102,15 @@ class TorqueRate(gym.Wrapper):
     residual_capable = True
 
     def __init__(
-        self, env: gym.Env, max_rate: float = 30.0, repeat: int = 5, residual: bool = False
+        self,
+        env: gym.Env,
+        max_rate: float = 30.0,
+        repeat: int = 5,
+        residual: bool = False,
+        catch: bool = False,
+        catch_horizon: float | None = None,
+        catch_bonus: float = 20.0,
+        rate_price: float = W_RATE,
     ) -> None:
         super().__init__(env)
         from pendubot_gym.envs.swingup import require_swingup
@@ -86,7 +120,17 @@ class TorqueRate(gym.Wrapper):
             raise ValueError(f"max_rate must be a positive number of N m/s, got {max_rate!r}")
         if isinstance(repeat, bool) or not isinstance(repeat, int) or repeat < 1:
             raise ValueError(f"repeat must be an integer >= 1, got {repeat!r}")
+        if catch_horizon is not None and not (catch and catch_horizon > 0):
+            raise ValueError(
+                "catch_horizon must be a positive number of s with catch=True, "
+                f"got {catch_horizon!r}"
+            )
+        for name, v in (("catch_bonus", catch_bonus), ("rate_price", rate_price)):
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be a number >= 0, got {v!r}")
         self.max_rate, self.repeat, self.residual = float(max_rate), repeat, bool(residual)
+        self.catch, self.catch_horizon = bool(catch), catch_horizon
+        self.catch_bonus, self.rate_price = float(catch_bonus), float(rate_price)
         self.limit = base.torque_limit
         self._step_rate = self.max_rate * base.dt / self.limit  # normalised, per 2 ms step
         self.reference = None
@@ -94,6 +138,14 @@ class TorqueRate(gym.Wrapper):
             from pendubot_gym.control.reference import reference_policy
 
             self.reference = reference_policy(env, swingup="energy_fast")
+        self._switch = None
+        if self.catch:
+            from pendubot_gym.control.reference import reference_policy
+
+            self._switch = self.reference or reference_policy(env, swingup="energy_fast")
+        self._memory = np.zeros(3)  # the switch's: time, mode, catch time
+        self._offset = 0.0  # agent's torque minus the LQR's at the catch (normalised)
+        self._u_prev = 0.0  # the last applied torque (normalised)
         n = 8 if self.residual else 7
         low = np.concatenate([env.observation_space.low, -np.ones(n - 6)]).astype(np.float32)
         high = np.concatenate([env.observation_space.high, np.ones(n - 6)]).astype(np.float32)
@@ -116,10 +168,37 @@ class TorqueRate(gym.Wrapper):
 
     def reset(self, *, seed=None, options=None):
         self._obs, info = self.env.reset(seed=seed, options=options)
-        self._r = 0.0
+        self._r = self._u_prev = 0.0
+        self._memory[:] = 0.0
         if self.residual:
             self._u_ref = self._reference(self._obs, start=True)
         return self._observe(), info
+
+    def _caught(self) -> tuple[float, float] | None:
+        """``(u, r)`` after a catch, normalised: the applied torque and the agent's
+        part of it, with the difference at the catch decaying; None before a catch.
+
+        From scratch the switch of the LQR decides, and ``u`` is the LQR's torque
+        plus the agent's torque minus it at the catch (``r = u``). A residual
+        follows its reference's own switch: ``u`` is the reference's LQR plus the
+        residual at the catch, decaying (``r`` that decaying residual).
+        """
+        m = self._memory
+        was = m[1] == 1.0
+        if self.residual:
+            on = self._switch.balancing(self._ref_state[0])
+            m[1] = float(on)
+            base = self._u_ref if on else None
+        else:
+            base = self._switch.balance_output(self._switch.state_from_obs(self._obs), m)
+            base = None if base is None else base / self.limit
+        if base is None:
+            return None
+        if not was:
+            self._offset, m[2] = self._r - (0.0 if self.residual else base), m[0]
+        decay = self._offset * math.exp(-(m[0] - m[2]) / CATCH_TAU)
+        u = min(max(base + decay, -1.0), 1.0)
+        return u, (decay if self.residual else u)
 
     def step(self, action):
         a = float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -1.0, 1.0))
@@ -131,12 +210,20 @@ class TorqueRate(gym.Wrapper):
         states, torques, reward = [], [], 0.0
         x_prev = base._sim.x.copy()
         terminated = truncated = False
-        for k in range(self.repeat):
+        # With catch_horizon, a catch at the last 2 ms step rolls on with the LQR.
+        n_steps, k, rolling, caught = self.repeat, 0, False, False
+        while True:
             if k > 0 and self.residual:
                 self._u_ref = self._reference(self._obs, start=False)
-            self._r = min(max(self._r + a * self._step_rate, -1.0), 1.0)
-            u = min(max(self._u_ref + self._r, -1.0), 1.0) if self.residual else self._r
+            u_caught = self._caught() if self.catch else None
+            caught = u_caught is not None
+            if caught:
+                u, self._r = u_caught
+            else:
+                self._r = min(max(self._r + a * self._step_rate, -1.0), 1.0)
+                u = min(max(self._u_ref + self._r, -1.0), 1.0) if self.residual else self._r
             self._obs, _, terminated, truncated, info = self.env.step(np.array([u], np.float32))
+            self._memory[0] += dt
             x = info["state"]
             tau = info["torque"]
             h = pb.tip_position(p, x[:2])[1] / length
@@ -145,14 +232,29 @@ class TorqueRate(gym.Wrapper):
                 + abs((x[0] - x_prev[0]) * tau) / N_ENERGY
                 + (x_prev[2] ** 2 + x_prev[3] ** 2) * dt / N_VELOCITY
             )
-            reward += dt * (h + (1.0 if h > 0.9 else 0.0)) - K_SECONDS * (math.pi / 5) * cost
-            reward -= dt * W_RATE * a * a
+            reward -= K_SECONDS * (math.pi / 5) * cost
+            if self.catch:
+                if not caught:
+                    reward -= dt * (1.0 + 0.5 * (1.0 - h))
+                du = (u - self._u_prev) / self._step_rate
+                reward -= dt * self.rate_price * du * du
+            else:
+                reward += dt * (h + (1.0 if h > 0.9 else 0.0)) - dt * self.rate_price * a * a
             states.append(x)
             torques.append(tau)
-            x_prev = x
-            if terminated or truncated:
+            x_prev, self._u_prev = x, u
+            k += 1
+            if terminated or truncated or (rolling and not caught):
+                break  # the episode's end, or the LQR lost the arm: the agent takes over
+            if k == self.repeat and caught and self.catch_horizon is not None:
+                rolling, n_steps = True, self.repeat + round(self.catch_horizon / dt)
+            if k >= n_steps:
                 break
+        if rolling and caught:  # the LQR held the arm for catch_horizon (or to the end)
+            reward += self.catch_bonus
+            terminated = True
         if self.residual and not (terminated or truncated):
             self._u_ref = self._reference(self._obs, start=False)
         info = dict(info, protocol_states=np.array(states), protocol_torques=np.array(torques))
+        info["caught"] = bool(self.catch and self._switch.balancing(self._memory))
         return self._observe(), reward, terminated, truncated, info
