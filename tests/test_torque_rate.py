@@ -103,7 +103,7 @@ CATCH = {
         "catch": True,
         "catch_horizon": 1.0,
         "catch_bonus": 20.0,
-        "rate_price": 3.0,
+        "step_price": 1.5,
     }
 }
 NEAR_TOP = (math.pi / 2 + 0.05, -0.05, 0.3, 0.0)
@@ -144,15 +144,15 @@ def test_catch_horizon_ends_the_episode_with_the_bonus_and_prices_what_it_scores
     U = np.asarray(info["protocol_torques"])
     assert term and not trunc and len(U) == 5 + 500  # the step, then 1 s with the LQR
     # The reward recomputed from the trajectory: criteria costs, the applied
-    # torque's steps priced at rate_price, no time cost once caught, and the bonus.
+    # torque's steps priced at step_price, no time cost once caught, and the bonus.
     dt, tau = ra.DT, U
     cost = (
         np.sum(tau**2) * dt / 20
         + np.sum(np.abs(np.diff(X[:, 0]) * tau)) / 60
         + np.sum(X[:-1, 2] ** 2 + X[:-1, 3] ** 2) * dt / 400
     )
-    du = np.diff(np.concatenate([[0.0], U])) / (30.0 * dt)
-    expected = -K_SECONDS * (math.pi / 5) * cost - dt * 3.0 * np.sum(du**2) + 20.0
+    du = np.diff(np.concatenate([[0.0], U]))
+    expected = -K_SECONDS * (math.pi / 5) * cost - 1.5 * np.sum(du**2) + 20.0
     assert r == pytest.approx(expected, rel=1e-6)
 
 

@@ -44,9 +44,12 @@ residual at the catch, decaying with ``CATCH_TAU``, so the residual shapes the
 swing-up only. With ``catch`` the reward per 2 ms step is::
 
     -dt (1 + (1 - h) / 2) [not caught] - K (pi / 5) (criteria costs as above)
-      - dt * rate_price * (du / (max_rate dt))^2
+      - step_price * du^2
 
-(``du`` the applied torque's step, so the catch's blend is priced too): every
+(``du`` the applied torque's 2 ms step in N m, the reference's own for a
+residual and the catch's blend included; ``step_price`` 1 per N^2 m^2 is about
+the smoothness criterion's price in these units where the std of the steps is
+0.01-0.02 N m, near the best published entry): every
 second before the catch costs 1 to 2 units, and the caught top costs only its
 criteria. ``catch_horizon`` (s, for training) goes on with the LQR inside the
 step for that long after a catch and ends the episode there with ``catch_bonus``
@@ -111,6 +114,7 @@ class TorqueRate(gym.Wrapper):
         catch_horizon: float | None = None,
         catch_bonus: float = 20.0,
         rate_price: float = W_RATE,
+        step_price: float = 1.0,
     ) -> None:
         super().__init__(env)
         from pendubot_gym.envs.swingup import require_swingup
@@ -125,12 +129,18 @@ class TorqueRate(gym.Wrapper):
                 "catch_horizon must be a positive number of s with catch=True, "
                 f"got {catch_horizon!r}"
             )
-        for name, v in (("catch_bonus", catch_bonus), ("rate_price", rate_price)):
+        prices = (
+            ("catch_bonus", catch_bonus),
+            ("rate_price", rate_price),
+            ("step_price", step_price),
+        )
+        for name, v in prices:
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be a number >= 0, got {v!r}")
         self.max_rate, self.repeat, self.residual = float(max_rate), repeat, bool(residual)
         self.catch, self.catch_horizon = bool(catch), catch_horizon
         self.catch_bonus, self.rate_price = float(catch_bonus), float(rate_price)
+        self.step_price = float(step_price)
         self.limit = base.torque_limit
         self._step_rate = self.max_rate * base.dt / self.limit  # normalised, per 2 ms step
         self.reference = None
@@ -236,8 +246,8 @@ class TorqueRate(gym.Wrapper):
             if self.catch:
                 if not caught:
                     reward -= dt * (1.0 + 0.5 * (1.0 - h))
-                du = (u - self._u_prev) / self._step_rate
-                reward -= dt * self.rate_price * du * du
+                du = (u - self._u_prev) * self.limit
+                reward -= self.step_price * du * du
             else:
                 reward += dt * (h + (1.0 if h > 0.9 else 0.0)) - dt * self.rate_price * a * a
             states.append(x)
