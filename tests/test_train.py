@@ -454,3 +454,19 @@ def test_action_rate_penalty_prices_exactly_the_change_of_action():
     assert r1 == r0
     with pytest.raises(ValueError, match="action_rate_penalty"):
         ActionRatePenalty(plain, -0.1)
+
+
+@pytest.mark.parametrize("residual", [False, True])
+def test_every_shipped_hyperparameter_file_builds_its_envs(residual):
+    # Every key of every file is one the runs take, and its env (with its wrapper's
+    # kwargs) builds and steps: a typo in a recipe fails here, not an hour into a run.
+    from train.core import make_env
+
+    for path in sorted((ROOT / "baselines" / "hyperparams").glob("*.yml")):
+        algo = path.stem if path.stem in ("sac", "td3", "ppo") else "sac"  # realaigym_sac*
+        c = load_config("PendubotSwingUp-v0", algo, path, residual=residual)
+        env = make_env("PendubotSwingUp-v0", c, residual, training=True)
+        obs, _ = env.reset(seed=0)
+        assert env.observation_space.contains(obs), path.name
+        env.step(env.action_space.sample())
+        env.close()
