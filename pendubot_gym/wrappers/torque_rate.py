@@ -97,6 +97,12 @@ class TorqueRate(gym.Wrapper):
         max_rate: the largest torque rate (N m/s, > 0).
         repeat: protocol steps per agent decision (>= 1).
         residual: add the agent's torque to the reference controller's.
+        catch: leave the top to the reference's LQR once its switch catches.
+        catch_horizon: with ``catch``, s of LQR after a catch that end a training
+            episode (None: never; the protocol's scoring).
+        catch_bonus: reward for a catch held for ``catch_horizon`` (>= 0).
+        rate_price: price of ``a^2`` per second without ``catch`` (>= 0).
+        step_price: price per N^2 m^2 of the applied torque's steps with ``catch``.
 
     Class attribute ``residual_capable``: ``python -m train --residual`` builds this
     wrapper with ``residual=True`` instead of wrapping it in ResidualAction.
