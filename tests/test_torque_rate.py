@@ -45,20 +45,27 @@ def test_torque_steps_are_bounded_by_the_rate():
     assert np.abs(out["U"][:, 0]).max() <= 6.0
 
 
-def test_reward_is_the_linearised_score_of_the_trajectory():
-    env = make_agent_env("PendubotSwingUp-v0", ra.ENV_KWARGS, env_wrapper=WRAPPER)
-    rng = np.random.default_rng(1)
-    obs, info = env.reset(seed=3)
+def _episode(env, info, next_action):
+    """Run ``env`` (reset, its reset ``info`` given) to its end with actions from
+    ``next_action()``: states (N + 1, 4), torques [N], the action of each 2 ms step
+    [N], the return and the last info."""
     X, U, A, total, done = [info["state"]], [], [], 0.0, False
     while not done:
-        a = rng.uniform(-1, 1)
-        obs, r, term, trunc, info = env.step(np.array([a]))
+        a = next_action()
+        _, r, term, trunc, info = env.step(np.array([a]))
         total += r
         X.extend(info["protocol_states"])
         U.extend(info["protocol_torques"])
         A.extend([a] * len(info["protocol_torques"]))
         done = term or trunc
-    X = np.asarray(X)
+    return np.asarray(X), U, A, total, info
+
+
+def test_reward_is_the_linearised_score_of_the_trajectory():
+    env = make_agent_env("PendubotSwingUp-v0", ra.ENV_KWARGS, env_wrapper=WRAPPER)
+    rng = np.random.default_rng(1)
+    _, info = env.reset(seed=3)
+    X, U, A, total, _ = _episode(env, info, lambda: rng.uniform(-1, 1))
     U.append(U[-1])
     T = ra.DT * np.arange(len(X))
     c = ra.criteria(T, ra.to_realaigym(X), np.column_stack([U, np.zeros(len(U))]))
@@ -117,13 +124,9 @@ def test_catch_hands_the_top_to_the_lqr_without_a_torque_jump():
     env = make_agent_env("PendubotSwingUp-v0", ra.ENV_KWARGS, env_wrapper=spec)
     obs, info = env.reset(options={"state": NEAR_TOP})
     lqr = reference_policy(env, swingup="energy_fast").balance
-    X, U, done = [info["state"]], [], False
-    while not done:  # full torque rate asked throughout: the LQR's output overrides it
-        obs, _, term, trunc, info = env.step(np.array([1.0]))
-        X.extend(info["protocol_states"])
-        U.extend(info["protocol_torques"])
-        done = term or trunc
-    X, U = np.asarray(X), np.asarray(U)
+    # Full torque rate asked throughout: the LQR's output overrides it.
+    X, U, _, _, info = _episode(env, info, lambda: 1.0)
+    U = np.asarray(U)
     assert len(U) == 5000 and info["caught"]
     # The applied torque: the LQR's at each state plus the torque difference at
     # the catch (0 - the LQR's first output), decaying with CATCH_TAU.
@@ -173,11 +176,10 @@ def test_residual_catch_leaves_the_balance_to_the_reference(monkeypatch):
     # Started where the reference catches at once, a residual with catch is the
     # reference exactly whatever it asks; without catch, its torque is added.
     monkeypatch.setattr(ra, "HANGING", NEAR_TOP)
-    spec = {k: dict(v, catch_horizon=None) for k, v in CATCH.items()}
     ref = ra.run_protocol(lambda env: make_policy("reference-fast", env))
     rng = np.random.default_rng(2)
     actions = rng.uniform(-1, 1, 1000)
-    caught = ra.score_agent(Constant(iter(actions)), {"residual": True, "env_wrapper": spec})
+    caught = ra.score_agent(Constant(iter(actions)), {"residual": True, "env_wrapper": CATCH})
     np.testing.assert_allclose(caught["U"][:-1], ref["U"][:-1], atol=1e-5)  # float32
     free = ra.score_agent(Constant(iter(actions)), {"residual": True, "env_wrapper": WRAPPER})
     assert np.abs(free["U"][:-1, 0] - ref["U"][:-1, 0]).max() > 0.5

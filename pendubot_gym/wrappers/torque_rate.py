@@ -149,16 +149,14 @@ class TorqueRate(gym.Wrapper):
         self.step_price = float(step_price)
         self.limit = base.torque_limit
         self._step_rate = self.max_rate * base.dt / self.limit  # normalised, per 2 ms step
-        self.reference = None
-        if self.residual:
+        # The reference: the residual's base, and with catch its switch and LQR.
+        ref = None
+        if self.residual or self.catch:
             from pendubot_gym.control.reference import reference_policy
 
-            self.reference = reference_policy(env, swingup="energy_fast")
-        self._switch = None
-        if self.catch:
-            from pendubot_gym.control.reference import reference_policy
-
-            self._switch = self.reference or reference_policy(env, swingup="energy_fast")
+            ref = reference_policy(env, swingup="energy_fast")
+        self.reference = ref if self.residual else None
+        self._switch = ref if self.catch else None
         self._memory = np.zeros(3)  # the switch's: time, mode, catch time
         self._offset = 0.0  # agent's torque minus the LQR's at the catch (normalised)
         self._u_prev = 0.0  # the last applied torque (normalised)
