@@ -183,3 +183,58 @@ def test_residual_catch_leaves_the_balance_to_the_reference(monkeypatch):
     np.testing.assert_allclose(caught["U"][:-1], ref["U"][:-1], atol=1e-5)  # float32
     free = ra.score_agent(Constant(iter(actions)), {"residual": True, "env_wrapper": WRAPPER})
     assert np.abs(free["U"][:-1, 0] - ref["U"][:-1, 0]).max() > 0.5
+
+
+def test_height_price_is_the_time_cost_below_the_top():
+    # At rest exactly hanging with zero rate the arm stays put: no criterion
+    # costs anything, and each 2 ms step costs dt (1 + height_price (1 - h)), h = -1.
+    spec = {k: dict(v, height_price=3.0) for k, v in CATCH.items()}
+    env = make_agent_env("PendubotSwingUp-v0", ra.ENV_KWARGS, env_wrapper=spec)
+    env.reset(options={"state": ra.HANGING})
+    _, r, term, trunc, info = env.step(np.array([0.0]))
+    assert np.abs(info["protocol_states"][-1] - ra.HANGING).max() < 1e-12
+    assert r == pytest.approx(-5 * ra.DT * (1 + 3.0 * 2), rel=1e-9)
+
+
+def test_speed_limit_ends_a_whirl_in_training_only(monkeypatch):
+    # Full torque rate from hanging spins the frictionless arm up; with a speed
+    # limit the episode ends at the first 2 ms step over it, with the penalty.
+    spec = {k: dict(v, speed_limit=20.0, speed_penalty=50.0) for k, v in CATCH.items()}
+    env = make_agent_env("PendubotSwingUp-v0", ra.ENV_KWARGS, env_wrapper=spec)
+    obs, info = env.reset(options={"state": ra.HANGING})
+    X, U, _, total, info = _episode(env, info, lambda: 1.0)
+    speed = np.abs(X[:, 2:]).max(axis=1)
+    assert speed[-1] > 20.0 and speed[:-1].max() <= 20.0
+    assert not info["caught"] and total < -50.0
+    # The protocol's scoring drops the limit: it runs its whole 10 s.
+    kick = [1.0] * 20 + [-1.0] * 20 + [0.0] * 1000  # up to 6 N m and back: the arm whirls
+    out = ra.score_agent(Constant(kick), {"env_wrapper": spec})
+    assert len(out["X"]) == 5001 and np.abs(out["X"][:, 2:]).max() > 20.0
+    import gymnasium as gym
+
+    with pytest.raises(ValueError, match="speed_limit"):
+        TorqueRate(gym.make("PendubotSwingUp-v0"), catch=True, speed_limit=-1.0)
+    with pytest.raises(ValueError, match="catch_rule"):
+        TorqueRate(gym.make("PendubotSwingUp-v0"), catch=True, catch_rule="windows")
+    with pytest.raises(ValueError, match="needs catch=True"):
+        TorqueRate(gym.make("PendubotSwingUp-v0"), catch_rule="basin")
+
+
+def test_basin_catch_takes_the_arm_where_the_windows_do_not():
+    # Outside Block & Spong's windows (|e1| = 0.3 rad), inside the LQR's basin:
+    # the basin rule catches at the first step and holds the top; the windows'
+    # rule leaves the arm to the agent, whose zero rate lets it fall.
+    x0 = (math.pi / 2 + 0.3, -0.4, 0.0, 0.0)
+    ends = {}
+    for rule in ("basin", "switch"):
+        spec = {k: dict(v, catch_horizon=None, catch_rule=rule) for k, v in CATCH.items()}
+        env = make_agent_env(
+            "PendubotSwingUp-v0", dict(ra.ENV_KWARGS, episode_time=3.0), env_wrapper=spec
+        )
+        obs, info = env.reset(options={"state": x0})
+        _, r, term, trunc, info = env.step(np.array([0.0]))
+        caught = info["caught"]
+        X, *_ = _episode(env, info, lambda: 0.0)
+        ends[rule] = (caught, np.abs(X[-1] - [math.pi / 2, 0, 0, 0]).max())
+    assert ends["basin"][0] and ends["basin"][1] < 1e-3
+    assert not ends["switch"][0] and ends["switch"][1] > 0.5

@@ -187,8 +187,8 @@ def score_agent(model, meta: dict) -> dict[str, Any]:
     cls, kwargs = resolve_wrapper(meta.get("env_wrapper"))
     if not issubclass(cls, TorqueRate):
         raise ValueError(f"score_agent needs a TorqueRate agent, got env_wrapper {cls.__name__}")
-    # Training ends an episode after a catch (catch_horizon); the protocol runs 10 s.
-    kwargs = {k: v for k, v in kwargs.items() if k != "catch_horizon"}
+    # Training ends episodes early (catch_horizon, speed_limit); the protocol runs 10 s.
+    kwargs = {k: v for k, v in kwargs.items() if k not in ("catch_horizon", "speed_limit")}
     env = make_agent_env(
         "PendubotSwingUp-v0",
         ENV_KWARGS,

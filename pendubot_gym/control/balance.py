@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import math
+from functools import cache
 
+import numba
 import numpy as np
 
 from pendubot_gym.control.lqr import lqr_gain, lqrd_gain
@@ -19,6 +21,7 @@ __all__ = [
     "ManifoldBalance",
     "SteppedBalance",
     "balance_gain",
+    "lqr_holds",
 ]
 
 #: The paper's weights, Q = diag(1, 0, 1, 0) in its order [q1, dq1, q2, dq2], R = 1.
@@ -55,6 +58,7 @@ class LQRBalance(Controller):
         self, params: pb.PendubotParams, q1: float, dt: float, torque_limit: float, K=None, **kw
     ):
         super().__init__(dt, torque_limit, **kw)
+        self.params = params
         self.x_eq, self.u_eq = pb.equilibrium(params, q1)
         self.K = balance_gain(params, q1, dt) if K is None else np.asarray(K, float).reshape(4)
 
@@ -165,3 +169,73 @@ class SteppedBalance(ManifoldBalance):
             return self.q1_start
         k = min(int((memory[0] - memory[2]) // self.period), self.n_steps)
         return self.q1_start + math.copysign(k * self.step, self.q1_target - self.q1_start)
+
+
+@cache
+def _closed_loop():
+    """The compiled saturated-LQR rollout of :func:`lqr_holds` (built once)."""
+    from pendubot_gym.sim import rk4_integrator
+
+    integrate = rk4_integrator(pb.state_derivative)
+    two_pi = 2.0 * math.pi
+
+    @numba.njit
+    def run(x, x_eq, u_eq, K, limit, p, h, n_sub, n_steps, w1, w2, tol_q, tol_dq, work):
+        # pragma: no cover - compiled
+        for _ in range(n_steps + 1):
+            e0 = x[0] - x_eq[0]
+            e0 -= two_pi * math.floor(e0 / two_pi + 0.5)
+            e1 = x[1] - x_eq[1]
+            e1 -= two_pi * math.floor(e1 / two_pi + 0.5)
+            if abs(e0) > w1 or abs(e1) > w2:
+                return False
+            e2, e3 = x[2] - x_eq[2], x[3] - x_eq[3]
+            u = u_eq - (K[0] * e0 + K[1] * e1 + K[2] * e2 + K[3] * e3)
+            u = min(max(u, -limit), limit)
+            integrate(x, u, p, h, n_sub, work)
+        return abs(e0) < tol_q and abs(e1) < tol_q and abs(e2) < tol_dq and abs(e3) < tol_dq
+
+    return run
+
+
+def lqr_holds(
+    balance: LQRBalance,
+    x,
+    horizon: float = 1.5,
+    substeps: int = 1,
+    windows: tuple[float, float] = (0.5, 0.8),
+    tol: tuple[float, float] = (0.01, 0.1),
+) -> bool:
+    """Whether ``balance`` holds the arm from state ``x`` (4,) on its own nominal model.
+
+    Rolls the nominal model (RK4, ``substeps`` per control period ``balance.dt``,
+    the torque held over the period and saturated to ``balance.torque_limit``)
+    under the LQR for ``horizon`` s. It holds if the angle errors stay within
+    ``windows`` (rad, the supervisor's exit windows) throughout and end below
+    ``tol[0]`` rad, the velocity errors below ``tol[1]`` rad/s: a test of
+    membership in the LQR's basin of attraction (with the torque limit), far
+    larger than Block & Spong's catch windows.
+    """
+    if type(balance) is not LQRBalance:
+        raise TypeError(f"lqr_holds needs a fixed-gain LQRBalance, got {type(balance).__name__}")
+    x = np.array(x, dtype=np.float64).reshape(4)
+    h = balance.dt / substeps
+    n_steps = int(round(horizon / balance.dt))
+    return bool(
+        _closed_loop()(
+            x,
+            balance.x_eq,
+            float(balance.u_eq),
+            balance.K,
+            balance.torque_limit,
+            np.asarray(balance.params.vector, np.float64),
+            h,
+            int(substeps),
+            n_steps,
+            float(windows[0]),
+            float(windows[1]),
+            float(tol[0]),
+            float(tol[1]),
+            np.zeros((5, 4)),
+        )
+    )

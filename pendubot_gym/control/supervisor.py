@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from pendubot_gym.control.balance import LQRBalance
+from pendubot_gym.control.balance import LQRBalance, lqr_holds
 from pendubot_gym.control.policy import Controller
 
-__all__ = ["PAPER_RULE", "SwitchingController", "TimedHandover"]
+__all__ = ["PAPER_RULE", "BasinSwitch", "SwitchingController", "TimedHandover"]
 
 #: ``exit_windows`` value that gives the paper's memoryless switching rule.
 PAPER_RULE = None
@@ -81,6 +81,57 @@ class SwitchingController(Controller):
     def torque(self, x: np.ndarray, memory: np.ndarray) -> float:
         u = self.balance_output(x, memory)
         return self.swingup.torque(x, memory) if u is None else u
+
+
+class BasinSwitch(SwitchingController):
+    """Catch wherever the LQR is predicted to hold the arm, not only in the windows.
+
+    The catch of :class:`SwitchingController` asks for |x1 - xr1| < 0.1 rad,
+    |x3 - xr3| < 0.2 rad and an unsaturated output: a small part of the states
+    from which the saturated LQR holds the top. Here balancing starts at any
+    state within the exit windows from which :func:`~pendubot_gym.control.balance.lqr_holds`
+    predicts, on the nominal model over ``horizon`` s, that the LQR holds (the
+    division of the RealAIGym leaderboard's SAC + LQR entries, which switch on an
+    estimate of the LQR's region of attraction). Once caught it balances until the
+    errors leave the exit windows, as the latched rule does.
+
+    Args:
+        swingup, balance: as for :class:`SwitchingController` (``balance`` a
+            fixed-gain :class:`LQRBalance`).
+        horizon: s of nominal rollout per prediction.
+        substeps: RK4 steps per control period of the env (the prediction's model).
+        exit_windows: (e1, e2) rad, the release windows and the rollout's bounds;
+            wider than the latched rule's (0.5, 0.8) by default: the prediction,
+            not the windows, decides the catch, and on the RealAIGym arm the
+            basin within (1.0, 1.6) is 1.6 times that within (0.5, 0.8).
+    """
+
+    def __init__(
+        self,
+        swingup: Controller,
+        balance: LQRBalance,
+        horizon: float = 1.5,
+        substeps: int = 1,
+        exit_windows: tuple[float, float] = (1.0, 1.6),
+    ):
+        if exit_windows is None:
+            raise ValueError("BasinSwitch latches: exit_windows must be a pair of angles (rad)")
+        super().__init__(swingup, balance, exit_windows=exit_windows)
+        if type(balance) is not LQRBalance:
+            kind = type(balance).__name__
+            raise TypeError(f"BasinSwitch needs a fixed-gain LQRBalance, got {kind}")
+        self.horizon, self.substeps = float(horizon), int(substeps)
+
+    def balance_output(self, x: np.ndarray, memory: np.ndarray) -> float | None:
+        e = self.balance.error(x, memory)
+        inside = abs(e[0]) <= self.exit_windows[0] and abs(e[1]) <= self.exit_windows[1]
+        if inside and not self.balancing(memory):
+            if lqr_holds(self.balance, x, self.horizon, self.substeps, self.exit_windows):
+                memory[1], memory[2] = 1.0, memory[0]
+        if inside and self.balancing(memory):
+            return self.balance.torque(x, memory)
+        memory[1] = 0.0
+        return None
 
 
 class TimedHandover(Controller):

@@ -43,14 +43,15 @@ from the reference's catch on, the applied torque is the reference's LQR plus th
 residual at the catch, decaying with ``CATCH_TAU``, so the residual shapes the
 swing-up only. With ``catch`` the reward per 2 ms step is::
 
-    -dt (1 + (1 - h) / 2) [not caught] - K (pi / 5) (criteria costs as above)
+    -dt (1 + height_price (1 - h)) [not caught] - K (pi / 5) (criteria costs as above)
       - step_price * du^2
 
 (``du`` the applied torque's 2 ms step in N m, the reference's own for a
 residual and the catch's blend included; ``step_price`` 1 per N^2 m^2 is about
 the smoothness criterion's price in these units where the std of the steps is
 0.01-0.02 N m, near the best published entry): every
-second before the catch costs 1 to 2 units, and the caught top costs only its
+second before the catch costs 1 to 1 + 2 height_price units (2 with the default
+0.5), and the caught top costs only its
 criteria. ``catch_horizon`` (s, for training) goes on with the LQR inside the
 step for that long after a catch and ends the episode there with ``catch_bonus``
 (the worth of a success: about 0.6 of score, at pi / 100 of score per unit) if the
@@ -103,6 +104,17 @@ class TorqueRate(gym.Wrapper):
         catch_bonus: reward for a catch held for ``catch_horizon`` (>= 0).
         rate_price: price of ``a^2`` per second without ``catch`` (>= 0).
         step_price: price per N^2 m^2 of the applied torque's steps with ``catch``.
+        catch_rule: with ``catch``, ``"switch"`` (Block & Spong's windows, the
+            reference's own rule) or ``"basin"``
+            (:class:`~pendubot_gym.control.supervisor.BasinSwitch`: wherever the LQR
+            is predicted to hold on the nominal model); a residual's reference
+            switches by the same rule.
+        height_price: with ``catch``, price per second of the tip's height below the
+            top (``1 - h``, h in [-1, 1]) before the catch (>= 0): exploration.
+        speed_limit: training only, rad/s: a joint faster than this before a catch
+            ends the episode with ``speed_penalty`` (None: never). Without it a
+            random walk of the torque spins the frictionless arm up without bound
+            (200 rad/s within 2.5 s), and those costs teach the critic to keep still.
 
     Class attribute ``residual_capable``: ``python -m train --residual`` builds this
     wrapper with ``residual=True`` instead of wrapping it in ResidualAction.
@@ -121,6 +133,10 @@ class TorqueRate(gym.Wrapper):
         catch_bonus: float = 20.0,
         rate_price: float = W_RATE,
         step_price: float = 1.0,
+        catch_rule: str = "switch",
+        height_price: float = 0.5,
+        speed_limit: float | None = None,
+        speed_penalty: float = 0.0,
     ) -> None:
         super().__init__(env)
         from pendubot_gym.envs.swingup import require_swingup
@@ -139,14 +155,25 @@ class TorqueRate(gym.Wrapper):
             ("catch_bonus", catch_bonus),
             ("rate_price", rate_price),
             ("step_price", step_price),
+            ("height_price", height_price),
+            ("speed_penalty", speed_penalty),
         )
         for name, v in prices:
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be a number >= 0, got {v!r}")
+        if speed_limit is not None and not (
+            isinstance(speed_limit, (int, float)) and math.isfinite(speed_limit) and speed_limit > 0
+        ):
+            raise ValueError(f"speed_limit must be a positive number of rad/s, got {speed_limit!r}")
+        self.speed_limit, self.speed_penalty = speed_limit, float(speed_penalty)
+        if catch_rule not in ("switch", "basin"):
+            raise ValueError(f"catch_rule must be 'switch' or 'basin', got {catch_rule!r}")
+        if catch_rule == "basin" and not catch:
+            raise ValueError("catch_rule='basin' needs catch=True")
         self.max_rate, self.repeat, self.residual = float(max_rate), repeat, bool(residual)
         self.catch, self.catch_horizon = bool(catch), catch_horizon
         self.catch_bonus, self.rate_price = float(catch_bonus), float(rate_price)
-        self.step_price = float(step_price)
+        self.step_price, self.height_price = float(step_price), float(height_price)
         self.limit = base.torque_limit
         self._step_rate = self.max_rate * base.dt / self.limit  # normalised, per 2 ms step
         # The reference: the residual's base, and with catch its switch and LQR.
@@ -155,6 +182,11 @@ class TorqueRate(gym.Wrapper):
             from pendubot_gym.control.reference import reference_policy
 
             ref = reference_policy(env, swingup="energy_fast")
+            if catch_rule == "basin":
+                from pendubot_gym.control.supervisor import BasinSwitch
+
+                ref = BasinSwitch(ref.swingup, ref.balance, substeps=base.substeps)
+        self.catch_rule = catch_rule
         self.reference = ref if self.residual else None
         self._switch = ref if self.catch else None
         self._memory = np.zeros(3)  # the switch's: time, mode, catch time
@@ -249,7 +281,7 @@ class TorqueRate(gym.Wrapper):
             reward -= K_SECONDS * (math.pi / 5) * cost
             if self.catch:
                 if not caught:
-                    reward -= dt * (1.0 + 0.5 * (1.0 - h))
+                    reward -= dt * (1.0 + self.height_price * (1.0 - h))
                 du = (u - self._u_prev) * self.limit
                 reward -= self.step_price * du * du
             else:
@@ -258,6 +290,10 @@ class TorqueRate(gym.Wrapper):
             torques.append(tau)
             x_prev, self._u_prev = x, u
             k += 1
+            fast = self.speed_limit is not None and max(abs(x[2]), abs(x[3])) > self.speed_limit
+            if fast and not caught:
+                reward -= self.speed_penalty  # training only: a whirl the swing-up never needs
+                terminated = True
             if terminated or truncated or (rolling and not caught):
                 break  # the episode's end, or the LQR lost the arm: the agent takes over
             if k == self.repeat and caught and self.catch_horizon is not None:

@@ -1,0 +1,30 @@
+# SAC from scratch on the RealAIGym protocol's arm with the LQR catching on its
+# basin (python -m train --config this file): TorqueRate with catch_rule "basin",
+# so the agent learns the swing-up and the reference's LQR takes the arm wherever
+# it is predicted to hold it on the nominal model (BasinSwitch), a target about
+# six times larger than Block & Spong's catch windows. Training episodes of 5 s,
+# ended 1 s after the catch with catch_bonus. Before the catch every second
+# costs 1 + 10 (1 - h) (height_price 10, h the tip's height in [-1, 1]): a
+# reward for height strong enough to outweigh the criteria's costs of pumping.
+# A joint faster than 20 rad/s (the reference's swing-up: 11) ends the episode
+# with a penalty of 50, about the discounted cost of hanging for ever.
+default:
+  policy: MlpPolicy
+  n_timesteps: 600000
+  learning_rate: 3.0e-4
+  buffer_size: 600000
+  batch_size: 256
+  gamma: 0.995
+  learning_starts: 5000
+  policy_kwargs: {net_arch: [256, 256]}
+  eval_freq: 20000
+  eval_episodes: 5
+  checkpoint_freq: 20000
+PendubotSwingUp-v0:
+  env_kwargs:
+    {params: realaigym, target: top, dt: 0.002, substeps: 1, torque_limit: 6.0, episode_time: 5.0}
+  env_wrapper:
+    pendubot_gym.wrappers.torque_rate:TorqueRate:
+      {max_rate: 30.0, repeat: 5, catch: true, catch_rule: basin, catch_horizon: 1.0, catch_bonus: 80.0, step_price: 1.0, height_price: 10.0,
+       speed_limit: 20.0, speed_penalty: 50.0}
+  energy_shaping: 10.0
