@@ -470,3 +470,18 @@ def test_every_shipped_hyperparameter_file_builds_its_envs(residual):
         assert env.observation_space.contains(obs), path.name
         env.step(env.action_space.sample())
         env.close()
+
+
+def test_action_noise_gives_td3_gaussian_exploration(tmp_path):
+    # stable-baselines3's TD3 explores with no noise unless given one: the key
+    # builds a NormalActionNoise of that std, and PPO refuses it.
+    c = tiny_config("PendubotSwingUp-v0", "td3", action_noise=0.3)
+    model = Run(tmp_path / "td3", "PendubotSwingUp-v0", "td3", config=c).build(False)
+    draws = np.array([model.action_noise() for _ in range(4000)])
+    assert draws.shape == (4000, 1) and abs(draws.std() - 0.3) < 0.02 and abs(draws.mean()) < 0.02
+    plain = tiny_config("PendubotSwingUp-v0", "td3")
+    model = Run(tmp_path / "p", "PendubotSwingUp-v0", "td3", config=plain).build(False)
+    assert model.action_noise is None
+    bad = tiny_config("PendubotSwingUp-v0", "ppo", action_noise=0.3)
+    with pytest.raises(ValueError, match="action_noise"):
+        Run(tmp_path / "ppo", "PendubotSwingUp-v0", "ppo", config=bad).build(False)

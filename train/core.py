@@ -65,6 +65,7 @@ RUN_KEYS = {
     "action_rate_penalty": 0.0,
     "success_bonus": 0.0,
     "residual_warmup": 0,
+    "action_noise": 0.0,
     "eval_conditions": None,
     "env_wrapper": None,
 }
@@ -515,6 +516,16 @@ class Run:
         kwargs = {k: v for k, v in c.items() if k not in RUN_KEYS}
         if self.residual and self.algo in ("sac", "td3"):
             kwargs["learning_starts"] = 0  # no uniform random warm-up around the reference
+        sigma = c["action_noise"]
+        if sigma:
+            # Gaussian exploration noise on the actions (std in action units):
+            # stable-baselines3's TD3 explores with none unless it is given.
+            if self.algo == "ppo" or not (isinstance(sigma, (int, float)) and sigma > 0):
+                raise ValueError(f"action_noise is a std > 0 for sac or td3, got {sigma!r}")
+            from stable_baselines3.common.noise import NormalActionNoise
+
+            n = env.action_space.shape[0]
+            kwargs["action_noise"] = NormalActionNoise(np.zeros(n), np.full(n, float(sigma)))
         if state is not None:
             # The run's (possibly changed) hyperparameters apply from the resume on;
             # the network and the buffer's size are those of the checkpoint.

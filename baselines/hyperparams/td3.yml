@@ -26,7 +26,7 @@ PendubotSwingUp-v0:
   checkpoint_freq: 25000
 PendubotThrow-v0:
   env_kwargs: {release: agent}
-# Residual runs (--residual): small exploration noise around the reference.
+# Residual runs (--residual): a smaller learning rate.
 residual:
   learning_rate: 3.0e-4
 PendubotSwingUp-v0 residual:
