@@ -185,15 +185,16 @@ def test_residual_catch_leaves_the_balance_to_the_reference(monkeypatch):
     assert np.abs(free["U"][:-1, 0] - ref["U"][:-1, 0]).max() > 0.5
 
 
-def test_height_price_is_the_time_cost_below_the_top():
+def test_height_and_energy_prices_are_the_time_cost_below_the_top():
     # At rest exactly hanging with zero rate the arm stays put: no criterion
-    # costs anything, and each 2 ms step costs dt (1 + height_price (1 - h)), h = -1.
-    spec = {k: dict(v, height_price=3.0) for k, v in CATCH.items()}
+    # costs anything, and each 2 ms step costs dt (1 + height_price (1 - h) +
+    # energy_price), h = -1 and the energy's gap the whole span.
+    spec = {k: dict(v, height_price=3.0, energy_price=4.0) for k, v in CATCH.items()}
     env = make_agent_env("PendubotSwingUp-v0", ra.ENV_KWARGS, env_wrapper=spec)
     env.reset(options={"state": ra.HANGING})
     _, r, term, trunc, info = env.step(np.array([0.0]))
     assert np.abs(info["protocol_states"][-1] - ra.HANGING).max() < 1e-12
-    assert r == pytest.approx(-5 * ra.DT * (1 + 3.0 * 2), rel=1e-9)
+    assert r == pytest.approx(-5 * ra.DT * (1 + 3.0 * 2 + 4.0), rel=1e-9)
 
 
 def test_speed_limit_ends_a_whirl_in_training_only(monkeypatch):

@@ -43,15 +43,16 @@ from the reference's catch on, the applied torque is the reference's LQR plus th
 residual at the catch, decaying with ``CATCH_TAU``, so the residual shapes the
 swing-up only. With ``catch`` the reward per 2 ms step is::
 
-    -dt (1 + height_price (1 - h)) [not caught] - K (pi / 5) (criteria costs as above)
+    -dt (1 + height_price (1 - h) + energy_price |E - E*| / (E* - E_0)) [not caught]
+      - K (pi / 5) (criteria costs as above)
       - step_price * du^2
 
 (``du`` the applied torque's 2 ms step in N m, the reference's own for a
 residual and the catch's blend included; ``step_price`` 1 per N^2 m^2 is about
 the smoothness criterion's price in these units where the std of the steps is
 0.01-0.02 N m, near the best published entry): every
-second before the catch costs 1 to 1 + 2 height_price units (2 with the default
-0.5), and the caught top costs only its
+second before the catch costs 1 to 1 + 2 height_price + energy_price units (2
+with the defaults), and the caught top costs only its
 criteria. ``catch_horizon`` (s, for training) goes on with the LQR inside the
 step for that long after a catch and ends the episode there with ``catch_bonus``
 (the worth of a success: about 0.6 of score, at pi / 100 of score per unit) if the
@@ -111,6 +112,11 @@ class TorqueRate(gym.Wrapper):
             switches by the same rule.
         height_price: with ``catch``, price per second of the tip's height below the
             top (``1 - h``, h in [-1, 1]) before the catch (>= 0): exploration.
+        energy_price: with ``catch``, price per second of the total energy's gap to the
+            top's, ``|E - E*| / (E* - E_0)`` (nominal model, ``E_0`` hanging at rest),
+            before the catch (>= 0): a cost the frictionless arm, once pumped to
+            ``E*``, stops paying without any torque, where a height price also pays
+            for a tilted arm held still.
         speed_limit: training only, rad/s: a joint faster than this before a catch
             ends the episode with ``speed_penalty`` (None: never). Without it a
             random walk of the torque spins the frictionless arm up without bound
@@ -135,6 +141,7 @@ class TorqueRate(gym.Wrapper):
         step_price: float = 1.0,
         catch_rule: str = "switch",
         height_price: float = 0.5,
+        energy_price: float = 0.0,
         speed_limit: float | None = None,
         speed_penalty: float = 0.0,
     ) -> None:
@@ -156,6 +163,7 @@ class TorqueRate(gym.Wrapper):
             ("rate_price", rate_price),
             ("step_price", step_price),
             ("height_price", height_price),
+            ("energy_price", energy_price),
             ("speed_penalty", speed_penalty),
         )
         for name, v in prices:
@@ -174,6 +182,11 @@ class TorqueRate(gym.Wrapper):
         self.catch, self.catch_horizon = bool(catch), catch_horizon
         self.catch_bonus, self.rate_price = float(catch_bonus), float(rate_price)
         self.step_price, self.height_price = float(step_price), float(height_price)
+        self.energy_price = float(energy_price)
+        from pendubot_gym.envs.swingup import HANGING_STATE
+
+        self._e_target = float(pb.total_energy(base.nominal_params, base.target_state))
+        self._e_span = self._e_target - float(pb.total_energy(base.nominal_params, HANGING_STATE))
         self.limit = base.torque_limit
         self._step_rate = self.max_rate * base.dt / self.limit  # normalised, per 2 ms step
         # The reference: the residual's base, and with catch its switch and LQR.
@@ -281,7 +294,11 @@ class TorqueRate(gym.Wrapper):
             reward -= K_SECONDS * (math.pi / 5) * cost
             if self.catch:
                 if not caught:
-                    reward -= dt * (1.0 + self.height_price * (1.0 - h))
+                    gap = 0.0
+                    if self.energy_price:
+                        e = float(pb.total_energy(base.nominal_params, x))
+                        gap = self.energy_price * abs(e - self._e_target) / self._e_span
+                    reward -= dt * (1.0 + self.height_price * (1.0 - h) + gap)
                 du = (u - self._u_prev) * self.limit
                 reward -= self.step_price * du * du
             else:
