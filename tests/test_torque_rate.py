@@ -239,3 +239,25 @@ def test_basin_catch_takes_the_arm_where_the_windows_do_not():
         ends[rule] = (caught, np.abs(X[-1] - [math.pi / 2, 0, 0, 0]).max())
     assert ends["basin"][0] and ends["basin"][1] < 1e-3
     assert not ends["switch"][0] and ends["switch"][1] > 0.5
+
+
+def test_torque_command_slews_to_the_asked_torque_at_the_rate():
+    # command="torque": the agent asks a torque; its torque follows at max_rate.
+    spec = {k: dict(v, command="torque", max_rate=50.0) for k, v in WRAPPER.items()}
+    env = make_agent_env("PendubotSwingUp-v0", ra.ENV_KWARGS, env_wrapper=spec)
+    env.reset(options={"state": ra.HANGING})
+    asks = [0.5] * 10 + [-0.25] * 30  # 3 N m, then -1.5 N m
+    U = []
+    for a in asks:
+        _, _, _, _, info = env.step(np.array([a]))
+        U.extend(info["protocol_torques"])
+    U = np.asarray(U)
+    t = ra.DT * np.arange(1, len(U) + 1)
+    ramp_up = np.minimum(50.0 * t, 3.0)  # 60 ms to 3 N m, held to 100 ms
+    down = np.maximum(3.0 - 50.0 * (t - 0.1), -1.5)  # then 90 ms down to -1.5 N m
+    expected = np.where(t <= 0.1 + 1e-12, ramp_up, down)
+    np.testing.assert_allclose(U, expected, atol=1e-5)  # float32 actions
+    import gymnasium as gym
+
+    with pytest.raises(ValueError, match="command"):
+        TorqueRate(gym.make("PendubotSwingUp-v0"), command="position")

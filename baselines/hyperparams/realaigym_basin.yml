@@ -3,13 +3,15 @@
 # so the agent learns the swing-up and the reference's LQR takes the arm wherever
 # it is predicted to hold it on the nominal model (BasinSwitch), a target about
 # six times larger than Block & Spong's catch windows. Training episodes of 5 s,
-# ended 1 s after the catch with catch_bonus. Before the catch every second
-# costs 1 + 10 |E - E*| / (E* - E_0) (energy_price 10: the energy's gap to the
+# ended 1 s after the catch with catch_bonus. The action is the torque asked,
+# which the torque follows at up to 60 N m/s (command "torque"). Before the catch every second
+# costs 1 + 30 |E - E*| / (E* - E_0) (energy_price 30: the energy's gap to the
 # top's, which the frictionless arm stops paying once pumped, torque or not):
 # strong enough to outweigh the criteria's costs of pumping. (A height price
 # instead, height_price 10, taught SAC and TD3 to hold a tilted arm still.)
 # A joint faster than 20 rad/s (the reference's swing-up: 11) ends the episode
-# with a penalty of 50, about the discounted cost of hanging for ever.
+# with a penalty of 150, more than the discounted cost of hanging for ever (62),
+# so that no whirl is cheaper than hanging.
 default:
   policy: MlpPolicy
   n_timesteps: 600000
@@ -27,7 +29,7 @@ PendubotSwingUp-v0:
     {params: realaigym, target: top, dt: 0.002, substeps: 1, torque_limit: 6.0, episode_time: 5.0}
   env_wrapper:
     pendubot_gym.wrappers.torque_rate:TorqueRate:
-      {max_rate: 30.0, repeat: 5, catch: true, catch_rule: basin, catch_horizon: 1.0,
-       catch_bonus: 80.0, step_price: 1.0, height_price: 0.0, energy_price: 10.0,
-       speed_limit: 20.0, speed_penalty: 50.0}
+      {command: torque, max_rate: 60.0, repeat: 5, catch: true, catch_rule: basin, catch_horizon: 1.0,
+       catch_bonus: 80.0, step_price: 1.0, height_price: 0.0, energy_price: 30.0,
+       speed_limit: 20.0, speed_penalty: 150.0}
   energy_shaping: 10.0

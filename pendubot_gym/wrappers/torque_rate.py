@@ -9,7 +9,9 @@ does. :class:`TorqueRate` lets the agent command the torque's rate instead:
 * one agent decision every ``repeat`` protocol steps (default 5: 10 ms);
 * within it, at every 2 ms step, the agent's torque ``r`` moves by
   ``a * max_rate * 2 ms`` (``a`` in [-1, 1], ``max_rate`` in N m/s), clipped to
-  the torque limit; the applied torque is ``u = r`` (from scratch) or
+  the torque limit (``command="torque"``: ``r`` moves towards ``a * limit`` by
+  at most ``max_rate * 2 ms``, a slew-rate-limited torque); the applied torque
+  is ``u = r`` (from scratch) or
   ``u = clip(u_ref + r)`` (``residual=True``: ``u_ref`` the reference
   controller's torque at that 2 ms step, ``reference_policy(env,
   swingup="energy_fast")``, so ``a = 0`` is the reference exactly);
@@ -97,6 +99,9 @@ class TorqueRate(gym.Wrapper):
     Args:
         env: a ``PendubotSwingUp-v0`` env (the protocol's: ``realaigym.make_protocol_env``).
         max_rate: the largest torque rate (N m/s, > 0).
+        command: ``"rate"`` (the action is the torque's rate, ``a * max_rate``) or
+            ``"torque"`` (the action is the torque asked, ``a * limit``, which the
+            agent's torque follows at up to ``max_rate``: a slew-rate limiter).
         repeat: protocol steps per agent decision (>= 1).
         residual: add the agent's torque to the reference controller's.
         catch: leave the top to the reference's LQR once its switch catches.
@@ -144,6 +149,7 @@ class TorqueRate(gym.Wrapper):
         energy_price: float = 0.0,
         speed_limit: float | None = None,
         speed_penalty: float = 0.0,
+        command: str = "rate",
     ) -> None:
         super().__init__(env)
         from pendubot_gym.envs.swingup import require_swingup
@@ -174,6 +180,9 @@ class TorqueRate(gym.Wrapper):
         ):
             raise ValueError(f"speed_limit must be a positive number of rad/s, got {speed_limit!r}")
         self.speed_limit, self.speed_penalty = speed_limit, float(speed_penalty)
+        if command not in ("rate", "torque"):
+            raise ValueError(f"command must be 'rate' or 'torque', got {command!r}")
+        self.command = command
         if catch_rule not in ("switch", "basin"):
             raise ValueError(f"catch_rule must be 'switch' or 'basin', got {catch_rule!r}")
         if catch_rule == "basin" and not catch:
@@ -279,7 +288,11 @@ class TorqueRate(gym.Wrapper):
             if caught:
                 u, self._r = u_caught
             else:
-                self._r = min(max(self._r + a * self._step_rate, -1.0), 1.0)
+                if self.command == "torque":  # slew towards the asked torque
+                    step = min(max(a - self._r, -self._step_rate), self._step_rate)
+                    self._r = min(max(self._r + step, -1.0), 1.0)
+                else:
+                    self._r = min(max(self._r + a * self._step_rate, -1.0), 1.0)
                 u = min(max(self._u_ref + self._r, -1.0), 1.0) if self.residual else self._r
             self._obs, _, terminated, truncated, info = self.env.step(np.array([u], np.float32))
             self._memory[0] += dt
