@@ -163,3 +163,22 @@ def test_a_gated_residual_ships_its_gate_and_is_evaluated_through_it(tmp_path):
     write_results(result, tmp_path / "out")
     text = (tmp_path / "out" / "RESULTS.md").read_text()
     assert f"residual (scale {meta['residual_scale']}, gate swingup)" in text
+
+
+def test_a_kept_checkpoint_ships_with_its_step(tmp_path):
+    import shutil
+
+    from pendubot_gym.compare import load_agent
+
+    _train(tmp_path, "scratch", residual=False)
+    run_dir = tmp_path / "runs" / "scratch"
+    kept = tmp_path / "kept_128.zip"
+    shutil.copyfile(run_dir / "checkpoint" / "model.zip", kept)
+    zip_path, json_path = ship(run_dir, "scratch", str(kept), tmp_path / "m2", steps=128)
+    meta = json.loads(json_path.read_text())
+    assert meta["model"] == str(kept) and meta["model_timesteps"] == 128
+    assert zip_path.read_bytes() == kept.read_bytes()
+    agent, _ = load_agent(tmp_path / "m2", "PendubotSwingUp-v0", "scratch")
+    assert agent is not None
+    with pytest.raises(ValueError, match="--steps"):
+        ship(run_dir, "scratch", str(kept), tmp_path / "m3")

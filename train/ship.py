@@ -1,5 +1,6 @@
-"""``python -m train.ship RUN_DIR --name scratch|residual [--model best|final] [--task T]``:
-copy a trained run's model into ``baselines/models/<task>/<name>.zip`` (``<task>``: the
+"""``python -m train.ship RUN_DIR --name scratch|residual [--model best|final|ZIP --steps N]
+[--task T]``: copy a trained run's model (or a copy of one of its checkpoints, ``ZIP``,
+taken at step ``N``) into ``baselines/models/<task>/<name>.zip`` (``<task>``: the
 env id unless given, e.g. ``realaigym``) with its metadata (``<name>.json``: env id,
 algorithm, residual scale, env kwargs and wrapper, training condition, steps,
 wall-clock time, versions, evaluations, and the observation statistics of a run
@@ -23,13 +24,25 @@ MAX_BYTES = 5 * 1024 * 1024
 
 
 def ship(
-    run_dir, name: str, model: str = "best", models_dir=None, task: str | None = None
+    run_dir,
+    name: str,
+    model: str = "best",
+    models_dir=None,
+    task: str | None = None,
+    steps: int | None = None,
 ) -> list[Path]:
-    """Copy ``<run_dir>/<model>_model.zip`` and write its metadata; returns the paths."""
+    """Copy ``<run_dir>/<model>_model.zip`` (``model`` best or final) or the checkpoint
+    copy ``model`` (a .zip path, taken at step ``steps``) and write its metadata;
+    returns the paths."""
     run_dir = Path(run_dir)
     cfg = yaml.safe_load((run_dir / "config.yml").read_text())
     summary = json.loads((run_dir / "summary.json").read_text())
-    src = run_dir / f"{model}_model.zip"
+    kept = model.endswith(".zip")
+    if kept != (steps is not None):
+        raise ValueError("a checkpoint .zip needs --steps (its step), best and final do not")
+    src = Path(model) if kept else run_dir / f"{model}_model.zip"
+    if kept and cfg["config"].get("normalize"):
+        raise ValueError("a checkpoint of a run with normalize: true has no statistics to ship")
     if not src.exists():
         raise ValueError(f"no {src}")
     if src.stat().st_size > MAX_BYTES:
@@ -60,7 +73,11 @@ def ship(
         "wall_time_min": round(summary["wall_time_s"] / 60.0, 1),
         "model": model,
         "model_timesteps": (
-            summary["num_timesteps"] if model == "final" or best is None else best["num_timesteps"]
+            int(steps)
+            if kept
+            else summary["num_timesteps"]
+            if model == "final" or best is None
+            else best["num_timesteps"]
         ),
         "seed": cfg["seed"],
         "config": c,
@@ -90,12 +107,15 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m train.ship", description=__doc__.splitlines()[0])
     ap.add_argument("run_dir")
     ap.add_argument("--name", required=True, choices=["scratch", "residual"])
-    ap.add_argument("--model", default="best", choices=["best", "final"])
+    ap.add_argument("--model", default="best", help="best, final, or a checkpoint's .zip")
+    ap.add_argument("--steps", type=int, help="the step of a checkpoint .zip")
     ap.add_argument("--models", help="models folder (default baselines/models)")
     ap.add_argument("--task", help="subfolder of the models folder (default: the env id)")
     args = ap.parse_args(argv)
     try:
-        paths = ship(args.run_dir, args.name, args.model, args.models, args.task)
+        if args.model not in ("best", "final") and not args.model.endswith(".zip"):
+            raise ValueError(f"--model must be best, final or a .zip, got {args.model!r}")
+        paths = ship(args.run_dir, args.name, args.model, args.models, args.task, args.steps)
     except (ValueError, FileNotFoundError) as e:
         ap.error(str(e))
     for p in paths:
