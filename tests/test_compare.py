@@ -176,7 +176,7 @@ def test_a_kept_checkpoint_ships_with_its_step(tmp_path):
     shutil.copyfile(run_dir / "checkpoint" / "model.zip", kept)
     zip_path, json_path = ship(run_dir, "scratch", str(kept), tmp_path / "m2", steps=128)
     meta = json.loads(json_path.read_text())
-    assert meta["model"] == str(kept) and meta["model_timesteps"] == 128
+    assert meta["model"] == kept.name and meta["model_timesteps"] == 128
     assert zip_path.read_bytes() == kept.read_bytes()
     agent, _ = load_agent(tmp_path / "m2", "PendubotSwingUp-v0", "scratch")
     assert agent is not None

@@ -71,7 +71,7 @@ def ship(
         "condition": c.get("condition", "nominal"),
         "timesteps": summary["num_timesteps"],
         "wall_time_min": round(summary["wall_time_s"] / 60.0, 1),
-        "model": model,
+        "model": Path(model).name if kept else model,
         "model_timesteps": (
             int(steps)
             if kept
