@@ -398,7 +398,7 @@ def test_energy_shaping_is_potential_based():
     plain = gym.make("PendubotSwingUp-v0")
     shaped = EnergyShaping(gym.make("PendubotSwingUp-v0"), weight, gamma)
     p = plain.unwrapped.nominal_params
-    assert shaped._span == pytest.approx(2 * (p.theta4 + p.theta5) * p.g, rel=1e-12)
+    assert shaped._gap.span == pytest.approx(2 * (p.theta4 + p.theta5) * p.g, rel=1e-12)
     assert shaped.potential([np.pi / 2, 0, 0, 0]) == pytest.approx(0.0, abs=1e-12)
     assert shaped.potential([-np.pi / 2, 0, 0, 0]) == pytest.approx(-weight, rel=1e-12)
     _, info = plain.reset(seed=4)

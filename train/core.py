@@ -36,7 +36,6 @@ import yaml
 import pendubot_gym
 from pendubot_gym.evaluation import evaluate_policy
 from pendubot_gym.io import atomic_path, write_json_atomic
-from pendubot_gym.models import pendubot as pb
 
 ROOT = Path(__file__).resolve().parents[1]
 HYPERPARAMS = ROOT / "baselines" / "hyperparams"
@@ -228,24 +227,18 @@ class EnergyShaping(gym.Wrapper):
 
     def __init__(self, env: gym.Env, weight: float, gamma: float) -> None:
         super().__init__(env)
-        from pendubot_gym.envs.swingup import HANGING_STATE, require_swingup
+        from pendubot_gym.envs.swingup import EnergyGap, require_swingup
 
         require_swingup(env, "energy_shaping")
         self.weight = _weight("energy_shaping", weight)
         self.gamma = float(gamma)
         base = env.unwrapped
-        self._params = base.nominal_params
-        self._target = self.energy(base.target_state)
-        self._span = self._target - self.energy(HANGING_STATE)
+        self._gap = EnergyGap(base.nominal_params, base.target_state)
         self._phi = 0.0
-
-    def energy(self, x) -> float:
-        """Total energy of the state ``x`` (4,) in the nominal model (J, or its unit)."""
-        return float(pb.total_energy(self._params, np.asarray(x, dtype=np.float64)))
 
     def potential(self, x) -> float:
         """``Phi(x)`` of the true state ``x`` (4,)."""
-        return -self.weight * abs(self.energy(x) - self._target) / self._span
+        return -self.weight * self._gap(x)
 
     def reset(self, **kwargs):
         obs, info = self.env.reset(**kwargs)

@@ -15,7 +15,13 @@ from pendubot_gym.envs.hardware import IdealSensor, TorqueActuator, make_sensor
 from pendubot_gym.models import pendubot as pb
 from pendubot_gym.sim import Simulator
 
-__all__ = ["HANGING_STATE", "PendubotSwingUpEnv", "require_swingup", "resolve_target"]
+__all__ = [
+    "HANGING_STATE",
+    "PendubotSwingUpEnv",
+    "EnergyGap",
+    "require_swingup",
+    "resolve_target",
+]
 
 #: Observation bounds of the joint velocities (rad/s); the true state is never clipped.
 VELOCITY_BOUNDS = (8.0 * np.pi, 16.0 * np.pi)
@@ -27,6 +33,22 @@ REGION_Q1, REGION_Q2, REGION_DQ = 0.1, 0.2, 1.0
 HANGING_STATE = (-np.pi / 2, 0.0, 0.0, 0.0)
 #: Time (s) the state must stay in the region at the end for success.
 SUCCESS_HOLD = 2.0
+
+
+class EnergyGap:
+    """``|E(x) - E*| / (E* - E_0)``: a state's total-energy gap to the target's, in
+    units of the swing-up's (``E`` in the model ``params``, J; ``E*`` of
+    ``target_state``, ``E_0`` of :data:`HANGING_STATE`): 1 hanging at rest, 0 at the
+    target's energy."""
+
+    def __init__(self, params, target_state) -> None:
+        self.params = params
+        self.target = float(pb.total_energy(params, np.asarray(target_state, np.float64)))
+        self.span = self.target - float(pb.total_energy(params, np.array(HANGING_STATE)))
+
+    def __call__(self, x) -> float:
+        e = float(pb.total_energy(self.params, np.asarray(x, dtype=np.float64)))
+        return abs(e - self.target) / self.span
 
 
 def resolve_target(target: str | float) -> float:

@@ -192,10 +192,9 @@ class TorqueRate(gym.Wrapper):
         self.catch_bonus, self.rate_price = float(catch_bonus), float(rate_price)
         self.step_price, self.height_price = float(step_price), float(height_price)
         self.energy_price = float(energy_price)
-        from pendubot_gym.envs.swingup import HANGING_STATE
+        from pendubot_gym.envs.swingup import EnergyGap
 
-        self._e_target = float(pb.total_energy(base.nominal_params, base.target_state))
-        self._e_span = self._e_target - float(pb.total_energy(base.nominal_params, HANGING_STATE))
+        self._energy_gap = EnergyGap(base.nominal_params, base.target_state)
         self.limit = base.torque_limit
         self._step_rate = self.max_rate * base.dt / self.limit  # normalised, per 2 ms step
         # The reference: the residual's base, and with catch its switch and LQR.
@@ -307,10 +306,7 @@ class TorqueRate(gym.Wrapper):
             reward -= K_SECONDS * (math.pi / 5) * cost
             if self.catch:
                 if not caught:
-                    gap = 0.0
-                    if self.energy_price:
-                        e = float(pb.total_energy(base.nominal_params, x))
-                        gap = self.energy_price * abs(e - self._e_target) / self._e_span
+                    gap = self.energy_price * self._energy_gap(x) if self.energy_price else 0.0
                     reward -= dt * (1.0 + self.height_price * (1.0 - h) + gap)
                 du = (u - self._u_prev) * self.limit
                 reward -= self.step_price * du * du
