@@ -1,4 +1,4 @@
-"""The LQR's basin as a catch: ``lqr_holds`` against a finer, independent integration,
+"""The LQR's basin as a catch: ``LQRBasin`` against a finer, independent integration,
 and ``BasinSwitch`` catching where Block & Spong's windows do not."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from pendubot_gym.analysis import realaigym as ra
-from pendubot_gym.control.balance import LQRBalance, lqr_holds
+from pendubot_gym.control.balance import LQRBalance, LQRBasin
 from pendubot_gym.control.supervisor import BasinSwitch
 from pendubot_gym.models import pendubot as pb
 
@@ -43,10 +43,11 @@ def _holds_fine(x0, horizon=1.5, windows=(0.5, 0.8), sub=10):
     return ok & (np.abs(e[:, :2]).max(1) < 0.01) & (np.abs(e[:, 2:]).max(1) < 0.1)
 
 
-def test_lqr_holds_agrees_with_a_finer_integration_and_is_far_larger_than_the_windows():
+def test_lqr_basin_agrees_with_a_finer_integration_and_is_far_larger_than_the_windows():
     rng = np.random.default_rng(5)
     X = BALANCE.x_eq + rng.uniform(-1, 1, (400, 4)) * SPAN
-    fast = np.array([lqr_holds(BALANCE, x) for x in X])
+    holds = LQRBasin(BALANCE)
+    fast = np.array([holds(x) for x in X])
     fine = _holds_fine(X)
     assert 0.04 < fine.mean() < 0.5  # both answers are common in this box
     assert np.mean(fast == fine) >= 0.995
@@ -62,7 +63,7 @@ def test_basin_switch_catches_outside_the_windows_and_holds_the_top():
     from pendubot_gym.control.reference import reference_policy
 
     x0 = np.array([math.pi / 2 + 0.3, -0.4, 0.0, 0.0])  # |e1| 0.3 > the 0.1 window
-    assert lqr_holds(BALANCE, x0)
+    assert LQRBasin(BALANCE)(x0)
     env = ra.make_protocol_env()
     ref = reference_policy(env, swingup="energy_fast")
     basin = BasinSwitch(ref.swingup, ref.balance)

@@ -17,11 +17,12 @@ __all__ = [
     "BALANCE_R",
     "FIGURE5_K_TOP",
     "FIGURE6_K_MID",
+    "HELD_TOLERANCE",
     "LQRBalance",
+    "LQRBasin",
     "ManifoldBalance",
     "SteppedBalance",
     "balance_gain",
-    "lqr_holds",
 ]
 
 #: The paper's weights, Q = diag(1, 0, 1, 0) in its order [q1, dq1, q2, dq2], R = 1.
@@ -173,7 +174,7 @@ class SteppedBalance(ManifoldBalance):
 
 @cache
 def _closed_loop():
-    """The compiled saturated-LQR rollout of :func:`lqr_holds` (built once)."""
+    """The compiled saturated-LQR rollout of :class:`LQRBasin` (built once)."""
     from pendubot_gym.sim import rk4_integrator
 
     integrate = rk4_integrator(pb.state_derivative)
@@ -198,44 +199,64 @@ def _closed_loop():
     return run
 
 
-def lqr_holds(
-    balance: LQRBalance,
-    x,
-    horizon: float = 1.5,
-    substeps: int = 1,
-    windows: tuple[float, float] = (0.5, 0.8),
-    tol: tuple[float, float] = (0.01, 0.1),
-) -> bool:
-    """Whether ``balance`` holds the arm from state ``x`` (4,) on its own nominal model.
+#: The errors (rad, rad/s) below which a rollout of :class:`LQRBasin` ends held.
+HELD_TOLERANCE = (0.01, 0.1)
 
-    Rolls the nominal model (RK4, ``substeps`` per control period ``balance.dt``,
-    the torque held over the period and saturated to ``balance.torque_limit``)
-    under the LQR for ``horizon`` s. It holds if the angle errors stay within
-    ``windows`` (rad, the supervisor's exit windows) throughout and end below
-    ``tol[0]`` rad, the velocity errors below ``tol[1]`` rad/s: a test of
-    membership in the LQR's basin of attraction (with the torque limit), far
-    larger than Block & Spong's catch windows.
+
+class LQRBasin:
+    """Whether a fixed-gain :class:`LQRBalance` holds the arm from a state, on its own
+    nominal model: a test of membership in the LQR's basin of attraction (with the
+    torque limit), far larger than Block & Spong's catch windows.
+
+    Each call rolls the nominal model (RK4, ``substeps`` per control period
+    ``balance.dt``, the torque held over the period and saturated to
+    ``balance.torque_limit``) under the LQR for ``horizon`` s. The arm is held if
+    the angle errors stay within ``windows`` (rad, the supervisor's exit windows)
+    throughout and end below :data:`HELD_TOLERANCE` (0.01 rad, 0.1 rad/s).
+    The model's parameters and the integrator's work array are built once here:
+    a supervisor asks at every control step near the top.
+
+    Args:
+        balance: the fixed-gain LQR (not a subclass: their gains vary).
+        horizon: s of rollout per question.
+        substeps: RK4 steps per control period.
+        windows: (e1, e2) rad, the bounds the errors must stay within.
     """
-    if type(balance) is not LQRBalance:
-        raise TypeError(f"lqr_holds needs a fixed-gain LQRBalance, got {type(balance).__name__}")
-    x = np.array(x, dtype=np.float64).reshape(4)
-    h = balance.dt / substeps
-    n_steps = int(round(horizon / balance.dt))
-    return bool(
-        _closed_loop()(
-            x,
-            balance.x_eq,
-            float(balance.u_eq),
-            balance.K,
-            balance.torque_limit,
-            np.asarray(balance.params.vector, np.float64),
-            h,
-            int(substeps),
-            n_steps,
-            float(windows[0]),
-            float(windows[1]),
-            float(tol[0]),
-            float(tol[1]),
-            np.zeros((5, 4)),
+
+    def __init__(
+        self,
+        balance: LQRBalance,
+        horizon: float = 1.5,
+        substeps: int = 1,
+        windows: tuple[float, float] = (0.5, 0.8),
+    ):
+        if type(balance) is not LQRBalance:
+            raise TypeError(f"LQRBasin needs a fixed-gain LQRBalance, got {type(balance).__name__}")
+        self.balance = balance
+        self.horizon, self.substeps = float(horizon), int(substeps)
+        self.windows = (float(windows[0]), float(windows[1]))
+        self._params = np.asarray(balance.params.vector, np.float64)
+        self._work = np.zeros((5, 4))
+        self._n_steps = int(round(self.horizon / balance.dt))
+
+    def __call__(self, x) -> bool:
+        """``x`` (4,): [q1, q2, dq1, dq2] (rad, rad/s). True if the LQR holds it."""
+        b = self.balance
+        return bool(
+            _closed_loop()(
+                np.array(x, dtype=np.float64).reshape(4),
+                b.x_eq,
+                float(b.u_eq),
+                b.K,
+                b.torque_limit,
+                self._params,
+                b.dt / self.substeps,
+                self.substeps,
+                self._n_steps,
+                self.windows[0],
+                self.windows[1],
+                HELD_TOLERANCE[0],
+                HELD_TOLERANCE[1],
+                self._work,
+            )
         )
-    )

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pendubot_gym.control.balance import LQRBalance, lqr_holds
+from pendubot_gym.control.balance import LQRBalance, LQRBasin
 from pendubot_gym.control.policy import Controller
 
 __all__ = ["PAPER_RULE", "BasinSwitch", "SwitchingController", "TimedHandover"]
@@ -89,7 +89,7 @@ class BasinSwitch(SwitchingController):
     The catch of :class:`SwitchingController` asks for |x1 - xr1| < 0.1 rad,
     |x3 - xr3| < 0.2 rad and an unsaturated output: a small part of the states
     from which the saturated LQR holds the top. Here balancing starts at any
-    state within the exit windows from which :func:`~pendubot_gym.control.balance.lqr_holds`
+    state within the exit windows from which :class:`~pendubot_gym.control.balance.LQRBasin`
     predicts, on the nominal model over ``horizon`` s, that the LQR holds (the
     division of the RealAIGym leaderboard's SAC + LQR entries, which switch on an
     estimate of the LQR's region of attraction). Once caught it balances until the
@@ -117,16 +117,13 @@ class BasinSwitch(SwitchingController):
         if exit_windows is None:
             raise ValueError("BasinSwitch latches: exit_windows must be a pair of angles (rad)")
         super().__init__(swingup, balance, exit_windows=exit_windows)
-        if type(balance) is not LQRBalance:
-            kind = type(balance).__name__
-            raise TypeError(f"BasinSwitch needs a fixed-gain LQRBalance, got {kind}")
-        self.horizon, self.substeps = float(horizon), int(substeps)
+        self.holds = LQRBasin(balance, horizon, substeps, exit_windows)
 
     def balance_output(self, x: np.ndarray, memory: np.ndarray) -> float | None:
         e = self.balance.error(x, memory)
         inside = abs(e[0]) <= self.exit_windows[0] and abs(e[1]) <= self.exit_windows[1]
         if inside and not self.balancing(memory):
-            if lqr_holds(self.balance, x, self.horizon, self.substeps, self.exit_windows):
+            if self.holds(x):
                 memory[1], memory[2] = 1.0, memory[0]
         if inside and self.balancing(memory):
             return self.balance.torque(x, memory)
