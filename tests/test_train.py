@@ -485,3 +485,43 @@ def test_action_noise_gives_td3_gaussian_exploration(tmp_path):
     bad = tiny_config("PendubotSwingUp-v0", "ppo", action_noise=0.3)
     with pytest.raises(ValueError, match="action_noise"):
         Run(tmp_path / "ppo", "PendubotSwingUp-v0", "ppo", config=bad).build(False)
+
+
+def test_select_by_realaigym_keeps_the_best_protocol_score(tmp_path):
+    # With select_by realaigym every evaluation also scores the protocol's episode,
+    # and best_model.zip is the model of the best score, as scoring it again shows.
+    from stable_baselines3 import SAC
+
+    from pendubot_gym.analysis.realaigym import score_agent
+
+    wrapper = {
+        "pendubot_gym.wrappers.torque_rate:TorqueRate": {
+            "command": "torque",
+            "max_rate": 60.0,
+            "catch": True,
+            "catch_horizon": 0.2,
+        }
+    }
+    env_kwargs = {"params": "realaigym", "dt": 0.002, "substeps": 1, "torque_limit": 6.0}
+    c = tiny_config("PendubotSwingUp-v0", "sac", select_by="realaigym", env_wrapper=wrapper)
+    c.update(env_kwargs=dict(env_kwargs, episode_time=0.4), n_timesteps=256, eval_freq=128)
+    run = Run(tmp_path / "ra", "PendubotSwingUp-v0", "sac", config=c)
+    run.train(progress=False)
+    rows = json.loads((tmp_path / "ra" / "evaluations.json").read_text())
+    scores = [r["protocol_score"] for r in rows]
+    assert len(rows) >= 3 and all(0.0 <= s <= 1.0 for s in scores)
+    best = SAC.load(tmp_path / "ra" / "best_model.zip", device="cpu")
+    meta = {"residual": False, "env_wrapper": wrapper}
+    assert score_agent(best, meta)["score"] == max(scores)
+
+
+@pytest.mark.parametrize(
+    "over, match",
+    [
+        ({"select_by": "score"}, "select_by must be one of"),
+        ({"select_by": "realaigym"}, "needs a TorqueRate"),
+    ],
+)
+def test_select_by_errors_name_the_key(over, match):
+    with pytest.raises(ValueError, match=match):
+        load_config("PendubotSwingUp-v0", "sac", overrides=over)

@@ -9,7 +9,7 @@ A run folder holds::
     checkpoint/         model.zip, replay_buffer.pkl (off-policy), vecnormalize.pkl,
                         state.json (the step count; written last, so a checkpoint is
                         complete when state.json names it)
-    best_model.zip      the best evaluated model;  final_model.zip  the last one
+    best_model.zip      the best evaluated model (``select_by``);  final_model.zip  the last one
     best_vecnormalize.pkl, final_vecnormalize.pkl   their observation statistics
                         (runs with ``normalize: true``)
 
@@ -67,7 +67,12 @@ RUN_KEYS = {
     "action_noise": 0.0,
     "eval_conditions": None,
     "env_wrapper": None,
+    "select_by": "return",
 }
+#: What picks ``best_model.zip`` among the evaluations (``select_by``): the mean
+#: return of the training reward, or the RealAIGym protocol's score of one episode
+#: (``analysis.realaigym.score_agent``; runs with a TorqueRate ``env_wrapper``).
+SELECT_BY = ("return", "realaigym")
 
 
 def algorithm_class(algo: str):
@@ -134,8 +139,27 @@ def load_config(
             f"unknown hyperparameter(s) {unknown} for {algo}; run keys: {sorted(RUN_KEYS)}, "
             f"{cls.__name__} takes: {sorted(allowed)}"
         )
+    _check_selection(config)
     config.setdefault("policy", "MlpPolicy")
     return config
+
+
+def _check_selection(config: dict) -> None:
+    """A ValueError naming ``select_by`` unless the run can be selected that way."""
+    by = config["select_by"]
+    if by not in SELECT_BY:
+        raise ValueError(f"select_by must be one of {', '.join(SELECT_BY)}, got {by!r}")
+    if by == "realaigym":
+        from pendubot_gym.wrappers.agent_env import resolve_wrapper
+        from pendubot_gym.wrappers.torque_rate import TorqueRate
+
+        spec = config["env_wrapper"]
+        cls = resolve_wrapper(spec)[0] if spec is not None else None
+        if cls is None or not issubclass(cls, TorqueRate) or config["normalize"]:
+            raise ValueError(
+                "select_by: realaigym scores the protocol, which needs a TorqueRate "
+                "env_wrapper and no normalize"
+            )
 
 
 class RandomStarts(gym.Wrapper):
@@ -680,10 +704,17 @@ class Run:
         }
         if len(rows) > 1:
             row["conditions"] = rows
-        best = max((e["return_mean"] for e in evaluations), default=-np.inf)
+        key = "return_mean"
+        if self.config["select_by"] == "realaigym":
+            from pendubot_gym.analysis.realaigym import score_agent
+
+            meta = {"residual": self.residual, "env_wrapper": self.config["env_wrapper"]}
+            row["protocol_score"] = score_agent(model, meta)["score"]
+            key = "protocol_score"
+        best = max((e[key] for e in evaluations if key in e), default=-np.inf)
         evaluations.append(row)
         write_json_atomic(path, evaluations)
-        if row["return_mean"] > best:
+        if row[key] > best:
             save_model(model, self.out, "best_")
 
 
