@@ -261,3 +261,28 @@ def test_torque_command_slews_to_the_asked_torque_at_the_rate():
 
     with pytest.raises(ValueError, match="command"):
         TorqueRate(gym.make("PendubotSwingUp-v0"), command="position")
+
+
+def test_residual_scale_bounds_the_residual_torque_on_the_reference():
+    # A residual asking the full torque gets residual_scale of it, slewed: the applied
+    # torque is the reference's (observed before each 2 ms step) plus the ramp.
+    import gymnasium as gym
+
+    spec = {
+        k: dict(v, command="torque", max_rate=50.0, repeat=1, residual_scale=0.25)
+        for k, v in WRAPPER.items()
+    }
+    env = make_agent_env("PendubotSwingUp-v0", ra.ENV_KWARGS, residual=True, env_wrapper=spec)
+    obs, _ = env.reset(options={"state": ra.HANGING})
+    t = ra.DT * np.arange(1, 61)
+    ramp = np.minimum(50.0 * t, 1.5)  # 30 ms to 0.25 of 6 N m, then held
+    for k in range(60):
+        u_ref = 6.0 * float(obs[-1])
+        obs, _, _, _, info = env.step(np.array([1.0]))
+        expected = min(max(u_ref + ramp[k], -6.0), 6.0)
+        assert info["protocol_torques"][0] == pytest.approx(expected, abs=1e-4)
+    for bad in (0.0, 1.5):
+        with pytest.raises(ValueError, match="residual_scale"):
+            TorqueRate(gym.make("PendubotSwingUp-v0"), residual=True, residual_scale=bad)
+    with pytest.raises(ValueError, match="residual_scale"):
+        TorqueRate(gym.make("PendubotSwingUp-v0"), residual_scale=0.5)

@@ -126,6 +126,9 @@ class TorqueRate(gym.Wrapper):
             ends the episode with ``speed_penalty`` (None: never). Without it a
             random walk of the torque spins the frictionless arm up without bound
             (200 rad/s within 2.5 s), and those costs teach the critic to keep still.
+        residual_scale: with ``residual``, the bound on the agent's torque as a
+            fraction of the limit, in (0, 1] (``command="torque"``: the torque
+            asked is ``a * residual_scale * limit``).
 
     Class attribute ``residual_capable``: ``python -m train --residual`` builds this
     wrapper with ``residual=True`` instead of wrapping it in ResidualAction.
@@ -150,6 +153,7 @@ class TorqueRate(gym.Wrapper):
         speed_limit: float | None = None,
         speed_penalty: float = 0.0,
         command: str = "rate",
+        residual_scale: float = 1.0,
     ) -> None:
         super().__init__(env)
         from pendubot_gym.envs.swingup import require_swingup
@@ -183,6 +187,11 @@ class TorqueRate(gym.Wrapper):
         if command not in ("rate", "torque"):
             raise ValueError(f"command must be 'rate' or 'torque', got {command!r}")
         self.command = command
+        if not (isinstance(residual_scale, (int, float)) and 0 < residual_scale <= 1):
+            raise ValueError(f"residual_scale must be in (0, 1], got {residual_scale!r}")
+        if residual_scale != 1.0 and not residual:
+            raise ValueError("residual_scale is for residual=True")
+        self._bound = float(residual_scale)  # |r| <= bound (normalised)
         if catch_rule not in ("switch", "basin"):
             raise ValueError(f"catch_rule must be 'switch' or 'basin', got {catch_rule!r}")
         if catch_rule == "basin" and not catch:
@@ -287,11 +296,12 @@ class TorqueRate(gym.Wrapper):
             if caught:
                 u, self._r = u_caught
             else:
+                b = self._bound
                 if self.command == "torque":  # slew towards the asked torque
-                    step = min(max(a - self._r, -self._step_rate), self._step_rate)
-                    self._r = min(max(self._r + step, -1.0), 1.0)
+                    step = min(max(a * b - self._r, -self._step_rate), self._step_rate)
+                    self._r = min(max(self._r + step, -b), b)
                 else:
-                    self._r = min(max(self._r + a * self._step_rate, -1.0), 1.0)
+                    self._r = min(max(self._r + a * self._step_rate, -b), b)
                 u = min(max(self._u_ref + self._r, -1.0), 1.0) if self.residual else self._r
             self._obs, _, terminated, truncated, info = self.env.step(np.array([u], np.float32))
             self._memory[0] += dt
