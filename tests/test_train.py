@@ -4,6 +4,7 @@ evaluate), residual runs, configuration errors, and resume after an interruption
 from __future__ import annotations
 
 import json
+import math
 import signal
 import subprocess
 import sys
@@ -86,6 +87,20 @@ def test_residual_run_starts_as_the_reference(tmp_path, algo):
     ref = evaluate_policy(pendubot_gym.reference_policy(env), env, n_episodes=1, seed=EVAL_SEED)
     assert evals[0]["num_timesteps"] == 0
     assert evals[0]["return_mean"] == ref.summary()["return"]["mean"]
+
+
+def test_untrained_residual_sac_explores_near_the_reference(tmp_path):
+    # Its actions' mean is 0 and their spread that of log_std_init (stable-baselines3
+    # applies log_std_init only with gSDE; unset, a std near 1, the whole range).
+    pk = {"net_arch": [16], "log_std_init": -2.0}
+    c = tiny_config("TwoLinkFlip-v0", "sac", policy_kwargs=pk)
+    model = Run(tmp_path, "TwoLinkFlip-v0", "sac", residual=True, config=c).build(False)
+    env = model.get_env()
+    obs = env.reset()
+    draws = np.array([model.predict(obs, deterministic=False)[0] for _ in range(4000)])
+    z = np.random.default_rng(0).normal(0.0, math.exp(-2.0), 200_000)
+    assert abs(draws.mean()) < 0.01
+    assert draws.std() == pytest.approx(np.tanh(z).std(), rel=0.05)  # about 0.135
 
 
 def test_eval_conditions_evaluate_each_condition_on_the_same_seeds(tmp_path):

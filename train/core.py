@@ -402,10 +402,22 @@ def make_env(
 
 
 def zero_output_layer(model) -> None:
-    """Zero the last layer of the actor: an untrained residual agent outputs 0."""
+    """Zero the last layer of the actor: an untrained residual agent outputs 0.
+
+    A SAC actor (without gSDE) also gets a constant log std, its policy's
+    ``log_std_init`` (stable-baselines3's default -3: a std of 0.05 before the
+    squashing), so that it explores near the reference: stable-baselines3 applies
+    ``log_std_init`` only with gSDE, and its state-dependent log std otherwise
+    starts near 0, a std of about 1, the whole action range.
+    """
     import torch as th
 
     policy = model.policy
+    log_std = getattr(getattr(policy, "actor", None), "log_std", None)
+    if isinstance(log_std, th.nn.Linear):
+        with th.no_grad():
+            log_std.weight.zero_()
+            log_std.bias.fill_(float(policy.actor_kwargs.get("log_std_init", -3.0)))
     if hasattr(policy, "actor") and hasattr(policy.actor, "mu"):
         mu = policy.actor.mu
         layer = (
