@@ -528,6 +528,13 @@ def test_select_by_realaigym_keeps_the_best_protocol_score(tmp_path):
     best = SAC.load(tmp_path / "ra" / "best_model.zip", device="cpu")
     meta = {"residual": False, "env_wrapper": wrapper}
     assert score_agent(best, meta)["score"] == max(scores)
+    # Shipping it records the step of that evaluation, and each row its wall time.
+    from train.ship import ship
+
+    shipped = json.loads(ship(tmp_path / "ra", "scratch", "best", tmp_path / "m")[1].read_text())
+    assert shipped["model_timesteps"] == rows[scores.index(max(scores))]["num_timesteps"]
+    walls = [r["wall_time_s"] for r in rows]
+    assert walls == sorted(walls) and walls[-1] > 0
 
 
 @pytest.mark.parametrize(

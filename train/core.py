@@ -711,6 +711,7 @@ class Run:
             rows[name] = {"success_rate": s["success_rate"], "return_mean": s["return"]["mean"]}
         row = {
             "num_timesteps": int(n),
+            "wall_time_s": round(self._wall_prior + time.perf_counter() - self._wall_start, 1),
             "success_rate": float(np.mean([r["success_rate"] for r in rows.values()])),
             "return_mean": float(np.mean([r["return_mean"] for r in rows.values()])),
         }

@@ -57,8 +57,10 @@ def ship(
     c = cfg["config"]
     evals_path = run_dir / "evaluations.json"
     evaluations = json.loads(evals_path.read_text()) if evals_path.exists() else []
-    # The best model is the first evaluation with the best mean return (train.core).
-    best = max(evaluations, key=lambda e: e["return_mean"], default=None)
+    # The best model is the first evaluation with the best mean return, or with
+    # select_by realaigym the best protocol score (train.core).
+    key = "protocol_score" if c.get("select_by") == "realaigym" else "return_mean"
+    best = max((e for e in evaluations if key in e), key=lambda e: e[key], default=None)
     meta = {
         "env_id": cfg["env_id"],
         "observation_normalization": _normalization(run_dir, model, c),
