@@ -150,16 +150,21 @@ def _check_selection(config: dict) -> None:
     if by not in SELECT_BY:
         raise ValueError(f"select_by must be one of {', '.join(SELECT_BY)}, got {by!r}")
     if by == "realaigym":
-        from pendubot_gym.wrappers.agent_env import resolve_wrapper
-        from pendubot_gym.wrappers.torque_rate import TorqueRate
+        from pendubot_gym.analysis.realaigym import torque_rate_wrapper
 
-        spec = config["env_wrapper"]
-        cls = resolve_wrapper(spec)[0] if spec is not None else None
-        if cls is None or not issubclass(cls, TorqueRate) or config["normalize"]:
-            raise ValueError(
-                "select_by: realaigym scores the protocol, which needs a TorqueRate "
-                "env_wrapper and no normalize"
-            )
+        try:
+            torque_rate_wrapper(config["env_wrapper"])
+        except ValueError as e:
+            raise ValueError(f"select_by: realaigym scores the protocol: {e}") from None
+        if config["normalize"]:
+            raise ValueError("select_by: realaigym scores raw observations: set normalize false")
+
+
+def selection_key(config: dict) -> str:
+    """The evaluation row's entry that picks ``best_model.zip`` (the first row with
+    its largest value): ``protocol_score`` with ``select_by: realaigym``, else
+    ``return_mean``."""
+    return "protocol_score" if config.get("select_by") == "realaigym" else "return_mean"
 
 
 class RandomStarts(gym.Wrapper):
@@ -717,13 +722,12 @@ class Run:
         }
         if len(rows) > 1:
             row["conditions"] = rows
-        key = "return_mean"
-        if self.config["select_by"] == "realaigym":
+        key = selection_key(self.config)
+        if key == "protocol_score":
             from pendubot_gym.analysis.realaigym import score_agent
 
             meta = {"residual": self.residual, "env_wrapper": self.config["env_wrapper"]}
-            row["protocol_score"] = score_agent(model, meta)["score"]
-            key = "protocol_score"
+            row[key] = score_agent(model, meta)["score"]
         best = max((e[key] for e in evaluations if key in e), default=-np.inf)
         evaluations.append(row)
         write_json_atomic(path, evaluations)

@@ -18,6 +18,7 @@ from pathlib import Path
 import yaml
 
 from pendubot_gym.io import atomic_path, write_json_atomic
+from train.core import selection_key
 
 ROOT = Path(__file__).resolve().parents[1]
 MAX_BYTES = 5 * 1024 * 1024
@@ -38,6 +39,8 @@ def ship(
     cfg = yaml.safe_load((run_dir / "config.yml").read_text())
     summary = json.loads((run_dir / "summary.json").read_text())
     kept = model.endswith(".zip")
+    if not kept and model not in ("best", "final"):
+        raise ValueError(f"--model must be best, final or a .zip, got {model!r}")
     if kept != (steps is not None):
         raise ValueError("a checkpoint .zip needs --steps (its step), best and final do not")
     src = Path(model) if kept else run_dir / f"{model}_model.zip"
@@ -57,9 +60,7 @@ def ship(
     c = cfg["config"]
     evals_path = run_dir / "evaluations.json"
     evaluations = json.loads(evals_path.read_text()) if evals_path.exists() else []
-    # The best model is the first evaluation with the best mean return, or with
-    # select_by realaigym the best protocol score (train.core).
-    key = "protocol_score" if c.get("select_by") == "realaigym" else "return_mean"
+    key = selection_key(c)  # the row that picked best_model.zip
     best = max((e for e in evaluations if key in e), key=lambda e: e[key], default=None)
     meta = {
         "env_id": cfg["env_id"],
@@ -115,8 +116,6 @@ def main(argv=None) -> int:
     ap.add_argument("--task", help="subfolder of the models folder (default: the env id)")
     args = ap.parse_args(argv)
     try:
-        if args.model not in ("best", "final") and not args.model.endswith(".zip"):
-            raise ValueError(f"--model must be best, final or a .zip, got {args.model!r}")
         paths = ship(args.run_dir, args.name, args.model, args.models, args.task, args.steps)
     except (ValueError, FileNotFoundError) as e:
         ap.error(str(e))

@@ -44,6 +44,7 @@ __all__ = [
     "score_agent",
     "swingup_time",
     "to_realaigym",
+    "torque_rate_wrapper",
     "write_trajectory_csv",
 ]
 
@@ -174,6 +175,20 @@ def _scored(T, X, U) -> dict[str, Any]:
     return {"T": T, "X": X, "U": U, "criteria": c, "score": score(c)}
 
 
+def torque_rate_wrapper(spec) -> tuple[type, dict]:
+    """The class and kwargs of an ``env_wrapper`` spec that :func:`score_agent` can
+    score (a :class:`~pendubot_gym.wrappers.TorqueRate`), else a ValueError."""
+    from pendubot_gym.wrappers.agent_env import resolve_wrapper
+    from pendubot_gym.wrappers.torque_rate import TorqueRate
+
+    if spec is None:
+        raise ValueError("score_agent needs a TorqueRate agent, got no env_wrapper")
+    cls, kwargs = resolve_wrapper(spec)
+    if not issubclass(cls, TorqueRate):
+        raise ValueError(f"score_agent needs a TorqueRate agent, got env_wrapper {cls.__name__}")
+    return cls, kwargs
+
+
 def score_agent(model, meta: dict) -> dict[str, Any]:
     """One protocol episode of a trained agent (stable-baselines3 ``predict``) whose
     metadata ``meta`` names a :class:`~pendubot_gym.wrappers.TorqueRate` wrapper:
@@ -181,12 +196,9 @@ def score_agent(model, meta: dict) -> dict[str, Any]:
     wrapper's ``protocol_states`` / ``protocol_torques``. Returns what
     :func:`run_protocol` returns (``U[-1]``, the torque at the last sample, which no
     criterion but smoothness sees, repeats the last applied torque)."""
-    from pendubot_gym.wrappers.agent_env import make_agent_env, resolve_wrapper
-    from pendubot_gym.wrappers.torque_rate import TorqueRate
+    from pendubot_gym.wrappers.agent_env import make_agent_env
 
-    cls, kwargs = resolve_wrapper(meta.get("env_wrapper"))
-    if not issubclass(cls, TorqueRate):
-        raise ValueError(f"score_agent needs a TorqueRate agent, got env_wrapper {cls.__name__}")
+    cls, kwargs = torque_rate_wrapper(meta.get("env_wrapper"))
     # Training ends episodes early (catch_horizon, speed_limit); the protocol runs 10 s.
     kwargs = {k: v for k, v in kwargs.items() if k not in ("catch_horizon", "speed_limit")}
     env = make_agent_env(

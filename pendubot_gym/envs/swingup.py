@@ -16,9 +16,9 @@ from pendubot_gym.models import pendubot as pb
 from pendubot_gym.sim import Simulator
 
 __all__ = [
+    "EnergyGap",
     "HANGING_STATE",
     "PendubotSwingUpEnv",
-    "EnergyGap",
     "require_swingup",
     "resolve_target",
 ]
