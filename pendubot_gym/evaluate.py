@@ -87,17 +87,24 @@ REALAIGYM_TASK = "realaigym"
 
 
 def make_policy(name: str, env: gym.Env, seed: int = 0):
-    """A policy by name: ``reference``, ``reference-fast``, ``zero`` or ``random``."""
+    """A policy by name: ``reference``, ``reference-fast``, ``tvlqr`` (the RealAIGym
+    protocol's arm only: the optimised profile tracked by TVLQR), ``zero`` or ``random``."""
     if name == "reference":
         return reference_policy(env)
     if name == "reference-fast":
         return reference_policy(env, swingup="energy_fast")
+    if name == "tvlqr":
+        from pendubot_gym.control.realaigym_profile import profile_tvlqr
+
+        return profile_tvlqr(env)
     n_actions = int(np.prod(env.action_space.shape))
     if name == "zero":
         return ZeroPolicy(n_actions)
     if name == "random":
         return RandomPolicy(seed, n_actions)
-    raise ValueError(f"unknown policy {name!r}; choose reference, reference-fast, zero or random")
+    raise ValueError(
+        f"unknown policy {name!r}; choose reference, reference-fast, tvlqr, zero or random"
+    )
 
 
 def write_gif(frames, path: str | Path, fps: float) -> Path:
@@ -276,8 +283,10 @@ def realaigym_agent_scores() -> list[tuple[str, float]]:
     models = _shipped_models(f"{REALAIGYM_TASK}/*.zip")
     if models is None:
         return []
-    ref = realaigym.run_protocol(lambda env: make_policy("reference-fast", env))
-    out = [("reference-fast", ref["score"])]
+    out = [
+        (name, realaigym.run_protocol(lambda env, name=name: make_policy(name, env))["score"])
+        for name in ("reference-fast", "tvlqr")
+    ]
     for name in AGENT_POLICIES:
         loaded = load_agent(models, REALAIGYM_TASK, name)
         if loaded is not None:
@@ -345,8 +354,9 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--policy",
         default="reference",
-        choices=["reference", "reference-fast", "zero", "random", *AGENT_POLICIES],
-        help="reference (the paper's controller, default), reference-fast, zero or random; "
+        choices=["reference", "reference-fast", "tvlqr", "zero", "random", *AGENT_POLICIES],
+        help="reference (the paper's controller, default), reference-fast, tvlqr (the "
+        "RealAIGym arm's optimised profile tracked by TVLQR), zero or random; "
         "with --protocol also the shipped RealAIGym agents scratch and residual "
         "(baselines/models/realaigym/)",
     )
@@ -425,7 +435,10 @@ def main(argv=None) -> int:
         env = gym.make(env_id, **kw)
         episodes = min(args.episodes, DEMO_EPISODES.get(env_id, args.episodes))
         try:
-            policy = make_policy(args.policy, env, args.seed)
+            try:
+                policy = make_policy(args.policy, env, args.seed)
+            except ValueError as e:  # a policy that has no version for this env
+                ap.error(f"--policy {args.policy} on {env_id}: {e}")
             r = evaluate_policy(
                 policy,
                 env,

@@ -109,6 +109,7 @@ def test_evaluate_all_writes_demo_outputs(tmp_path, capsys):
         (["--env", "PendubotSwingUp-v0", "--env-kwargs", "{bad"], "JSON"),
         ([], "either --env"),
         (["--env", "PendubotSwingUp-v0", "--policy", "magic"], "invalid choice"),
+        (["--env", "PendubotSwingUp-v0", "--policy", "tvlqr"], "differs in params"),
     ],
 )
 def test_evaluate_rejects_bad_input(args, msg):

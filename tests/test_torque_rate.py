@@ -286,3 +286,31 @@ def test_residual_scale_bounds_the_residual_torque_on_the_reference():
             TorqueRate(gym.make("PendubotSwingUp-v0"), residual=True, residual_scale=bad)
     with pytest.raises(ValueError, match="residual_scale"):
         TorqueRate(gym.make("PendubotSwingUp-v0"), residual_scale=0.5)
+
+
+def test_zero_residual_on_the_tvlqr_base_scores_as_the_tracked_profile():
+    # The residual's base "tvlqr": with a zero residual the protocol's episode is the
+    # profile_tvlqr policy's own, through the same catch the residual's training uses.
+    import gymnasium as gym
+
+    from pendubot_gym.control.realaigym_profile import profile_tvlqr
+
+    kwargs = {
+        "command": "torque", "max_rate": 20.0, "repeat": 5, "catch": True,
+        "residual_scale": 0.25, "residual_base": "tvlqr",
+    }  # fmt: skip
+    spec = {"pendubot_gym.wrappers.torque_rate:TorqueRate": kwargs}
+    zero = ra.score_agent(Constant(iter(lambda: 0.0, 1)), {"residual": True, "env_wrapper": spec})
+    base = ra.run_protocol(profile_tvlqr)
+    np.testing.assert_array_equal(zero["X"], base["X"])
+    np.testing.assert_array_equal(zero["U"][:-1], base["U"][:-1])
+    assert zero["score"] > 0.682  # the published best
+    env = gym.make("PendubotSwingUp-v0")
+    with pytest.raises(ValueError, match="residual_base"):
+        TorqueRate(env, residual=True, residual_base="ilqr")
+    with pytest.raises(ValueError, match="needs residual=True"):
+        TorqueRate(env, residual_base="tvlqr")
+    with pytest.raises(ValueError, match="catch_rule='switch'"):
+        TorqueRate(env, residual=True, catch=True, catch_rule="basin", residual_base="tvlqr")
+    with pytest.raises(ValueError, match="differs in"):  # the default env is not the protocol's
+        TorqueRate(env, residual=True, residual_base="tvlqr")

@@ -134,8 +134,13 @@ def score(c: dict[str, float]) -> float:
     return float(c["success"]) * (1.0 - penalty)
 
 
-def run_protocol(policy_factory) -> dict[str, Any]:
+def run_protocol(policy_factory, start=None, plant: dict | None = None) -> dict[str, Any]:
     """Run one protocol episode of the policy ``policy_factory(env)`` builds.
+
+    ``start`` (4,, our convention; default :data:`HANGING`) and ``plant`` (the
+    env's ``set_plant`` kwargs ``mass``, ``length``, ``friction``; the policy keeps
+    the nominal model) depart from the protocol, for robustness studies; the
+    defaults are the protocol.
 
     Returns ``T`` (N,), ``X`` (N, 4) in the leaderboard's convention, ``U`` (N, 2)
     (N = 5001 samples: the start and every 2 ms step; ``U[k]`` is the torque
@@ -143,8 +148,10 @@ def run_protocol(policy_factory) -> dict[str, Any]:
     """
     env = make_protocol_env()
     try:
+        if plant:
+            env.unwrapped.set_plant(**plant)
         policy = policy_factory(env)
-        obs, info = env.reset(options={"state": HANGING})
+        obs, info = env.reset(options={"state": HANGING if start is None else start})
         T, X, U = [0.0], [info["state"]], []
         state, start, done = None, True, False
         while True:

@@ -89,6 +89,9 @@ K_SECONDS = NORMALIZATION["swingup_time"] / (math.pi / 5.0)
 #: Price (per second at full rate) of commanding torque rate: about what the
 #: smoothness criterion charges at max_rate = 20 N m/s and an rms rate of half of it.
 W_RATE = 1.0
+#: Residual bases: ``reference_policy(env, swingup="energy_fast")`` or
+#: :func:`~pendubot_gym.control.realaigym_profile.profile_tvlqr`.
+BASES = ("energy_fast", "tvlqr")
 #: Time constant (s) of the blend from the agent's torque to the LQR's at a catch.
 CATCH_TAU = 0.05
 
@@ -129,6 +132,13 @@ class TorqueRate(gym.Wrapper):
         residual_scale: with ``residual``, the bound on the agent's torque as a
             fraction of the limit, in (0, 1] (``command="torque"``: the torque
             asked is ``a * residual_scale * limit``).
+        residual_base: with ``residual``, the reference added to: ``"energy_fast"``
+            (``reference_policy(env, swingup="energy_fast")``, its catch by
+            ``catch_rule``) or ``"tvlqr"``
+            (:func:`~pendubot_gym.control.realaigym_profile.profile_tvlqr`, the
+            optimised profile tracked by TVLQR on the protocol's arm, which
+            "catches" where its trajectory hands over to the LQR;
+            ``catch_rule="switch"``).
 
     Class attribute ``residual_capable``: ``python -m train --residual`` builds this
     wrapper with ``residual=True`` instead of wrapping it in ResidualAction.
@@ -154,6 +164,7 @@ class TorqueRate(gym.Wrapper):
         speed_penalty: float = 0.0,
         command: str = "rate",
         residual_scale: float = 1.0,
+        residual_base: str = "energy_fast",
     ) -> None:
         super().__init__(env)
         from pendubot_gym.envs.swingup import require_swingup
@@ -192,6 +203,15 @@ class TorqueRate(gym.Wrapper):
         if residual_scale != 1.0 and not residual:
             raise ValueError("residual_scale is for residual=True")
         self._bound = float(residual_scale)  # |r| <= bound (normalised)
+        if residual_base not in BASES:
+            raise ValueError(f"residual_base must be one of {BASES}, got {residual_base!r}")
+        if residual_base != "energy_fast" and not residual:
+            raise ValueError(f"residual_base={residual_base!r} needs residual=True")
+        if residual_base == "tvlqr" and catch_rule != "switch":
+            raise ValueError(
+                "residual_base='tvlqr' catches on its own trajectory: use catch_rule='switch'"
+            )
+        self.residual_base = residual_base
         if catch_rule not in ("switch", "basin"):
             raise ValueError(f"catch_rule must be 'switch' or 'basin', got {catch_rule!r}")
         if catch_rule == "basin" and not catch:
@@ -211,7 +231,12 @@ class TorqueRate(gym.Wrapper):
         if self.residual or self.catch:
             from pendubot_gym.control.reference import reference_policy
 
-            ref = reference_policy(env, swingup="energy_fast")
+            if residual_base == "tvlqr":
+                from pendubot_gym.control.realaigym_profile import profile_tvlqr
+
+                ref = profile_tvlqr(env)
+            else:
+                ref = reference_policy(env, swingup="energy_fast")
             if catch_rule == "basin":
                 from pendubot_gym.control.supervisor import BasinSwitch
 
