@@ -39,6 +39,8 @@ __all__ = [
     "PUBLISHED_SCORES",
     "criteria",
     "make_protocol_env",
+    "play_episode",
+    "protocol_agent_env",
     "run_protocol",
     "score",
     "score_agent",
@@ -196,39 +198,63 @@ def torque_rate_wrapper(spec) -> tuple[type, dict]:
     return cls, kwargs
 
 
-def score_agent(model, meta: dict) -> dict[str, Any]:
-    """One protocol episode of a trained agent (stable-baselines3 ``predict``) whose
-    metadata ``meta`` names a :class:`~pendubot_gym.wrappers.TorqueRate` wrapper:
-    the protocol's env, exactly hanging, 10 s at 2 ms, the trajectory taken from the
-    wrapper's ``protocol_states`` / ``protocol_torques``. Returns what
-    :func:`run_protocol` returns (``U[-1]``, the torque at the last sample, which no
-    criterion but smoothness sees, repeats the last applied torque)."""
+def protocol_agent_env(meta: dict, condition: str = "nominal") -> gym.Env:
+    """The protocol's env of a trained agent whose metadata ``meta`` names a
+    :class:`~pendubot_gym.wrappers.TorqueRate` wrapper, under ``condition`` (a
+    :data:`~pendubot_gym.wrappers.CONDITIONS` name), without the training-only
+    episode ends (``catch_horizon``, ``speed_limit``): 10 s at 2 ms."""
     from pendubot_gym.wrappers.agent_env import make_agent_env
 
     cls, kwargs = torque_rate_wrapper(meta.get("env_wrapper"))
-    # Training ends episodes early (catch_horizon, speed_limit); the protocol runs 10 s.
     kwargs = {k: v for k, v in kwargs.items() if k not in ("catch_horizon", "speed_limit")}
-    env = make_agent_env(
+    return make_agent_env(
         "PendubotSwingUp-v0",
         ENV_KWARGS,
         bool(meta.get("residual")),
-        condition="nominal",
+        condition=condition,
         env_wrapper={f"{cls.__module__}:{cls.__name__}": kwargs},
     )
-    try:
-        obs, info = env.reset(options={"state": HANGING})
-        X, U = [info["state"]], []
-        done = False
-        while not done:
-            action, _ = model.predict(obs, deterministic=True)
-            obs, _, terminated, truncated, info = env.step(action)
+
+
+def play_episode(policy, env: gym.Env, seed: int | None = None, options=None) -> dict[str, Any]:
+    """One episode of ``policy`` (the stable-baselines3 ``predict`` contract, memory
+    passed back) in ``env``, a ``PendubotSwingUp-v0`` env at 2 ms, plain or under a
+    :class:`~pendubot_gym.wrappers.TorqueRate` wrapper, scored by the protocol's
+    criteria. The trajectory is the true state after every 2 ms step and the torque
+    applied there (``info``: ``state`` and ``torque``, or TorqueRate's
+    ``protocol_states`` and ``protocol_torques``); ``U[-1]``, which no criterion but
+    smoothness sees, repeats the last applied torque. Returns what
+    :func:`run_protocol` returns."""
+    obs, info = env.reset(seed=seed, options=options)
+    X, U = [info["state"]], []
+    state, start, done = None, True, False
+    while not done:
+        action, state = policy.predict(
+            obs, state=state, episode_start=np.array([start]), deterministic=True
+        )
+        start = False
+        obs, _, terminated, truncated, info = env.step(action)
+        if "protocol_states" in info:
             X.extend(info["protocol_states"])
             U.extend(info["protocol_torques"])
-            done = terminated or truncated
-    finally:
-        env.close()
+        else:
+            X.append(info["state"])
+            U.append(info["torque"])
+        done = terminated or truncated
     U.append(U[-1])
     return _scored(DT * np.arange(len(X)), X, U)
+
+
+def score_agent(model, meta: dict) -> dict[str, Any]:
+    """One protocol episode of a trained agent (stable-baselines3 ``predict``) whose
+    metadata ``meta`` names a :class:`~pendubot_gym.wrappers.TorqueRate` wrapper:
+    the protocol's env (:func:`protocol_agent_env`), exactly hanging, 10 s at 2 ms
+    (:func:`play_episode`). Returns what :func:`run_protocol` returns."""
+    env = protocol_agent_env(meta)
+    try:
+        return play_episode(model, env, options={"state": HANGING})
+    finally:
+        env.close()
 
 
 def write_trajectory_csv(path, T, X, U) -> None:

@@ -1,0 +1,123 @@
+"""The RealAIGym arm's controllers and shipped agents under the model-error conditions.
+
+Each policy runs ``--episodes`` episodes per condition of
+:data:`pendubot_gym.wrappers.CONDITIONS` on the protocol's arm (``realaigym``
+preset, 6 N m, RK4 at 2 ms, 10 s), from the env's seeded noisy starts (+-0.05
+rad, +-0.05 rad/s; episode ``i`` uses seed ``--seed + i`` for every policy), and
+is scored by the protocol's criteria (:func:`pendubot_gym.analysis.realaigym.play_episode`):
+success (the tip above 0.9 (l1 + l2) to the end) and the score. Policies:
+``reference-fast`` (the paper's energy swing-up with faster gains and its LQR),
+``tvlqr`` (the optimised profile tracked by TVLQR) and the agents shipped in
+``baselines/models/realaigym/``. Writes a JSON file (atomically) and prints a
+markdown table (default ``baselines/realaigym_conditions.json``)::
+
+    python baselines/realaigym_conditions.py [--episodes 20] [--out PATH]
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from pendubot_gym.analysis import realaigym as ra
+from pendubot_gym.compare import load_agent
+from pendubot_gym.evaluate import REALAIGYM_TASK, make_policy
+from pendubot_gym.evaluation import wilson_interval
+from pendubot_gym.io import write_json_atomic
+from pendubot_gym.wrappers import CONDITIONS, make_condition_env
+
+ROOT = Path(__file__).resolve().parents[1]
+CONTROLLERS = ("reference-fast", "tvlqr")
+
+
+def policies(models: Path) -> list[tuple[str, object, object]]:
+    """(name, make_env(condition), make_policy(env)) of every policy compared."""
+    out = []
+    for name in CONTROLLERS:
+        out.append(
+            (
+                name,
+                lambda c: make_condition_env("PendubotSwingUp-v0", c, **ra.ENV_KWARGS),
+                lambda env, name=name: make_policy(name, env),
+            )
+        )
+    for name in ("scratch", "residual"):
+        loaded = load_agent(models, REALAIGYM_TASK, name)
+        if loaded is not None:
+            model, meta = loaded
+            out.append(
+                (
+                    f"{meta['algo'].upper()} {name}",
+                    lambda c, meta=meta: ra.protocol_agent_env(meta, c),
+                    lambda env, model=model: model,
+                )
+            )
+    return out
+
+
+def run(episodes: int, seed: int, models: Path) -> list[dict]:
+    rows = []
+    todo = [(p, c) for p in policies(models) for c in CONDITIONS]
+    for (name, make_env, make_pol), condition in tqdm(todo, desc="policy x condition"):
+        env = make_env(condition)
+        try:
+            policy = make_pol(env)
+            scores = [ra.play_episode(policy, env, seed=seed + i)["score"] for i in range(episodes)]
+        finally:
+            env.close()
+        s = np.array(scores)
+        ok = int((s > 0).sum())
+        rows.append(
+            {
+                "policy": name,
+                "condition": condition,
+                "episodes": episodes,
+                "success_rate": ok / episodes,
+                "success_ci95": wilson_interval(ok, episodes),
+                "score_mean": float(s.mean()),
+                "score_mean_of_successes": float(s[s > 0].mean()) if ok else None,
+            }
+        )
+    return rows
+
+
+def markdown(rows: list[dict]) -> str:
+    names = list(dict.fromkeys(r["policy"] for r in rows))
+    lines = [
+        "| condition | " + " | ".join(names) + " |",
+        "| --- | " + " | ".join("---" for _ in names) + " |",
+    ]
+    for c in CONDITIONS:
+        cells = []
+        for n in names:
+            r = next(r for r in rows if r["policy"] == n and r["condition"] == c)
+            lo, hi = r["success_ci95"]
+            cells.append(f"{r['success_rate']:.0%} [{lo:.0%}, {hi:.0%}], {r['score_mean']:.3f}")
+        lines.append(f"| `{c}` | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--episodes", type=int, default=20, help="episodes per condition (default 20)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
+    ap.add_argument("--models", default=str(ROOT / "baselines" / "models"), help="agents folder")
+    ap.add_argument("--out", default=str(ROOT / "baselines" / "realaigym_conditions.json"))
+    args = ap.parse_args(argv)
+    if args.episodes < 1:
+        ap.error("--episodes must be at least 1")
+    rows = run(args.episodes, args.seed, Path(args.models))
+    path = write_json_atomic(
+        args.out, {"episodes": args.episodes, "seed": args.seed, "env_kwargs": ra.ENV_KWARGS,
+                   "rows": rows}
+    )  # fmt: skip
+    print("success [95 % interval], mean score (failures score 0):\n")
+    print(markdown(rows))
+    print(f"\nwrote {path}")
+
+
+if __name__ == "__main__":
+    main()
