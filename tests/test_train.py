@@ -285,6 +285,32 @@ def test_random_starts_errors():
         RandomStarts(gym.make("PendubotSwingUp-v0"), p=1.5)
 
 
+def test_fixed_start_starts_every_training_episode_there():
+    from train.core import make_env
+
+    hanging = [-np.pi / 2, 0.0, 0.0, 0.0]
+    config = tiny_config(
+        "PendubotSwingUp-v0",
+        "sac",
+        fixed_start=hanging,
+        random_starts=0.0,
+        target_starts=0.0,
+        balance_first=0,
+    )
+    env = make_env("PendubotSwingUp-v0", config, False)
+    for seed in (0, 1, None):
+        np.testing.assert_array_equal(env.reset(seed=seed)[1]["state"], hanging)
+    # The evaluation env keeps the env's own noisy start.
+    ev = make_env("PendubotSwingUp-v0", config, False, training=False)
+    assert np.abs(ev.reset(seed=0)[1]["state"] - hanging).max() > 1e-3
+    with pytest.raises(ValueError, match="fixed_start must be 4 finite"):
+        make_env("PendubotSwingUp-v0", dict(config, fixed_start=[0.0, 1.0]), False)
+    with pytest.raises(ValueError, match="fixed_start must be 4 finite"):
+        make_env("PendubotSwingUp-v0", dict(config, fixed_start="hanging"), False)
+    with pytest.raises(ValueError, match="excludes random_starts"):
+        make_env("PendubotSwingUp-v0", dict(config, random_starts=0.5), False)
+
+
 def test_target_starts_are_near_the_target():
     import gymnasium as gym
 

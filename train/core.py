@@ -59,6 +59,7 @@ RUN_KEYS = {
     "target_starts": 0.0,
     "balance_first": 0,
     "target_spread": [0.2, 0.5],
+    "fixed_start": None,
     "top_bonus": 0.0,
     "energy_shaping": 0.0,
     "action_rate_penalty": 0.0,
@@ -222,6 +223,32 @@ class RandomStarts(gym.Wrapper):
         return self.env.step(action)
 
 
+class FixedStart(gym.Wrapper):
+    """Training only: every episode of the Pendubot starts exactly at ``state`` (q1,
+    q2, dq1, dq2) instead of the env's noisy start, e.g. the RealAIGym protocol's
+    hanging rest, the one start the protocol scores (run key ``fixed_start``)."""
+
+    def __init__(self, env: gym.Env, state) -> None:
+        super().__init__(env)
+        from pendubot_gym.envs.swingup import require_swingup
+
+        require_swingup(env, "fixed_start")
+        try:
+            x = np.array(state, dtype=np.float64)
+        except (TypeError, ValueError):
+            x = np.full(1, np.nan)
+        if x.shape != (4,) or not np.all(np.isfinite(x)):
+            raise ValueError(
+                f"fixed_start must be 4 finite numbers (q1, q2, dq1, dq2), got {state!r}"
+            )
+        self.state = x
+
+    def reset(self, *, seed=None, options=None):
+        return self.env.reset(
+            seed=seed, options={"state": self.state} if options is None else options
+        )
+
+
 class TopBonus(gym.Wrapper):
     """Training only: add ``weight * exp(-(e1^2 + e2^2) / 0.05 - (dq1^2 + dq2^2) / 2)``
     to the Pendubot swing-up reward (``e`` the wrapped errors from the target, rad;
@@ -367,7 +394,8 @@ def make_env(
     """The env of a run: :func:`~pendubot_gym.wrappers.make_agent_env` with the run's
     env kwargs, condition (domain randomisation with ``"randomized"``; entry ``index``
     of a list of conditions), ``env_wrapper`` and residual scale, and for the training
-    envs :class:`TopBonus`, :class:`SuccessBonus` and :class:`RandomStarts` (``random_starts``,
+    envs :class:`TopBonus`, :class:`SuccessBonus`, :class:`FixedStart` (``fixed_start``) and
+    :class:`RandomStarts` (``random_starts``,
     ``target_starts``, and ``balance_first``: the run's first steps, of all its
     ``n_envs`` envs together, start near the target; ``start_step`` is the run's step
     count when this env is built, on a resume)."""
@@ -394,6 +422,10 @@ def make_env(
     first = config["balance_first"]
     if not _is_count(first):
         raise ValueError(f"balance_first must be a whole number of steps >= 0, got {first!r}")
+    if training and config["fixed_start"] is not None:
+        if config["random_starts"] or config["target_starts"] or first:
+            raise ValueError("fixed_start excludes random_starts, target_starts and balance_first")
+        env = FixedStart(env, config["fixed_start"])
     if training and (config["random_starts"] or config["target_starts"] or first):
         n_envs = int(config["n_envs"])
         env = RandomStarts(
