@@ -467,7 +467,7 @@ def main(argv=None) -> int:
         if scores:
             print("\nRealAIGym pendubot v2 protocol (one episode from exactly hanging):")
             for name, s in scores:
-                print(f"  {name:<34} score {s:.3f}")
+                print(f"  {name:<34} score {s:.4f}")
     print(f"({time.perf_counter() - t0:.1f} s)")
     if json_path is not None:
         data = {
