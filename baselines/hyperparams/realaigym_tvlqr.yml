@@ -8,7 +8,8 @@
 # decays (catch), so it shapes the swing-up. Training episodes of 5 s from the
 # env's perturbed starts, ended 1 s after the hand-over with catch_bonus; the
 # actor held at zero for 10k steps while the critic learns the base's values.
-# Rewards as realaigym_basin.yml's residual section.
+# Rewards as realaigym_basin.yml's residual section. For --residual runs only
+# (without it the file names no TorqueRate wrapper: a plain env).
 default:
   policy: MlpPolicy
   n_timesteps: 300000
@@ -23,12 +24,12 @@ default:
   eval_freq: 10000
   eval_episodes: 5
   checkpoint_freq: 10000
-  select_by: realaigym
 PendubotSwingUp-v0:
   env_kwargs:
     {params: realaigym, target: top, dt: 0.002, substeps: 1, torque_limit: 6.0, episode_time: 5.0}
   energy_shaping: 10.0
 residual:
+  select_by: realaigym
   env_wrapper:
     pendubot_gym.wrappers.torque_rate:TorqueRate:
       {command: torque, max_rate: 20.0, repeat: 5, catch: true, catch_rule: switch, catch_horizon: 1.0,
