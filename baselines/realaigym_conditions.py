@@ -23,13 +23,12 @@ import numpy as np
 from tqdm import tqdm
 
 from pendubot_gym.analysis import realaigym as ra
-from pendubot_gym.compare import load_agent
+from pendubot_gym.compare import ROOT, load_agent
 from pendubot_gym.evaluate import REALAIGYM_TASK, make_policy
 from pendubot_gym.evaluation import wilson_interval
 from pendubot_gym.io import write_json_atomic
 from pendubot_gym.wrappers import CONDITIONS, make_condition_env
 
-ROOT = Path(__file__).resolve().parents[1]
 CONTROLLERS = ("reference-fast", "tvlqr")
 
 

@@ -18,13 +18,12 @@ import argparse
 import numpy as np
 
 from pendubot_gym.analysis import realaigym as ra
-from pendubot_gym.control.realaigym_profile import KNOTS, profile_rollout, profile_tvlqr
+from pendubot_gym.control.realaigym_profile import KNOTS, profile_scored, profile_tvlqr
 
 
 def score(knots=KNOTS, start=ra.HANGING, plant=None) -> float:
-    """The protocol's score of the profile then the basin catch (``profile_rollout``)."""
-    out = profile_rollout(knots, start, plant=plant)
-    return ra._scored(out["T"], out["X"], np.r_[out["U"], out["U"][-1]])["score"]
+    """The protocol's score of the profile then the basin catch (``profile_scored``)."""
+    return profile_scored(knots, start, plant)["score"]
 
 
 def tvlqr(start=None, plant=None) -> float:
@@ -43,9 +42,9 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--draws", type=int, default=20, help="random draws per row")
     args = parser.parse_args(argv)
-    out = profile_rollout()
-    c = ra._scored(out["T"], out["X"], np.r_[out["U"], out["U"][-1]])["criteria"]
-    print(f"profile: score {score(KNOTS):.4f} " + ", ".join(f"{k} {c[k]:.4g}" for k in ra.CRITERIA))
+    out = profile_scored()
+    c = out["criteria"]
+    print(f"profile: score {out['score']:.4f} " + ", ".join(f"{k} {c[k]:.4g}" for k in ra.CRITERIA))
     rng = np.random.default_rng(0)
     for sigma in (0.001, 0.01, 0.05):
         s = [score(KNOTS + rng.normal(0.0, sigma, KNOTS.shape)) for _ in range(args.draws)]

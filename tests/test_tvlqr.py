@@ -18,7 +18,12 @@ import pytest
 from pendubot_gym.analysis import realaigym as ra
 from pendubot_gym.control.balance import LQRBalance
 from pendubot_gym.control.lqr import dlqr_gain, zoh_discretize
-from pendubot_gym.control.realaigym_profile import KNOTS, profile_rollout, profile_tvlqr
+from pendubot_gym.control.realaigym_profile import (
+    KNOTS,
+    profile_rollout,
+    profile_scored,
+    profile_tvlqr,
+)
 from pendubot_gym.control.tvlqr import (
     TRACKING_Q,
     TRACKING_R,
@@ -31,10 +36,6 @@ from pendubot_gym.models import pendubot as pb
 
 P = pb.as_params("realaigym")
 PUBLISHED_BEST = 0.682
-
-
-def rollout_score(out) -> float:
-    return ra._scored(out["T"], out["X"], np.r_[out["U"], out["U"][-1]])["score"]
 
 
 @pytest.mark.parametrize("dt", [0.002, 0.01])
@@ -74,7 +75,7 @@ def test_trajectory_lqr_rejects_bad_input():
 
 
 def test_profile_beats_the_published_best_on_the_protocol_and_its_tvlqr_scores_alike():
-    nominal = rollout_score(profile_rollout())
+    nominal = profile_scored()["score"]
     assert nominal > PUBLISHED_BEST
     # The same trajectory through the protocol's env, its float32 observations and
     # the tracking law: the env's integrator is the rollout's, the feedback sees ~1e-7.
@@ -85,12 +86,12 @@ def test_profile_beats_the_published_best_on_the_protocol_and_its_tvlqr_scores_a
 def test_tvlqr_holds_the_swingup_where_the_catch_alone_does_not():
     rng = np.random.default_rng(3)
     starts = [np.array(ra.HANGING) + np.r_[rng.uniform(-0.1, 0.1, 2), 0, 0] for _ in range(6)]
-    caught_only = [rollout_score(profile_rollout(KNOTS, x0)) for x0 in starts]
+    caught_only = [profile_scored(KNOTS, x0)["score"] for x0 in starts]
     tracked = [ra.run_protocol(profile_tvlqr, start=x0)["score"] for x0 in starts]
     assert min(tracked) > 0.65  # every swing-up held, near the nominal score
     assert min(caught_only) == 0.0  # open loop until the catch: some miss the basin
     for mass in (0.8, 1.2):  # the compare suite's mass+-20 on the protocol's arm
-        assert rollout_score(profile_rollout(plant={"mass": mass})) == 0.0
+        assert profile_scored(plant={"mass": mass})["score"] == 0.0
         assert ra.run_protocol(profile_tvlqr, plant={"mass": mass})["score"] > 0.6
 
 

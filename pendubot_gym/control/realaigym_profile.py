@@ -19,15 +19,24 @@ Valid for the protocol's arm only: the ``"realaigym"`` preset, 6 N m, 2 ms, RK4.
 from __future__ import annotations
 
 import math
+from functools import cache
 
 import numpy as np
 
 from pendubot_gym.analysis import realaigym as ra
 from pendubot_gym.control.balance import LQRBalance, LQRBasin
+from pendubot_gym.control.supervisor import BASIN_EXIT_WINDOWS, BASIN_HORIZON
 from pendubot_gym.control.tvlqr import TRACKING_Q, TRACKING_R, TrajectoryLQR
 from pendubot_gym.models import pendubot as pb
 
-__all__ = ["EXIT_WINDOWS", "KNOTS", "KNOT_TIMES", "profile_rollout", "profile_tvlqr"]
+__all__ = [
+    "EXIT_WINDOWS",
+    "KNOTS",
+    "KNOT_TIMES",
+    "profile_rollout",
+    "profile_scored",
+    "profile_tvlqr",
+]
 
 #: N m at t = 0, 0.1, ..., 1.1 s; held at the last value after 1.1 s.
 KNOTS = np.array([
@@ -36,10 +45,8 @@ KNOTS = np.array([
     3.0366369175026193, 2.441349657747196, 1.2770460142637603, 0.30190776390372775,
 ])  # fmt: skip
 KNOT_TIMES = np.linspace(0.0, 1.1, len(KNOTS))
-#: Exit windows (rad) of the basin catch and of its prediction.
-EXIT_WINDOWS = (1.0, 1.6)
-#: Horizon (s) of the basin prediction.
-BASIN_HORIZON = 1.5
+#: Exit windows (rad) of the basin catch and of its prediction: BasinSwitch's.
+EXIT_WINDOWS = BASIN_EXIT_WINDOWS
 #: s of the profile's nominal trajectory that :func:`profile_tvlqr` tracks.
 TRACK_TIME = 2.0
 
@@ -98,6 +105,23 @@ def profile_rollout(
     return {"T": dt * np.arange(n + 1), "X": X, "U": U, "catch_index": catch}
 
 
+def profile_scored(knots=KNOTS, x0=ra.HANGING, plant: dict | None = None) -> dict:
+    """:func:`profile_rollout` over the protocol's 10 s, scored by its criteria
+    (what :func:`~pendubot_gym.analysis.realaigym.run_protocol` returns; ``U[-1]``
+    repeats the last torque)."""
+    out = profile_rollout(knots, x0, plant=plant)
+    return ra._scored(out["T"], out["X"], np.r_[out["U"], out["U"][-1]])
+
+
+@cache
+def _nominal() -> dict:
+    """The nominal rollout that :func:`profile_tvlqr` tracks (computed once)."""
+    nominal = profile_rollout(duration=TRACK_TIME)
+    if nominal["catch_index"] is None:
+        raise RuntimeError("the profile's nominal rollout does not catch")  # pragma: no cover
+    return nominal
+
+
 def profile_tvlqr(env=None, Q=TRACKING_Q, R=TRACKING_R) -> TrajectoryLQR:
     """TVLQR on the profile's nominal trajectory (the first :data:`TRACK_TIME` s from
     exactly hanging), then the LQR at the top; a policy for the protocol's env.
@@ -120,9 +144,7 @@ def profile_tvlqr(env=None, Q=TRACKING_Q, R=TRACKING_R) -> TrajectoryLQR:
                 "profile_tvlqr is planned for the RealAIGym protocol's arm "
                 f"(realaigym.ENV_KWARGS); this env differs in {', '.join(wrong)}"
             )
-    nominal = profile_rollout(duration=TRACK_TIME)
-    if nominal["catch_index"] is None:
-        raise RuntimeError("the profile's nominal rollout does not catch")  # pragma: no cover
+    nominal = _nominal()  # TrajectoryLQR copies its arrays
     return TrajectoryLQR(
         p, ra.DT, lqr.torque_limit, nominal["X"], nominal["U"], lqr, nominal["catch_index"], Q, R
     )

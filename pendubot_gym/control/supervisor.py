@@ -7,10 +7,21 @@ import numpy as np
 from pendubot_gym.control.balance import LQRBalance, LQRBasin
 from pendubot_gym.control.policy import Controller
 
-__all__ = ["PAPER_RULE", "BasinSwitch", "SwitchingController", "TimedHandover"]
+__all__ = [
+    "BASIN_EXIT_WINDOWS",
+    "BASIN_HORIZON",
+    "PAPER_RULE",
+    "BasinSwitch",
+    "SwitchingController",
+    "TimedHandover",
+]
 
 #: ``exit_windows`` value that gives the paper's memoryless switching rule.
 PAPER_RULE = None
+#: :class:`BasinSwitch`'s defaults: s of nominal rollout per prediction, and the
+#: exit windows (rad) that bound the rollout and release the arm.
+BASIN_HORIZON = 1.5
+BASIN_EXIT_WINDOWS = (1.0, 1.6)
 
 
 class SwitchingController(Controller):
@@ -110,9 +121,9 @@ class BasinSwitch(SwitchingController):
         self,
         swingup: Controller,
         balance: LQRBalance,
-        horizon: float = 1.5,
+        horizon: float = BASIN_HORIZON,
         substeps: int = 1,
-        exit_windows: tuple[float, float] = (1.0, 1.6),
+        exit_windows: tuple[float, float] = BASIN_EXIT_WINDOWS,
     ):
         if exit_windows is None:
             raise ValueError("BasinSwitch latches: exit_windows must be a pair of angles (rad)")

@@ -229,13 +229,13 @@ class TorqueRate(gym.Wrapper):
         # The reference: the residual's base, and with catch its switch and LQR.
         ref = None
         if self.residual or self.catch:
-            from pendubot_gym.control.reference import reference_policy
-
             if residual_base == "tvlqr":
                 from pendubot_gym.control.realaigym_profile import profile_tvlqr
 
                 ref = profile_tvlqr(env)
             else:
+                from pendubot_gym.control.reference import reference_policy
+
                 ref = reference_policy(env, swingup="energy_fast")
             if catch_rule == "basin":
                 from pendubot_gym.control.supervisor import BasinSwitch
