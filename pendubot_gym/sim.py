@@ -35,14 +35,18 @@ def rk4(deriv: Callable[[np.ndarray], np.ndarray], x, h: float, n_sub: int = 1) 
 
 
 @cache
-def rk4_integrator(state_derivative: Callable) -> Callable:
+def rk4_integrator(state_derivative: Callable, impulse: Callable | None = None) -> Callable:
     """A compiled ``integrate(x, u, p, h, n_sub, work)``.
 
     Advances ``x`` (n,) in place by ``n_sub`` classical RK4 steps of length ``h``
     (s) with the input ``u`` held constant (zero-order hold). ``p`` is the
     model's parameter vector, ``work`` a float64 scratch array (5, n).
+    ``impulse(x, p, h)``, if given, acts on ``x`` in place after each RK4 step:
+    forces that the step cannot integrate, such as the Pendubot's Coulomb
+    friction (:func:`pendubot_gym.models.pendubot.coulomb_impulse`).
     """
     deriv = numba.njit(state_derivative)
+    kick = numba.njit(impulse if impulse is not None else _no_impulse)
 
     @numba.njit
     def integrate(x, u, p, h, n_sub, work):  # pragma: no cover - compiled
@@ -61,8 +65,13 @@ def rk4_integrator(state_derivative: Callable) -> Callable:
             deriv(xt, u, p, k4)
             for i in range(n):
                 x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+            kick(x, p, h)
 
     return integrate
+
+
+def _no_impulse(x, p, h):  # pragma: no cover - compiled
+    pass
 
 
 class Simulator:
@@ -74,16 +83,24 @@ class Simulator:
         dt: control period (s); the input is held over it.
         substeps: RK4 steps per control period.
         x0: initial state.
+        impulse: the model's ``impulse(x, p, h)`` after each RK4 step (see
+            :func:`rk4_integrator`); the Pendubot's is ``pb.coulomb_impulse``.
     """
 
     def __init__(
-        self, state_derivative: Callable, params_vector: np.ndarray, dt: float, substeps: int, x0
+        self,
+        state_derivative: Callable,
+        params_vector: np.ndarray,
+        dt: float,
+        substeps: int,
+        x0,
+        impulse: Callable | None = None,
     ) -> None:
         if not (np.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a positive finite number of seconds, got {dt!r}")
         if int(substeps) != substeps or substeps < 1:
             raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
-        self._integrate = rk4_integrator(state_derivative)
+        self._integrate = rk4_integrator(state_derivative, impulse)
         self.p = np.array(
             params_vector, dtype=np.float64
         )  # own copy: models may switch (a release)

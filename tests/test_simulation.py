@@ -44,7 +44,7 @@ def test_friction_dissipates_what_the_energy_balance_says():
     # With viscous and Coulomb friction, dE = work of tau - integral of
     # (b dq^2 + fc |dq|); the dissipation integral by the trapezoid rule on a fine grid.
     p = pb.PendubotParams.preset("realaigym").replace(b1=0.01, b2=0.005, fc1=0.02, fc2=0.01)
-    sim = Simulator(pb.state_derivative, p.vector, 1e-4, 1, [0.0, 0.5, 3.0, -2.0])
+    sim = Simulator(pb.state_derivative, p.vector, 1e-4, 1, [0.0, 0.5, 3.0, -2.0], pb.coulomb_impulse)
     us = np.repeat(np.array([1.0, -2.0, 0.5, 0.0]), 5000)  # 2 s
     X = sim.rollout(us)
     work = np.sum(us * np.diff(X[:, 0]))
@@ -79,3 +79,77 @@ def test_simulator_rejects_bad_steps():
         Simulator(pb.state_derivative, p.vector, 0.0, 5, np.zeros(4))
     with pytest.raises(ValueError, match="substeps"):
         Simulator(pb.state_derivative, p.vector, 0.005, 0, np.zeros(4))
+
+
+def _sign_model(x, u, p, out):
+    """dx/dt with Coulomb friction as ``-fc sign(dq)`` inside the derivative (``pb.dynamics``)."""
+    ddq1, ddq2 = pb.accelerations(p, x[0], x[1], x[2], x[3], u)
+    out[0], out[1], out[2], out[3] = x[2], x[3], ddq1, ddq2
+
+
+def _lqr_at_the_top(p, substeps, x0, sign_model=False, steps=800):
+    """4 s of the top's LQR (Block & Spong's arm, 10 V) on ``p``; states (steps + 1, 4)."""
+    from pendubot_gym.control.balance import LQRBalance
+
+    lqr = LQRBalance(pb.PendubotParams.preset("block_spong"), np.pi / 2, 0.005, 10.0)
+    if sign_model:
+        sim = Simulator(_sign_model, p.vector, 0.005, substeps, x0)
+    else:
+        sim = Simulator(pb.state_derivative, p.vector, 0.005, substeps, x0, pb.coulomb_impulse)
+    X = [sim.x.copy()]
+    for _ in range(steps):
+        X.append(sim.step(float(np.clip(lqr.torque(sim.x.copy()), -10.0, 10.0))).copy())
+    return np.array(X)
+
+
+@pytest.mark.parametrize(
+    "fc, x0",
+    [(0.3, [np.pi / 2 + 0.01, -0.01, 0.0, 0.0]), (0.05, [np.pi / 2 + 0.05, -0.02, 0.3, -0.5])],
+)
+def test_coulomb_friction_at_the_env_step_matches_a_fine_integration_of_the_sign_model(fc, x0):
+    # The friction condition's Coulomb friction (3 % of 10 V on each joint) and a
+    # smaller one, under the top's LQR, where the joints stick and slip. Reference:
+    # the textbook ODE (-fc sign(dq) in the derivative) by RK4 at 2.5 us, where its
+    # chattering about dq = 0 is 400 times finer than at the env's 1 ms. There the
+    # same ODE is wrong by radians (at fc = 0.3 the arm whirls at 190 rad/s, the
+    # reference comes to rest); the friction impulse is right to 1e-4 rad.
+    p = pb.PendubotParams.preset("block_spong").replace(fc1=fc, fc2=fc)
+    ref = _lqr_at_the_top(p, 2000, x0, sign_model=True)
+    ours = _lqr_at_the_top(p, 5, x0)
+    assert np.abs(ours - ref)[:, :2].max() < 2e-4
+    assert np.abs(ref[-1, 2:]).max() < 1e-3  # friction has stopped the arm
+    if fc == 0.3:
+        sign_at_1ms = _lqr_at_the_top(p, 5, x0, sign_model=True)
+        assert np.abs(sign_at_1ms - ref)[:, :2].max() > 1.0
+
+
+def test_coulomb_friction_does_no_positive_work_where_joints_stick():
+    # Per control step the energy change minus the torque's work is the friction's
+    # work: never positive (up to RK4's error), in the loop above at fc = 0.3.
+    p = pb.PendubotParams.preset("block_spong").replace(fc1=0.3, fc2=0.3, b2=0.05)
+    X = _lqr_at_the_top(p, 5, [np.pi / 2 + 0.1, -0.15, 0.5, -1.0])
+    from pendubot_gym.control.balance import LQRBalance
+
+    lqr = LQRBalance(pb.PendubotParams.preset("block_spong"), np.pi / 2, 0.005, 10.0)
+    U = np.array([np.clip(lqr.torque(x.copy()), -10.0, 10.0) for x in X[:-1]])
+    friction_work = np.diff(pb.total_energy(p, X)) - U * np.diff(X[:, 0])
+    assert friction_work.min() < -1e-3 * energy_scale(p)  # it dissipates
+    assert friction_work.max() < 1e-9 * energy_scale(p)
+
+
+@pytest.mark.parametrize("margin, moves", [(1.05, False), (0.95, True)])
+def test_stiction_holds_the_arm_at_rest_while_gravity_is_within_the_friction(margin, moves):
+    # At rest at q, the joints need the torques G(q) to stay; with Coulomb friction
+    # fc_i = margin |G_i(q)| and no torque they stay (at rest to rounding; the angles
+    # creep by RK4's O(h^4) per step, 3e-8 rad in 1 s), or (margin < 1) slip.
+    p0 = pb.PendubotParams.preset("block_spong")
+    q = np.array([-np.pi / 2 + 0.3, 0.4])
+    g1, g2 = np.abs(pb.gravity_vector(p0, q))
+    p = p0.replace(fc1=1.05 * g1, fc2=margin * g2)
+    sim = Simulator(pb.state_derivative, p.vector, 0.005, 5, [*q, 0.0, 0.0], pb.coulomb_impulse)
+    X = sim.rollout(np.zeros(200))  # 1 s
+    moved = np.abs(X[:, :2] - q).max()
+    if moves:
+        assert moved > 1e-3 and np.abs(X[:, 2]).max() < 1e-9  # only the elbow slips
+    else:
+        assert moved < 1e-7 and np.abs(X[:, 2:]).max() < 1e-15

@@ -18,7 +18,8 @@ Conventions (Block & Spong; DESIGN.md):
       theta3 = m2 l1 lc2
 
   Friction (not in the paper, off in every preset) is viscous plus Coulomb,
-  ``tau_friction_i = -b_i dq_i - fc_i sign(dq_i)``.
+  ``tau_friction_i = -b_i dq_i - fc_i sign(dq_i)``; the simulator applies the
+  Coulomb part as an impulse with stiction (:func:`coulomb_impulse`).
 
 Every formula exists once, in the ``_*_terms`` / :func:`accelerations` helpers
 below. They are written element-wise so that the same code runs on numpy
@@ -43,6 +44,7 @@ __all__ = [
     "PhysicalParams",
     "accelerations",
     "bias_vector",
+    "coulomb_impulse",
     "equilibrium",
     "forward_dynamics",
     "gravity_vector",
@@ -486,16 +488,12 @@ def _friction_terms(b1, b2, fc1, fc2, dq1, dq2):
 
 
 @register_jitable
-def accelerations(p, q1, q2, dq1, dq2, tau):
-    """Joint accelerations (ddq1, ddq2) from eq. (4): D^-1 (tau + tau_f - C dq - G).
-
-    ``p`` is :attr:`PendubotParams.vector`; the other arguments are scalars or
-    arrays of one shape (rad, rad/s, torque unit).
-    """
+def _accelerations(p, q1, q2, dq1, dq2, tau, fc1, fc2):
+    """Joint accelerations of eq. (4) with Coulomb friction ``fc1``, ``fc2`` (torque unit)."""
     d11, d12, d22 = _mass_terms(p[0], p[1], p[2], q2)
     h1, h2 = _bias_terms(p[2], q2, dq1, dq2)
     phi1, phi2 = _gravity_terms(p[3], p[4], p[5], q1, q2)
-    f1, f2 = _friction_terms(p[6], p[7], p[8], p[9], dq1, dq2)
+    f1, f2 = _friction_terms(p[6], p[7], fc1, fc2, dq1, dq2)
     r1 = tau + f1 - h1 - phi1
     r2 = f2 - h2 - phi2
     det = d11 * d22 - d12 * d12
@@ -503,13 +501,82 @@ def accelerations(p, q1, q2, dq1, dq2, tau):
 
 
 @register_jitable
+def accelerations(p, q1, q2, dq1, dq2, tau):
+    """Joint accelerations (ddq1, ddq2) from eq. (4): D^-1 (tau + tau_f - C dq - G).
+
+    ``p`` is :attr:`PendubotParams.vector`; the other arguments are scalars or
+    arrays of one shape (rad, rad/s, torque unit). Coulomb friction enters as
+    ``-fc sign(dq)``: the ODE away from rest (the simulator treats it as an
+    impulse, :func:`coulomb_impulse`).
+    """
+    return _accelerations(p, q1, q2, dq1, dq2, tau, p[8], p[9])
+
+
+@register_jitable
 def state_derivative(x, u, p, out):
-    """Kernel form for the simulator: writes dx/dt of state ``x`` (4,) into ``out`` (4,)."""
-    ddq1, ddq2 = accelerations(p, x[0], x[1], x[2], x[3], u)
+    """Kernel form for the simulator: writes dx/dt of state ``x`` (4,) into ``out`` (4,).
+
+    Without Coulomb friction, which the simulator applies after each RK4 step as
+    an impulse (:func:`coulomb_impulse`): ``-fc sign(dq)`` in an explicit
+    integrator chatters about dq = 0 and, once ``fc h / D`` exceeds the speed it
+    stops, pumps energy into the arm.
+    """
+    ddq1, ddq2 = _accelerations(p, x[0], x[1], x[2], x[3], u, 0.0, 0.0)
     out[0] = x[2]
     out[1] = x[3]
     out[2] = ddq1
     out[3] = ddq2
+
+
+@register_jitable
+def _box_qp_value(w11, w12, w22, a, b):
+    """Kinetic energy ``(a, b) W (a, b) / 2`` of momenta (a, b), W = D^-1."""
+    return 0.5 * (w11 * a * a + 2.0 * w12 * a * b + w22 * b * b)
+
+
+@register_jitable
+def coulomb_impulse(x, p, h):
+    """Coulomb friction over one integration step of ``h`` s, at the velocity level.
+
+    Applied to the state ``x`` (4,) in place after a step of the dynamics
+    without it (:func:`state_derivative`): the joint friction impulses
+    ``P = (P1, P2)``, ``|P_i| <= fc_i h``, are those that leave the least kinetic
+    energy (the principle of maximal dissipation), ``dq+ = dq + D^-1 P``. Their
+    optimality conditions are Coulomb's law: a joint that moves on feels
+    ``-fc_i h sign(dq_i+)``, a joint that stops is held by whatever impulse up to
+    ``fc_i h`` holds it (stiction), so friction never adds energy and a joint
+    held at rest stays exactly at rest. The impulse acts uniformly over the step:
+    the angles move by ``h / 2`` times the velocity change. No friction: no-op.
+    """
+    c1, c2 = p[8] * h, p[9] * h
+    if c1 == 0.0 and c2 == 0.0:
+        return
+    d11, d12, d22 = _mass_terms(p[0], p[1], p[2], x[1])
+    det = d11 * d22 - d12 * d12
+    w11, w12, w22 = d22 / det, -d12 / det, d11 / det
+    m1 = d11 * x[2] + d12 * x[3]
+    m2 = d12 * x[2] + d22 * x[3]
+    if abs(m1) <= c1 and abs(m2) <= c2:
+        p1, p2 = -m1, -m2  # friction stops both joints
+    else:  # the minimum lies on an edge of the box
+        p1, p2, best = 0.0, 0.0, np.inf
+        for side in (-1.0, 1.0):
+            a1 = side * c1  # joint 1 at its bound, joint 2 free within its own
+            a2 = min(max(-m2 - w12 * (m1 + a1) / w22, -c2), c2)
+            v = _box_qp_value(w11, w12, w22, m1 + a1, m2 + a2)
+            if v < best:
+                p1, p2, best = a1, a2, v
+            b2 = side * c2
+            b1 = min(max(-m1 - w12 * (m2 + b2) / w11, -c1), c1)
+            v = _box_qp_value(w11, w12, w22, m1 + b1, m2 + b2)
+            if v < best:
+                p1, p2, best = b1, b2, v
+    dv1 = w11 * p1 + w12 * p2
+    dv2 = w12 * p1 + w22 * p2
+    x[0] += 0.5 * h * dv1
+    x[1] += 0.5 * h * dv2
+    x[2] += dv1
+    x[3] += dv2
 
 
 # --------------------------------------------------------------------------

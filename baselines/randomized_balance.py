@@ -1,0 +1,129 @@
+"""Why no controller here holds the top under ``randomized``: the elbow's friction.
+
+A study for the residual target on ``PendubotSwingUp-v0`` ("strictly better than
+the reference on ``randomized``"). Every episode starts at rest within 0.02 rad of
+the top (angles uniform), so only the balance is asked; success is the env's own
+(2 s inside the region). Two controllers on the same seeded plants:
+
+* ``reference``: the reference policy (its LQR on the nominal model, from the
+  observations, as the comparison runs it);
+* ``oracle``: the same LQR weights (``balance_gain``) designed on the episode's
+  *true* plant, masses, lengths and viscous friction included, acting on the
+  true state: the best an LQR can do, knowing what no policy observes.
+
+Rows: the parts of ``randomized`` alone (masses and lengths; friction, U(0, 1)
+times the ``friction`` condition's), then all of it; then the friction
+condition's scale k swept with everything else nominal, and Coulomb friction
+alone. Prints a table and writes ``baselines/randomized_balance.json``::
+
+    python baselines/randomized_balance.py [--episodes 50]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import gymnasium as gym
+import numpy as np
+
+import pendubot_gym  # noqa: F401  (registers the envs)
+from pendubot_gym.compare import ROOT
+from pendubot_gym.control.balance import LQRBalance
+from pendubot_gym.control.reference import reference_policy
+from pendubot_gym.io import atomic_path
+from pendubot_gym.wrappers.model_error import FRICTION, PlantPerturbation, make_condition_env
+
+ENV_ID = "PendubotSwingUp-v0"
+EPISODE_TIME = 4.0  # s: the 2 s hold fits twice
+START_SPREAD = 0.02  # rad, each angle, at rest
+OUT = ROOT / "baselines" / "randomized_balance.json"
+
+
+def top_start(seed: int) -> dict:
+    """Reset options: at rest, each angle within START_SPREAD of the top."""
+    rng = np.random.default_rng((seed, 7))
+    x = np.array([np.pi / 2, 0.0, 0.0, 0.0])
+    x[:2] += rng.uniform(-START_SPREAD, START_SPREAD, 2)
+    return {"state": x}
+
+
+def held(env: gym.Env, controller: str, seed: int) -> bool:
+    """One episode from the top; True if the env counts it a success."""
+    obs, info = env.reset(seed=seed, options=top_start(seed))
+    base = env.unwrapped
+    if controller == "reference":
+        policy, state, start = reference_policy(env), None, True
+    else:  # the oracle: the LQR of the true plant on the true state
+        lqr = LQRBalance(base.params, np.pi / 2, base.dt, base.torque_limit)
+    while True:
+        if controller == "reference":
+            a, state = policy.predict(obs, state=state, episode_start=np.array([start]))
+            start = False
+        else:
+            u = np.clip(lqr.torque(info["state"]), -base.torque_limit, base.torque_limit)
+            a = np.array([u / base.torque_limit], np.float32)
+        obs, _, terminated, truncated, info = env.step(a)
+        if terminated or truncated:
+            return bool(info["is_success"])
+
+
+def hold_rate(make_env, episodes: int) -> dict:
+    """Episodes held (of ``episodes``) by each controller on the same seeded plants."""
+    env = make_env()
+    return {c: sum(held(env, c, s) for s in range(episodes)) for c in ("reference", "oracle")}
+
+
+def parts(episodes: int) -> dict:
+    kw = {"episode_time": EPISODE_TIME}
+    rows = {
+        "masses and lengths": lambda: PlantPerturbation(
+            gym.make(ENV_ID, **kw), mass=(0.8, 1.2), length=(0.9, 1.1)
+        ),
+        "friction, U(0, 1) x the condition's": lambda: PlantPerturbation(
+            gym.make(ENV_ID, **kw), friction=FRICTION, random_friction=True
+        ),
+        "randomized (all of it)": lambda: make_condition_env(ENV_ID, "randomized", **kw),
+    }
+    return {name: hold_rate(make, episodes) for name, make in rows.items()}
+
+
+def friction_sweep(episodes: int, scales=(0.0, 0.01, 0.02, 0.05, 0.1, 0.3, 1.0)) -> dict:
+    """Hold rates with the friction condition scaled by k (viscous and Coulomb), and
+    with its Coulomb part alone, everything else nominal."""
+    kw = {"episode_time": EPISODE_TIME}
+    out = {}
+    for k in scales:
+        b, fc = FRICTION[0] * k, FRICTION[1] * k
+        out[f"k={k}"] = hold_rate(
+            lambda b=b, fc=fc: PlantPerturbation(gym.make(ENV_ID, **kw), friction=(b, fc)),
+            episodes,
+        )
+        out[f"k={k}, Coulomb only"] = hold_rate(
+            lambda fc=fc: PlantPerturbation(gym.make(ENV_ID, **kw), friction=(0.0, fc)),
+            episodes,
+        )
+    return out
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--episodes", type=int, default=50, help="episodes per row (default 50)")
+    args = ap.parse_args(argv)
+    if args.episodes < 1:
+        ap.error(f"--episodes must be >= 1, got {args.episodes}")
+    n = args.episodes
+    result = {"episodes": n, "parts": parts(n), "friction_sweep": friction_sweep(n)}
+    limit = gym.make(ENV_ID).unwrapped.torque_limit
+    print(f"From rest within {START_SPREAD} rad of the top, {n} episodes per row: held by")
+    print(f"{'plant':44s} {'reference':>10s} {'oracle LQR':>11s}")
+    for name, r in {**result["parts"], **result["friction_sweep"]}.items():
+        print(f"{name:44s} {r['reference']:10d} {r['oracle']:11d}")
+    print(f"(k = 1: viscous {FRICTION[0] * limit:g} V s/rad and Coulomb {FRICTION[1] * limit:g} V)")
+    with atomic_path(OUT) as tmp:
+        tmp.write_text(json.dumps(result, indent=2) + "\n")
+    print(f"wrote {OUT}")
+
+
+if __name__ == "__main__":
+    main()
