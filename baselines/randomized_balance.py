@@ -13,8 +13,9 @@ the top (angles uniform), so only the balance is asked; success is the env's own
 
 Rows: the parts of ``randomized`` alone (masses and lengths; friction, U(0, 1)
 times the ``friction`` condition's), then all of it; then the friction
-condition's scale k swept with everything else nominal, and Coulomb friction
-alone. Prints a table and writes ``baselines/randomized_balance.json``::
+condition scaled by k on both joints, everything else nominal; then friction on
+one joint alone (``params``). Prints a table and writes
+``baselines/randomized_balance.json``::
 
     python baselines/randomized_balance.py [--episodes 50]
 """
@@ -35,7 +36,9 @@ from pendubot_gym.io import atomic_path
 from pendubot_gym.wrappers.model_error import FRICTION, PlantPerturbation, make_condition_env
 
 ENV_ID = "PendubotSwingUp-v0"
-EPISODE_TIME = 4.0  # s: the 2 s hold fits twice
+#: The comparison's env (baselines/results.json): a 10 ms control step; 4 s episodes
+#: (the 2 s hold fits twice).
+ENV_KWARGS = {"dt": 0.01, "episode_time": 4.0}
 START_SPREAD = 0.02  # rad, each angle, at rest
 OUT = ROOT / "baselines" / "randomized_balance.json"
 
@@ -75,7 +78,7 @@ def hold_rate(make_env, episodes: int) -> dict:
 
 
 def parts(episodes: int) -> dict:
-    kw = {"episode_time": EPISODE_TIME}
+    kw = ENV_KWARGS
     rows = {
         "masses and lengths": lambda: PlantPerturbation(
             gym.make(ENV_ID, **kw), mass=(0.8, 1.2), length=(0.9, 1.1)
@@ -88,21 +91,40 @@ def parts(episodes: int) -> dict:
     return {name: hold_rate(make, episodes) for name, make in rows.items()}
 
 
-def friction_sweep(episodes: int, scales=(0.0, 0.01, 0.02, 0.05, 0.1, 0.3, 1.0)) -> dict:
-    """Hold rates with the friction condition scaled by k (viscous and Coulomb), and
-    with its Coulomb part alone, everything else nominal."""
-    kw = {"episode_time": EPISODE_TIME}
+def friction_sweep(episodes: int, scales=(0.01, 0.02, 0.05, 0.1, 0.3, 1.0)) -> dict:
+    """Hold rates with the friction condition scaled by k (viscous and Coulomb, both
+    joints), everything else nominal."""
     out = {}
     for k in scales:
         b, fc = FRICTION[0] * k, FRICTION[1] * k
-        out[f"k={k}"] = hold_rate(
-            lambda b=b, fc=fc: PlantPerturbation(gym.make(ENV_ID, **kw), friction=(b, fc)),
+        out[f"both joints, k = {k}"] = hold_rate(
+            lambda b=b, fc=fc: PlantPerturbation(gym.make(ENV_ID, **ENV_KWARGS), friction=(b, fc)),
             episodes,
         )
-        out[f"k={k}, Coulomb only"] = hold_rate(
-            lambda fc=fc: PlantPerturbation(gym.make(ENV_ID, **kw), friction=(0.0, fc)),
-            episodes,
-        )
+    return out
+
+
+#: Friction on one joint (``params``, torque unit): the elbow's, then the shoulder's.
+ONE_JOINT = (
+    {"b2": 0.02},
+    {"b2": 0.04},
+    {"b2": 0.06},
+    {"b2": 0.1},
+    {"fc2": 0.003},
+    {"fc2": 0.01},
+    {"fc2": 0.03},
+    {"fc2": 0.1},
+    {"fc2": 0.3},
+    {"b1": 0.1, "fc1": 0.3},
+)
+
+
+def one_joint(episodes: int) -> dict:
+    """Hold rates with friction on one joint alone."""
+    out = {}
+    for params in ONE_JOINT:
+        name = ", ".join(f"{k} = {v:g}" for k, v in params.items())
+        out[name] = hold_rate(lambda p=params: gym.make(ENV_ID, params=p, **ENV_KWARGS), episodes)
     return out
 
 
@@ -113,11 +135,17 @@ def main(argv=None) -> None:
     if args.episodes < 1:
         ap.error(f"--episodes must be >= 1, got {args.episodes}")
     n = args.episodes
-    result = {"episodes": n, "parts": parts(n), "friction_sweep": friction_sweep(n)}
+    result = {
+        "episodes": n,
+        "env_kwargs": ENV_KWARGS,
+        "parts": parts(n),
+        "friction_sweep": friction_sweep(n),
+        "one_joint": one_joint(n),
+    }
     limit = gym.make(ENV_ID).unwrapped.torque_limit
     print(f"From rest within {START_SPREAD} rad of the top, {n} episodes per row: held by")
     print(f"{'plant':44s} {'reference':>10s} {'oracle LQR':>11s}")
-    for name, r in {**result["parts"], **result["friction_sweep"]}.items():
+    for name, r in {**result["parts"], **result["friction_sweep"], **result["one_joint"]}.items():
         print(f"{name:44s} {r['reference']:10d} {r['oracle']:11d}")
     print(f"(k = 1: viscous {FRICTION[0] * limit:g} V s/rad and Coulomb {FRICTION[1] * limit:g} V)")
     with atomic_path(OUT) as tmp:
