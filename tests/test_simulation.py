@@ -44,7 +44,9 @@ def test_friction_dissipates_what_the_energy_balance_says():
     # With viscous and Coulomb friction, dE = work of tau - integral of
     # (b dq^2 + fc |dq|); the dissipation integral by the trapezoid rule on a fine grid.
     p = pb.PendubotParams.preset("realaigym").replace(b1=0.01, b2=0.005, fc1=0.02, fc2=0.01)
-    sim = Simulator(pb.state_derivative, p.vector, 1e-4, 1, [0.0, 0.5, 3.0, -2.0], pb.coulomb_impulse)
+    sim = Simulator(
+        pb.state_derivative, p.vector, 1e-4, 1, [0.0, 0.5, 3.0, -2.0], pb.coulomb_impulse
+    )
     us = np.repeat(np.array([1.0, -2.0, 0.5, 0.0]), 5000)  # 2 s
     X = sim.rollout(us)
     work = np.sum(us * np.diff(X[:, 0]))
