@@ -9,7 +9,9 @@ the top (angles uniform), so only the balance is asked; success is the env's own
   observations, as the comparison runs it);
 * ``oracle``: the same LQR weights (``balance_gain``) designed on the episode's
   *true* plant, masses, lengths and viscous friction included, acting on the
-  true state: the best an LQR can do, knowing what no policy observes.
+  true state: the best an LQR can do, knowing what no policy observes;
+* the shipped agents of ``PendubotSwingUp-v0`` (``--models``, default
+  ``baselines/models``), on the ``randomized`` row only.
 
 Rows: the parts of ``randomized`` alone (masses and lengths; friction, U(0, 1)
 times the ``friction`` condition's), then all of it; then the friction
@@ -17,7 +19,7 @@ condition scaled by k on both joints, everything else nominal; then friction on
 one joint alone (``params``). Prints a table and writes
 ``baselines/randomized_balance.json``::
 
-    python baselines/randomized_balance.py [--episodes 50]
+    python baselines/randomized_balance.py [--episodes 50] [--models DIR]
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ import gymnasium as gym
 import numpy as np
 
 import pendubot_gym  # noqa: F401  (registers the envs)
-from pendubot_gym.compare import ROOT
+from pendubot_gym.compare import AGENTS, ROOT, agent_env, load_agent
 from pendubot_gym.control.balance import LQRBalance
 from pendubot_gym.control.reference import reference_policy
 from pendubot_gym.io import atomic_path
@@ -51,10 +53,17 @@ def top_start(seed: int) -> dict:
     return {"state": x}
 
 
-def held(env: gym.Env, controller: str, seed: int) -> bool:
-    """One episode from the top; True if the env counts it a success."""
+def held(env: gym.Env, controller, seed: int) -> bool:
+    """One episode from the top; True if the env counts it a success. ``controller``:
+    ``"reference"``, ``"oracle"`` or a model with ``predict`` (an agent in its env)."""
     obs, info = env.reset(seed=seed, options=top_start(seed))
     base = env.unwrapped
+    if not isinstance(controller, str):
+        while True:
+            a, _ = controller.predict(obs, deterministic=True)
+            obs, _, terminated, truncated, info = env.step(a)
+            if terminated or truncated:
+                return bool(info["is_success"])
     if controller == "reference":
         policy, state, start = reference_policy(env), None, True
     else:  # the oracle: the LQR of the true plant on the true state
@@ -128,9 +137,27 @@ def one_joint(episodes: int) -> dict:
     return out
 
 
+def agents(episodes: int, models) -> dict:
+    """Episodes held under ``randomized`` by each shipped agent (its own env)."""
+    out = {}
+    for name in AGENTS:
+        loaded = load_agent(models, ENV_ID, name)
+        if loaded is not None:
+            model, meta = loaded
+            kw = {**meta.get("env_kwargs", {}), **ENV_KWARGS}
+            env = agent_env(ENV_ID, meta, "randomized", kw)
+            out[f"{name} ({meta['algo'].upper()})"] = sum(
+                held(env, model, s) for s in range(episodes)
+            )
+    return out
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--episodes", type=int, default=50, help="episodes per row (default 50)")
+    ap.add_argument(
+        "--models", default=str(ROOT / "baselines" / "models"), help="the shipped agents' folder"
+    )
     args = ap.parse_args(argv)
     if args.episodes < 1:
         ap.error(f"--episodes must be >= 1, got {args.episodes}")
@@ -141,12 +168,15 @@ def main(argv=None) -> None:
         "parts": parts(n),
         "friction_sweep": friction_sweep(n),
         "one_joint": one_joint(n),
+        "agents_randomized": agents(n, args.models),
     }
     limit = gym.make(ENV_ID).unwrapped.torque_limit
     print(f"From rest within {START_SPREAD} rad of the top, {n} episodes per row: held by")
     print(f"{'plant':44s} {'reference':>10s} {'oracle LQR':>11s}")
     for name, r in {**result["parts"], **result["friction_sweep"], **result["one_joint"]}.items():
         print(f"{name:44s} {r['reference']:10d} {r['oracle']:11d}")
+    for name, k in result["agents_randomized"].items():
+        print(f"randomized, the shipped agent {name}: {k} of {n}")
     print(f"(k = 1: viscous {FRICTION[0] * limit:g} V s/rad and Coulomb {FRICTION[1] * limit:g} V)")
     with atomic_path(OUT) as tmp:
         tmp.write_text(json.dumps(result, indent=2) + "\n")

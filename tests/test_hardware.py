@@ -137,3 +137,28 @@ def test_hardware_is_off_by_default_and_env_checker_passes_with_it():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         check_env(env.unwrapped, skip_render_check=True)
+
+
+@pytest.mark.parametrize("fc2, holds", [(0.01, True), (0.03, False)])
+def test_the_elbows_coulomb_friction_costs_the_top_lqr_the_top(fc2, holds):
+    # README, "Friction at the passive elbow": from rest within 0.02 rad of the top
+    # the paper's LQR holds it with 0.01 V of Coulomb friction at the elbow and
+    # loses it with 0.03 V (0.3 % of the limit): the elbow sticks and slips, and the
+    # arm cycles about the top or rests outside the success region.
+    from pendubot_gym.control.reference import reference_policy
+
+    env = gym.make(ID, params={"fc2": fc2}, dt=0.01, episode_time=4.0)
+    results = []
+    for seed in range(3):
+        rng = np.random.default_rng(seed)
+        x0 = [math.pi / 2 + rng.uniform(-0.02, 0.02), rng.uniform(-0.02, 0.02), 0.0, 0.0]
+        obs, _ = env.reset(seed=seed, options={"state": x0})
+        policy, state, start = reference_policy(env), None, True
+        done = False
+        while not done:
+            a, state = policy.predict(obs, state=state, episode_start=np.array([start]))
+            start = False
+            obs, _, terminated, truncated, info = env.step(a)
+            done = terminated or truncated
+        results.append(bool(info["is_success"]))
+    assert results == [holds] * 3
