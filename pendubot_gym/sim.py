@@ -2,7 +2,9 @@
 
 One implementation for every env: :func:`rk4_integrator` compiles, once per
 model, a numba kernel around the model's element-wise ``state_derivative(x, u,
-p, out)`` (see :func:`pendubot_gym.models.pendubot.state_derivative`). The
+p, out)`` (see :func:`pendubot_gym.models.pendubot.state_derivative`) and, if
+the model has one, its ``impulse(x, p, h)`` after each step (the Pendubot's
+Coulomb friction, :func:`pendubot_gym.models.pendubot.coulomb_impulse`). The
 kernel advances the state in place and allocates nothing; the caller owns a
 work array of shape (5, n).
 """
