@@ -58,23 +58,22 @@ def held(env: gym.Env, controller, seed: int) -> bool:
     ``"reference"``, ``"oracle"`` or a model with ``predict`` (an agent in its env)."""
     obs, info = env.reset(seed=seed, options=top_start(seed))
     base = env.unwrapped
-    if not isinstance(controller, str):
-        while True:
-            a, _ = controller.predict(obs, deterministic=True)
-            obs, _, terminated, truncated, info = env.step(a)
-            if terminated or truncated:
-                return bool(info["is_success"])
     if controller == "reference":
-        policy, state, start = reference_policy(env), None, True
-    else:  # the oracle: the LQR of the true plant on the true state
+        policy = reference_policy(env)
+    elif controller == "oracle":  # the LQR of the true plant, on the true state
         lqr = LQRBalance(base.params, np.pi / 2, base.dt, base.torque_limit)
+    else:
+        policy = controller
+    state, start = None, True
     while True:
-        if controller == "reference":
-            a, state = policy.predict(obs, state=state, episode_start=np.array([start]))
-            start = False
-        else:
+        if controller == "oracle":
             u = np.clip(lqr.torque(info["state"]), -base.torque_limit, base.torque_limit)
             a = np.array([u / base.torque_limit], np.float32)
+        else:
+            a, state = policy.predict(
+                obs, state=state, episode_start=np.array([start]), deterministic=True
+            )
+            start = False
         obs, _, terminated, truncated, info = env.step(a)
         if terminated or truncated:
             return bool(info["is_success"])

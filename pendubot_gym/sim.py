@@ -3,8 +3,9 @@
 One implementation for every env: :func:`rk4_integrator` compiles, once per
 model, a numba kernel around the model's element-wise ``state_derivative(x, u,
 p, out)`` (see :func:`pendubot_gym.models.pendubot.state_derivative`) and, if
-the model has one, its ``impulse(x, p, h)`` after each step (the Pendubot's
-Coulomb friction, :func:`pendubot_gym.models.pendubot.coulomb_impulse`). The
+the kernel carries one as its ``impulse`` attribute, ``impulse(x, p, h)`` after
+each step (the Pendubot's Coulomb friction,
+:func:`pendubot_gym.models.pendubot.coulomb_impulse`). The
 kernel advances the state in place and allocates nothing; the caller owns a
 work array of shape (5, n).
 """
@@ -37,18 +38,20 @@ def rk4(deriv: Callable[[np.ndarray], np.ndarray], x, h: float, n_sub: int = 1) 
 
 
 @cache
-def rk4_integrator(state_derivative: Callable, impulse: Callable | None = None) -> Callable:
+def rk4_integrator(state_derivative: Callable) -> Callable:
     """A compiled ``integrate(x, u, p, h, n_sub, work)``.
 
     Advances ``x`` (n,) in place by ``n_sub`` classical RK4 steps of length ``h``
     (s) with the input ``u`` held constant (zero-order hold). ``p`` is the
     model's parameter vector, ``work`` a float64 scratch array (5, n).
-    ``impulse(x, p, h)``, if given, acts on ``x`` in place after each RK4 step:
-    forces that the step cannot integrate, such as the Pendubot's Coulomb
-    friction (:func:`pendubot_gym.models.pendubot.coulomb_impulse`).
+    ``state_derivative.impulse(x, p, h)``, if the kernel has that attribute, acts
+    on ``x`` in place after each RK4 step: forces that the step cannot integrate,
+    such as the Pendubot's Coulomb friction
+    (:func:`pendubot_gym.models.pendubot.coulomb_impulse`). The model declares it
+    once, so no simulator of the model can leave it out.
     """
     deriv = numba.njit(state_derivative)
-    kick = numba.njit(impulse if impulse is not None else _no_impulse)
+    kick = numba.njit(getattr(state_derivative, "impulse", _no_impulse))
 
     @numba.njit
     def integrate(x, u, p, h, n_sub, work):  # pragma: no cover - compiled
@@ -85,24 +88,16 @@ class Simulator:
         dt: control period (s); the input is held over it.
         substeps: RK4 steps per control period.
         x0: initial state.
-        impulse: the model's ``impulse(x, p, h)`` after each RK4 step (see
-            :func:`rk4_integrator`); the Pendubot's is ``pb.coulomb_impulse``.
     """
 
     def __init__(
-        self,
-        state_derivative: Callable,
-        params_vector: np.ndarray,
-        dt: float,
-        substeps: int,
-        x0,
-        impulse: Callable | None = None,
+        self, state_derivative: Callable, params_vector: np.ndarray, dt: float, substeps: int, x0
     ) -> None:
         if not (np.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a positive finite number of seconds, got {dt!r}")
         if int(substeps) != substeps or substeps < 1:
             raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
-        self._integrate = rk4_integrator(state_derivative, impulse)
+        self._integrate = rk4_integrator(state_derivative)
         self.p = np.array(
             params_vector, dtype=np.float64
         )  # own copy: models may switch (a release)

@@ -187,9 +187,7 @@ def obs_of(x):
 
 def run_policy(policy, plant, seconds, dt=0.005):
     """Closed loop on the shared RK4 simulator from hanging at rest; returns q1 (rad) per step."""
-    sim = Simulator(
-        pb.state_derivative, plant.vector, dt, 5, [-math.pi / 2, 0.0, 0.0, 0.0], pb.coulomb_impulse
-    )
+    sim = Simulator(pb.state_derivative, plant.vector, dt, 5, [-math.pi / 2, 0.0, 0.0, 0.0])
     n = int(round(seconds / dt))
     q1 = np.empty(n + 1)
     q1[0] = sim.x[0]

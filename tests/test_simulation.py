@@ -44,9 +44,7 @@ def test_friction_dissipates_what_the_energy_balance_says():
     # With viscous and Coulomb friction, dE = work of tau - integral of
     # (b dq^2 + fc |dq|); the dissipation integral by the trapezoid rule on a fine grid.
     p = pb.PendubotParams.preset("realaigym").replace(b1=0.01, b2=0.005, fc1=0.02, fc2=0.01)
-    sim = Simulator(
-        pb.state_derivative, p.vector, 1e-4, 1, [0.0, 0.5, 3.0, -2.0], pb.coulomb_impulse
-    )
+    sim = Simulator(pb.state_derivative, p.vector, 1e-4, 1, [0.0, 0.5, 3.0, -2.0])
     us = np.repeat(np.array([1.0, -2.0, 0.5, 0.0]), 5000)  # 2 s
     X = sim.rollout(us)
     work = np.sum(us * np.diff(X[:, 0]))
@@ -90,18 +88,19 @@ def _sign_model(x, u, p, out):
 
 
 def _lqr_at_the_top(p, substeps, x0, sign_model=False, steps=800):
-    """4 s of the top's LQR (Block & Spong's arm, 10 V) on ``p``; states (steps + 1, 4)."""
+    """4 s of the top's LQR (Block & Spong's arm, 10 V) on ``p``: states (steps + 1, 4)
+    and the torques applied (steps,)."""
     from pendubot_gym.control.balance import LQRBalance
 
     lqr = LQRBalance(pb.PendubotParams.preset("block_spong"), np.pi / 2, 0.005, 10.0)
-    if sign_model:
-        sim = Simulator(_sign_model, p.vector, 0.005, substeps, x0)
-    else:
-        sim = Simulator(pb.state_derivative, p.vector, 0.005, substeps, x0, pb.coulomb_impulse)
-    X = [sim.x.copy()]
+    sim = Simulator(
+        _sign_model if sign_model else pb.state_derivative, p.vector, 0.005, substeps, x0
+    )
+    X, U = [sim.x.copy()], []
     for _ in range(steps):
-        X.append(sim.step(float(np.clip(lqr.torque(sim.x.copy()), -10.0, 10.0))).copy())
-    return np.array(X)
+        U.append(float(np.clip(lqr.torque(sim.x.copy()), -10.0, 10.0)))
+        X.append(sim.step(U[-1]).copy())
+    return np.array(X), np.array(U)
 
 
 @pytest.mark.parametrize(
@@ -116,12 +115,12 @@ def test_coulomb_friction_at_the_env_step_matches_a_fine_integration_of_the_sign
     # same ODE is wrong by radians (at fc = 0.3 the arm whirls at 190 rad/s, the
     # reference comes to rest); the friction impulse is right to 1e-4 rad.
     p = pb.PendubotParams.preset("block_spong").replace(fc1=fc, fc2=fc)
-    ref = _lqr_at_the_top(p, 2000, x0, sign_model=True)
-    ours = _lqr_at_the_top(p, 5, x0)
+    ref, _ = _lqr_at_the_top(p, 2000, x0, sign_model=True)
+    ours, _ = _lqr_at_the_top(p, 5, x0)
     assert np.abs(ours - ref)[:, :2].max() < 2e-4
     assert np.abs(ref[-1, 2:]).max() < 1e-3  # friction has stopped the arm
     if fc == 0.3:
-        sign_at_1ms = _lqr_at_the_top(p, 5, x0, sign_model=True)
+        sign_at_1ms, _ = _lqr_at_the_top(p, 5, x0, sign_model=True)
         assert np.abs(sign_at_1ms - ref)[:, :2].max() > 1.0
 
 
@@ -129,11 +128,7 @@ def test_coulomb_friction_does_no_positive_work_where_joints_stick():
     # Per control step the energy change minus the torque's work is the friction's
     # work: never positive (up to RK4's error), in the loop above at fc = 0.3.
     p = pb.PendubotParams.preset("block_spong").replace(fc1=0.3, fc2=0.3, b2=0.05)
-    X = _lqr_at_the_top(p, 5, [np.pi / 2 + 0.1, -0.15, 0.5, -1.0])
-    from pendubot_gym.control.balance import LQRBalance
-
-    lqr = LQRBalance(pb.PendubotParams.preset("block_spong"), np.pi / 2, 0.005, 10.0)
-    U = np.array([np.clip(lqr.torque(x.copy()), -10.0, 10.0) for x in X[:-1]])
+    X, U = _lqr_at_the_top(p, 5, [np.pi / 2 + 0.1, -0.15, 0.5, -1.0])
     friction_work = np.diff(pb.total_energy(p, X)) - U * np.diff(X[:, 0])
     assert friction_work.min() < -1e-3 * energy_scale(p)  # it dissipates
     assert friction_work.max() < 1e-9 * energy_scale(p)
@@ -148,7 +143,7 @@ def test_stiction_holds_the_arm_at_rest_while_gravity_is_within_the_friction(mar
     q = np.array([-np.pi / 2 + 0.3, 0.4])
     g1, g2 = np.abs(pb.gravity_vector(p0, q))
     p = p0.replace(fc1=1.05 * g1, fc2=margin * g2)
-    sim = Simulator(pb.state_derivative, p.vector, 0.005, 5, [*q, 0.0, 0.0], pb.coulomb_impulse)
+    sim = Simulator(pb.state_derivative, p.vector, 0.005, 5, [*q, 0.0, 0.0])
     X = sim.rollout(np.zeros(200))  # 1 s
     moved = np.abs(X[:, :2] - q).max()
     if moves:

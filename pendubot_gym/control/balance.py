@@ -177,7 +177,7 @@ def _closed_loop():
     """The compiled saturated-LQR rollout of :class:`LQRBasin` (built once)."""
     from pendubot_gym.sim import rk4_integrator
 
-    integrate = rk4_integrator(pb.state_derivative, pb.coulomb_impulse)
+    integrate = rk4_integrator(pb.state_derivative)
     two_pi = 2.0 * math.pi
 
     @numba.njit

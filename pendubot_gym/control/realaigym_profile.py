@@ -83,7 +83,7 @@ def profile_rollout(
     holds = LQRBasin(lqr, BASIN_HORIZON, 1, EXIT_WINDOWS)
     limit, dt = lqr.torque_limit, ra.DT
     arm = pb.scaled(p, **plant) if plant else p
-    sim = Simulator(pb.state_derivative, arm.vector, dt, 1, x0, pb.coulomb_impulse)
+    sim = Simulator(pb.state_derivative, arm.vector, dt, 1, x0)
     n = int(round(duration / dt))
     X, U = np.empty((n + 1, 4)), np.empty(n)
     X[0] = sim.x

@@ -39,9 +39,7 @@ def model_step(params: pb.PendubotParams, dt: float, substeps: int = 1):
     the env's integrator (:class:`~pendubot_gym.sim.Simulator`), the torque held."""
     from pendubot_gym.sim import Simulator
 
-    sim = Simulator(
-        pb.state_derivative, params.vector, dt, substeps, np.zeros(4), pb.coulomb_impulse
-    )
+    sim = Simulator(pb.state_derivative, params.vector, dt, substeps, np.zeros(4))
 
     def step(x, u: float) -> np.ndarray:
         sim.set_state(x)

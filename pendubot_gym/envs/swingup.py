@@ -212,12 +212,7 @@ class PendubotSwingUpEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
 
         self._sim = Simulator(
-            pb.state_derivative,
-            params.vector,
-            self.dt,
-            self.substeps,
-            self.target_state * 0.0,
-            impulse=pb.coulomb_impulse,
+            pb.state_derivative, params.vector, self.dt, self.substeps, self.target_state * 0.0
         )
         self._steps = 0
         self._entered: int | None = None  # step index at which the current stay in the region began

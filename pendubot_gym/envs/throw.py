@@ -148,12 +148,7 @@ class PendubotThrowEnv(gym.Env):
         n_act = 1 if release == "paper" else 2
         self.action_space = spaces.Box(-1.0, 1.0, shape=(n_act,), dtype=np.float32)
         self._sim = Simulator(
-            pb.state_derivative,
-            params.vector,
-            self.dt,
-            int(substeps),
-            np.zeros(4),
-            impulse=pb.coulomb_impulse,
+            pb.state_derivative, params.vector, self.dt, int(substeps), np.zeros(4)
         )
         self._held = True
         self._steps = 0

@@ -517,7 +517,8 @@ def state_derivative(x, u, p, out):
     """Kernel form for the simulator: writes dx/dt of state ``x`` (4,) into ``out`` (4,).
 
     Without Coulomb friction, which the simulator applies after each RK4 step as
-    an impulse (:func:`coulomb_impulse`): ``-fc sign(dq)`` in an explicit
+    an impulse (:func:`coulomb_impulse`, the kernel's ``impulse`` attribute, which
+    :func:`pendubot_gym.sim.rk4_integrator` calls): ``-fc sign(dq)`` in an explicit
     integrator chatters about dq = 0 and, once ``fc h / D`` exceeds the speed it
     stops, pumps energy into the arm.
     """
@@ -577,6 +578,10 @@ def coulomb_impulse(x, p, h):
     x[1] += 0.5 * h * dv2
     x[2] += dv1
     x[3] += dv2
+
+
+#: Every simulator of the model applies the friction impulse (pendubot_gym.sim).
+state_derivative.impulse = coulomb_impulse
 
 
 # --------------------------------------------------------------------------
