@@ -10,6 +10,9 @@ the top (angles uniform), so only the balance is asked; success is the env's own
 * ``oracle``: the same LQR weights (``balance_gain``) designed on the episode's
   *true* plant, masses, lengths and viscous friction included, acting on the
   true state: the best an LQR can do, knowing what no policy observes;
+* ``stiction``: :class:`~pendubot_gym.control.balance.StictionBalance` on the
+  nominal model, from the observations: it balances the arm as one rigid body
+  while the elbow's static friction holds it, where the LQR assumes a free elbow;
 * the shipped agents of ``PendubotSwingUp-v0`` (``--models``, default
   ``baselines/models``), on the ``randomized`` row only.
 
@@ -32,7 +35,7 @@ import numpy as np
 
 import pendubot_gym  # noqa: F401  (registers the envs)
 from pendubot_gym.compare import AGENTS, ROOT, agent_env, load_agent
-from pendubot_gym.control.balance import LQRBalance
+from pendubot_gym.control.balance import LQRBalance, StictionBalance
 from pendubot_gym.control.reference import reference_policy
 from pendubot_gym.io import atomic_path
 from pendubot_gym.wrappers.model_error import FRICTION, PlantPerturbation, make_condition_env
@@ -43,6 +46,7 @@ ENV_ID = "PendubotSwingUp-v0"
 ENV_KWARGS = {"dt": 0.01, "episode_time": 4.0}
 START_SPREAD = 0.02  # rad, each angle, at rest
 OUT = ROOT / "baselines" / "randomized_balance.json"
+CONTROLLERS = ("reference", "oracle", "stiction")
 
 
 def top_start(seed: int) -> dict:
@@ -55,13 +59,16 @@ def top_start(seed: int) -> dict:
 
 def held(env: gym.Env, controller, seed: int) -> bool:
     """One episode from the top; True if the env counts it a success. ``controller``:
-    ``"reference"``, ``"oracle"`` or a model with ``predict`` (an agent in its env)."""
+    ``"reference"``, ``"oracle"``, ``"stiction"`` or a model with ``predict`` (an agent
+    in its env)."""
     obs, info = env.reset(seed=seed, options=top_start(seed))
     base = env.unwrapped
     if controller == "reference":
         policy = reference_policy(env)
     elif controller == "oracle":  # the LQR of the true plant, on the true state
         lqr = LQRBalance(base.params, np.pi / 2, base.dt, base.torque_limit)
+    elif controller == "stiction":  # on the nominal model, as the reference
+        policy = StictionBalance(base.nominal_params, base.dt, base.torque_limit)
     else:
         policy = controller
     state, start = None, True
@@ -82,7 +89,7 @@ def held(env: gym.Env, controller, seed: int) -> bool:
 def hold_rate(make_env, episodes: int) -> dict:
     """Episodes held (of ``episodes``) by each controller on the same seeded plants."""
     env = make_env()
-    return {c: sum(held(env, c, s) for s in range(episodes)) for c in ("reference", "oracle")}
+    return {c: sum(held(env, c, s) for s in range(episodes)) for c in CONTROLLERS}
 
 
 def parts(episodes: int) -> dict:
@@ -171,9 +178,9 @@ def main(argv=None) -> None:
     }
     limit = gym.make(ENV_ID).unwrapped.torque_limit
     print(f"From rest within {START_SPREAD} rad of the top, {n} episodes per row: held by")
-    print(f"{'plant':44s} {'reference':>10s} {'oracle LQR':>11s}")
+    print(f"{'plant':44s} {'reference':>10s} {'oracle LQR':>11s} {'stiction':>9s}")
     for name, r in {**result["parts"], **result["friction_sweep"], **result["one_joint"]}.items():
-        print(f"{name:44s} {r['reference']:10d} {r['oracle']:11d}")
+        print(f"{name:44s} {r['reference']:10d} {r['oracle']:11d} {r['stiction']:9d}")
     for name, k in result["agents_randomized"].items():
         print(f"randomized, the shipped agent {name}: {k} of {n}")
     print(f"(k = 1: viscous {FRICTION[0] * limit:g} V s/rad and Coulomb {FRICTION[1] * limit:g} V)")

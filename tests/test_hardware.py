@@ -162,3 +162,58 @@ def test_the_elbows_coulomb_friction_costs_the_top_lqr_the_top(fc2, holds):
             done = terminated or truncated
         results.append(bool(info["is_success"]))
     assert results == [holds] * 3
+
+
+@pytest.mark.parametrize("fc2", [0.03, 0.3])
+def test_stiction_balance_holds_the_top_where_the_lqr_loses_it(fc2):
+    # The same starts and elbow friction under which the LQR above loses the top:
+    # balancing the arm as one body while the elbow sticks holds it, and it comes
+    # to rest with the links' mass moment over the pivot (no gravity torque at the
+    # shoulder) and the elbow held by its friction (|G2| <= fc2).
+    from pendubot_gym.control.balance import StictionBalance
+
+    env = gym.make(ID, params={"fc2": fc2}, dt=0.01, episode_time=4.0)
+    base = env.unwrapped
+    for seed in range(3):
+        rng = np.random.default_rng(seed)
+        x0 = [math.pi / 2 + rng.uniform(-0.02, 0.02), rng.uniform(-0.02, 0.02), 0.0, 0.0]
+        obs, _ = env.reset(seed=seed, options={"state": x0})
+        policy, state, start, done = StictionBalance(base.params, base.dt, 10.0), None, True, False
+        while not done:
+            a, state = policy.predict(obs, state=state, episode_start=np.array([start]))
+            start = False
+            obs, _, terminated, truncated, info = env.step(a)
+            done = terminated or truncated
+        x = info["state"]
+        G = pb.gravity_vector(base.params, x[:2])
+        assert info["is_success"], seed
+        assert abs(G[0]) < 1e-3 * base.params.theta4 * base.params.g
+        assert abs(G[1]) <= fc2 and np.all(np.abs(x[2:]) < 1e-3)
+
+
+def test_stiction_balance_error_is_the_designed_second_order_response():
+    # With the elbow held fast (its friction far above any torque here) the arm is
+    # one body, and the mass moment's angle error follows e'' + kd e' + kp e = 0:
+    # compared with the closed form (1 ms control steps, so the zero-order hold
+    # costs about kd dt / 2 of the response; measured 0.24 % of e0).
+    from pendubot_gym.control.balance import StictionBalance
+
+    kp, kd = 50.0, 10.0
+    env = gym.make(ID, params={"fc2": 20.0}, dt=0.001, substeps=1, episode_time=1.5)
+    base = env.unwrapped
+    obs, info = env.reset(options={"state": [math.pi / 2 + 0.05, 0.15, 0.0, 0.0]})
+    policy = StictionBalance(base.params, base.dt, 10.0, kp=kp, kd=kd)
+    e0 = policy.mass_direction(info["state"])[0] - math.pi / 2
+    wd, zw = math.sqrt(kp - kd**2 / 4), kd / 2
+    state, errors, done = None, [], False
+    while not done:
+        a, state = policy.predict(obs, state=state, episode_start=np.array([state is None]))
+        obs, _, terminated, truncated, info = env.step(a)
+        t = info["time"]
+        exact = e0 * math.exp(-zw * t) * (math.cos(wd * t) + zw / wd * math.sin(wd * t))
+        errors.append(policy.mass_direction(info["state"])[0] - math.pi / 2 - exact)
+        # the elbow stays put (it drifts by 4e-7 rad over the 1.5 s: the impulse
+        # corrects the angles to second order in the step)
+        assert abs(info["state"][1] - 0.15) < 1e-6
+        done = terminated or truncated
+    assert np.max(np.abs(errors)) < 0.01 * abs(e0)

@@ -100,6 +100,31 @@ def test_swingup_gate_leaves_the_balancing_to_the_reference():
     assert not np.array_equal(ungated[: len(ref_states)], ref_states[: len(ungated)])
 
 
+def test_balance_gate_leaves_the_swing_up_to_the_reference():
+    """From hanging, with ``gate="balance"`` a random residual of full authority
+    changes nothing until the reference's supervisor first balances (the episode
+    is the reference's bit for bit up to there), and acts from then on."""
+    x0 = [-np.pi / 2 + 0.03, 0.0, 0.0, 0.0]
+    env = gym.make("PendubotSwingUp-v0")
+    policy = pendubot_gym.reference_policy(env)
+    obs, info = env.reset(seed=0, options={"state": x0})
+    ref_states, memory, catch, done = [info["state"]], None, None, False
+    while not done:
+        k = len(ref_states) - 1
+        a, memory = policy.predict(obs, state=memory, episode_start=np.array([k == 0]))
+        if catch is None and policy.balancing(memory[0]):
+            catch = k
+        obs, _, terminated, truncated, info = env.step(a)
+        ref_states.append(info["state"])
+        done = terminated or truncated
+    assert catch is not None and catch > 50  # it swings up, then catches
+    ref_states = np.array(ref_states)
+    actions = np.random.default_rng(0).uniform(-1, 1, (len(ref_states) - 1, 1)).astype(np.float32)
+    gated = _gated_episode("balance", actions, x0)
+    assert np.array_equal(gated[: catch + 1], ref_states[: catch + 1])
+    assert not np.array_equal(gated[catch + 1 : catch + 3], ref_states[catch + 1 : catch + 3])
+
+
 def test_swingup_gate_lets_the_residual_act_in_the_swing_up():
     from pendubot_gym.wrappers import make_agent_env
 

@@ -22,6 +22,7 @@ __all__ = [
     "LQRBasin",
     "ManifoldBalance",
     "SteppedBalance",
+    "StictionBalance",
     "balance_gain",
 ]
 
@@ -170,6 +171,61 @@ class SteppedBalance(ManifoldBalance):
             return self.q1_start
         k = min(int((memory[0] - memory[2]) // self.period), self.n_steps)
         return self.q1_start + math.copysign(k * self.step, self.q1_target - self.q1_start)
+
+
+class StictionBalance(Controller):
+    """Balance at the top as one rigid body, for an elbow that static friction holds.
+
+    While the elbow sticks (dq2 = 0) the arm is a single body about the shoulder,
+    fully actuated: D11(q2) ddq1 + G1(q) = u (eq. (3) with ddq2 = 0). This law
+    puts that body's centre of mass over the pivot,
+
+        u = G1(q) - D11(q2) (kp (psi - pi/2) + kd dpsi),
+
+    ``psi`` the direction of ``theta4 (cos q1, sin q1) + theta5 (cos q12, sin q12)``
+    (the first moment of the links' masses, q12 = q1 + q2), so that the error
+    obeys e'' + kd e' + kp e = 0 exactly while the elbow sticks. It comes to rest
+    with the elbow where it stuck; the elbow stays stuck there while
+    ``|G2| = theta5 g |cos q12|`` and the coupling torque stay below its Coulomb
+    friction. Under an elbow with little friction it does not balance (link 2
+    is not controlled): it is the counterpart of :class:`LQRBalance`, which
+    assumes a free elbow and loses the top from a few hundredths of a volt of
+    elbow friction on (``baselines/randomized_balance.py``).
+
+    Not in the papers. Args: the nominal ``params``; ``kp`` (1/s^2) and ``kd``
+    (1/s), the error dynamics' stiffness and damping (defaults: 7.1 rad/s,
+    damping ratio 0.71).
+    """
+
+    def __init__(
+        self,
+        params: pb.PendubotParams,
+        dt: float,
+        torque_limit: float,
+        kp: float = 50.0,
+        kd: float = 10.0,
+        **kw,
+    ):
+        super().__init__(dt, torque_limit, **kw)
+        if not (kp > 0 and kd > 0 and math.isfinite(kp) and math.isfinite(kd)):
+            raise ValueError(f"kp and kd must be positive and finite, got {kp!r}, {kd!r}")
+        self.params, self.kp, self.kd = params, float(kp), float(kd)
+
+    def mass_direction(self, x: np.ndarray) -> tuple[float, float]:
+        """(psi, dpsi): the direction (rad) of the links' first mass moment and its rate."""
+        p = self.params
+        q1, q12, w1, w12 = x[0], x[0] + x[1], x[2], x[2] + x[3]
+        X = p.theta4 * math.cos(q1) + p.theta5 * math.cos(q12)
+        Y = p.theta4 * math.sin(q1) + p.theta5 * math.sin(q12)
+        dX = -p.theta4 * math.sin(q1) * w1 - p.theta5 * math.sin(q12) * w12
+        dY = p.theta4 * math.cos(q1) * w1 + p.theta5 * math.cos(q12) * w12
+        return math.atan2(Y, X), (X * dY - Y * dX) / (X * X + Y * Y)
+
+    def torque(self, x, memory=None) -> float:
+        psi, dpsi = self.mass_direction(x)
+        e = float(pb.wrap_angle(psi - math.pi / 2))
+        d11 = pb.mass_matrix(self.params, x[:2])[0, 0]
+        return float(pb.gravity_vector(self.params, x[:2])[0] - d11 * (self.kp * e + self.kd * dpsi))
 
 
 @cache

@@ -10,7 +10,9 @@ the agent's action ``a`` in [-1, 1]^k and the reference's normalised action
 so ``scale`` is the largest correction as a fraction of the torque limit. With
 ``gate="swingup"`` the correction acts only while the reference swings up
 (``a`` is ignored while its supervisor balances): the residual then corrects the
-swing-up and leaves the paper's balancing controller as it is. The
+swing-up and leaves the paper's balancing controller as it is; with
+``gate="balance"`` the other way round, the correction acts only while the
+supervisor balances and leaves the paper's swing-up as it is. The
 observation is the env's with ``a_ref`` appended (k more entries in [-1, 1]), so
 the agent sees what the reference is about to do. With ``a = 0`` the episode is
 exactly the reference's, bit for bit (tested), which is why a residual agent
@@ -25,8 +27,9 @@ from gymnasium import spaces
 
 __all__ = ["GATES", "ResidualAction"]
 
-#: Gates of the residual: None (always on) or ``"swingup"`` (off while balancing).
-GATES = (None, "swingup")
+#: Gates of the residual: None (always on), ``"swingup"`` (off while balancing) or
+#: ``"balance"`` (on only while balancing).
+GATES = (None, "swingup", "balance")
 
 
 class ResidualAction(gym.Wrapper):
@@ -37,10 +40,10 @@ class ResidualAction(gym.Wrapper):
         reference: a policy with the stable-baselines3 ``predict`` contract, built
             for ``env`` (default: ``pendubot_gym.reference_policy(env)``).
         scale: the residual's authority, a fraction of the torque limit in (0, 2].
-        gate: None (the residual acts on every step) or ``"swingup"`` (only while
-            the reference's supervisor is not balancing; the reference must have
-            a ``balancing(memory)`` method, as
-            :class:`~pendubot_gym.control.supervisor.SwitchingController` has).
+        gate: None (the residual acts on every step), ``"swingup"`` (only while
+            the reference's supervisor is not balancing) or ``"balance"`` (only
+            while it is); a gate needs a reference with a ``balancing(memory)``
+            method, as :class:`~pendubot_gym.control.supervisor.SwitchingController` has.
 
     ``info`` gains ``base_action`` (the reference's normalised action) and
     ``residual`` (the agent's as applied: clipped, and 0 where the gate holds it)
@@ -98,7 +101,9 @@ class ResidualAction(gym.Wrapper):
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action must be finite, got {action!r}")
         a = np.clip(a, -1.0, 1.0)
-        if self.gate == "swingup" and self.reference.balancing(self._memory[0]):
+        if self.gate is not None and self.reference.balancing(self._memory[0]) != (
+            self.gate == "balance"
+        ):
             a = np.zeros_like(a)
         base = self._base
         # With a = 0 this is base exactly (float32 -> float64 -> float32 round-trips).
