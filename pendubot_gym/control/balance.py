@@ -225,7 +225,9 @@ class StictionBalance(Controller):
         psi, dpsi = self.mass_direction(x)
         e = float(pb.wrap_angle(psi - math.pi / 2))
         d11 = pb.mass_matrix(self.params, x[:2])[0, 0]
-        return float(pb.gravity_vector(self.params, x[:2])[0] - d11 * (self.kp * e + self.kd * dpsi))
+        return float(
+            pb.gravity_vector(self.params, x[:2])[0] - d11 * (self.kp * e + self.kd * dpsi)
+        )
 
 
 @cache
