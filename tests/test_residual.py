@@ -145,3 +145,28 @@ def test_gate_errors_name_the_problem():
         ResidualAction(gym.make("PendubotThrow-v0"), gate="swingup")
     with pytest.raises(ValueError, match="residual agents only"):
         make_agent_env("PendubotSwingUp-v0", {}, False, 0.2, "nominal", None, "swingup")
+
+
+def test_observation_history_puts_the_newest_first_and_keeps_the_reference():
+    """``ObservationHistory`` stacks the last n observations newest first (the past
+    of a reset is its first observation); a reference reading the env's own
+    observation (the first six entries) under it plays its episode bit for bit."""
+    from pendubot_gym.wrappers import ObservationHistory, make_agent_env
+
+    env = ObservationHistory(gym.make("PendubotSwingUp-v0"), n=3)
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (18,) and env.observation_space.contains(obs)
+    assert np.array_equal(obs[6:12], obs[:6]) and np.array_equal(obs[12:], obs[:6])
+    seen = [obs[:6]] * 3  # the padded past
+    for a in (0.5, -0.5, 0.2):
+        obs, *_ = env.step(np.array([a], dtype=np.float32))
+        seen.append(obs[:6])
+        assert np.array_equal(obs[6:12], seen[-2]) and np.array_equal(obs[12:], seen[-3])
+    spec = {"pendubot_gym.wrappers:ObservationHistory": {"n": 4}}
+    wrapped = make_agent_env("PendubotSwingUp-v0", {}, True, 1.0, "nominal", spec)
+    states, _ = _residual_episode(None, None, lambda obs: np.zeros(1, np.float32), env=wrapped)
+    ref_env = gym.make("PendubotSwingUp-v0")
+    ep = run_episode(pendubot_gym.reference_policy(ref_env), ref_env, seed=0)
+    assert np.array_equal(states, np.vstack([ep["states"], ep["info"]["state"]]))
+    with pytest.raises(ValueError, match="n must be"):
+        ObservationHistory(gym.make("PendubotSwingUp-v0"), n=1)

@@ -1,7 +1,8 @@
 """Wrappers: residual RL on top of the reference controllers, model error, torque-rate
-agents for the RealAIGym protocol, and the env an agent meets."""
+agents for the RealAIGym protocol, observation history, and the env an agent meets."""
 
 from pendubot_gym.wrappers.agent_env import make_agent_env
+from pendubot_gym.wrappers.history import ObservationHistory
 from pendubot_gym.wrappers.model_error import (
     CONDITIONS,
     ActionDelay,
@@ -16,6 +17,7 @@ __all__ = [
     "CONDITIONS",
     "ActionDelay",
     "ActionNoise",
+    "ObservationHistory",
     "PlantPerturbation",
     "ResidualAction",
     "TorqueRate",
