@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("yaml")
@@ -233,6 +234,31 @@ def test_interrupted_run_resumes_without_losing_steps(tmp_path):
     model.load_replay_buffer(str(out / "checkpoint" / "replay_buffer.pkl"))
     assert model.replay_buffer.size() == 3000
     assert np.isfinite(summary["wall_time_s"])
+
+
+def test_a_resume_names_the_settings_it_changes(tmp_path):
+    # The configuration of a resumed run is its command's: a setting changed or left
+    # out is named (old -> new) on stderr, and the earlier one goes to the history.
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "train", "--env", "SpringAcrobotBalance-v0", "--algo", "sac"]
+    cmd += ["--out", str(out), "--no-progress", "--hp", "learning_starts=50", "eval_freq=100000"]
+    cmd += ["eval_episodes=1", "env_kwargs={episode_time: 0.5}", "policy_kwargs={net_arch: [8]}"]
+    first = subprocess.run(
+        [*cmd, "batch_size=32", "--timesteps", "200"], cwd=ROOT, capture_output=True, text=True
+    )
+    assert first.returncode == 0, first.stderr[-2000:]
+    resumed = subprocess.run(
+        [*cmd, "batch_size=16", "--timesteps", "300", "--resume"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
+    assert resumed.returncode == 0, resumed.stderr[-2000:]
+    assert "--resume changes the configuration: batch_size 32 -> 16, n_timesteps 200 -> 300" in (
+        resumed.stderr
+    )
+    history = yaml.safe_load((out / "config.yml").read_text())["history"]
+    assert history[0]["config"]["batch_size"] == 32
 
 
 def test_residual_runs_take_the_residual_section(tmp_path):

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import inspect
 import json
+import logging
 import platform
 import signal
 import sys
@@ -36,6 +37,8 @@ import yaml
 import pendubot_gym
 from pendubot_gym.evaluation import evaluate_policy
 from pendubot_gym.io import atomic_path, write_json_atomic
+
+logger = logging.getLogger(__name__)
 
 ROOT = Path(__file__).resolve().parents[1]
 HYPERPARAMS = ROOT / "baselines" / "hyperparams"
@@ -633,6 +636,15 @@ class Run:
             old = yaml.safe_load((self.out / "config.yml").read_text())
             history = old.pop("history", [])
             if old["config"] != c:
+                # The configuration is this command's (the YAML and its --hp), not the
+                # earlier one plus changes: say what a resume changes, so that an
+                # override left out of the command is seen.
+                changed = ", ".join(
+                    f"{k} {old['config'].get(k)!r} -> {c.get(k)!r}"
+                    for k in sorted(set(old["config"]) | set(c))
+                    if old["config"].get(k) != c.get(k)
+                )
+                logger.warning("--resume changes the configuration: %s", changed)
                 steps = (self.checkpoint_state() or {}).get("num_timesteps")
                 history.append(
                     {"until_timestep": steps, "config": old["config"], "argv": old["argv"]}
