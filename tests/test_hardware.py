@@ -139,6 +139,15 @@ def test_hardware_is_off_by_default_and_env_checker_passes_with_it():
         check_env(env.unwrapped, skip_render_check=True)
 
 
+def _from_the_top(policy, env, seed):
+    """``run_episode`` from rest within 0.02 rad of the top (angles drawn from ``seed``)."""
+    from pendubot_gym.evaluation import run_episode
+
+    rng = np.random.default_rng(seed)
+    x0 = [math.pi / 2 + rng.uniform(-0.02, 0.02), rng.uniform(-0.02, 0.02), 0.0, 0.0]
+    return run_episode(policy, env, seed=seed, options={"state": x0})
+
+
 @pytest.mark.parametrize("fc2, holds", [(0.01, True), (0.03, False)])
 def test_the_elbows_coulomb_friction_costs_the_top_lqr_the_top(fc2, holds):
     # README, "Friction at the passive elbow": from rest within 0.02 rad of the top
@@ -148,19 +157,7 @@ def test_the_elbows_coulomb_friction_costs_the_top_lqr_the_top(fc2, holds):
     from pendubot_gym.control.reference import reference_policy
 
     env = gym.make(ID, params={"fc2": fc2}, dt=0.01, episode_time=4.0)
-    results = []
-    for seed in range(3):
-        rng = np.random.default_rng(seed)
-        x0 = [math.pi / 2 + rng.uniform(-0.02, 0.02), rng.uniform(-0.02, 0.02), 0.0, 0.0]
-        obs, _ = env.reset(seed=seed, options={"state": x0})
-        policy, state, start = reference_policy(env), None, True
-        done = False
-        while not done:
-            a, state = policy.predict(obs, state=state, episode_start=np.array([start]))
-            start = False
-            obs, _, terminated, truncated, info = env.step(a)
-            done = terminated or truncated
-        results.append(bool(info["is_success"]))
+    results = [_from_the_top(reference_policy(env), env, seed)["is_success"] for seed in range(3)]
     assert results == [holds] * 3
 
 
@@ -175,16 +172,8 @@ def test_stiction_balance_holds_the_top_where_the_lqr_loses_it(fc2):
     env = gym.make(ID, params={"fc2": fc2}, dt=0.01, episode_time=4.0)
     base = env.unwrapped
     for seed in range(3):
-        rng = np.random.default_rng(seed)
-        x0 = [math.pi / 2 + rng.uniform(-0.02, 0.02), rng.uniform(-0.02, 0.02), 0.0, 0.0]
-        obs, _ = env.reset(seed=seed, options={"state": x0})
-        policy, state, start, done = StictionBalance(base.params, base.dt, 10.0), None, True, False
-        while not done:
-            a, state = policy.predict(obs, state=state, episode_start=np.array([start]))
-            start = False
-            obs, _, terminated, truncated, info = env.step(a)
-            done = terminated or truncated
-        x = info["state"]
+        ep = _from_the_top(StictionBalance(base.params, base.dt, 10.0), env, seed)
+        info, x = ep["info"], ep["info"]["state"]
         G = pb.gravity_vector(base.params, x[:2])
         assert info["is_success"], seed
         assert abs(G[0]) < 1e-3 * base.params.theta4 * base.params.g

@@ -10,6 +10,7 @@ import numpy as np
 
 from pendubot_gym.control.lqr import lqr_gain, lqrd_gain
 from pendubot_gym.control.policy import Controller
+from pendubot_gym.envs.common import positive_quantity
 from pendubot_gym.models import pendubot as pb
 
 __all__ = [
@@ -207,9 +208,9 @@ class StictionBalance(Controller):
         **kw,
     ):
         super().__init__(dt, torque_limit, **kw)
-        if not (kp > 0 and kd > 0 and math.isfinite(kp) and math.isfinite(kd)):
-            raise ValueError(f"kp and kd must be positive and finite, got {kp!r}, {kd!r}")
-        self.params, self.kp, self.kd = params, float(kp), float(kd)
+        self.params = params
+        self.kp = positive_quantity("kp", kp, "1/s^2")
+        self.kd = positive_quantity("kd", kd, "1/s")
 
     def mass_direction(self, x: np.ndarray) -> tuple[float, float]:
         """(psi, dpsi): the direction (rad) of the links' first mass moment and its rate."""

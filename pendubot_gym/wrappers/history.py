@@ -17,6 +17,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from pendubot_gym.envs.common import positive_integer
+
 __all__ = ["ObservationHistory"]
 
 
@@ -34,13 +36,13 @@ class ObservationHistory(gym.Wrapper):
         space = env.observation_space
         if not isinstance(space, spaces.Box) or len(space.shape) != 1:
             raise ValueError(f"ObservationHistory needs a flat Box observation space, got {space}")
-        if not (isinstance(n, int) and not isinstance(n, bool) and n >= 2):
-            raise ValueError(f"n must be a whole number >= 2, got {n!r}")
-        self.n = n
+        self.n = positive_integer("n", n)
+        if self.n < 2:
+            raise ValueError(f"n must be >= 2 (one observation is the env's own), got {n!r}")
         self.observation_space = spaces.Box(
-            np.tile(space.low, n), np.tile(space.high, n), dtype=space.dtype
+            np.tile(space.low, self.n), np.tile(space.high, self.n), dtype=space.dtype
         )
-        self._past: deque = deque(maxlen=n)
+        self._past: deque = deque(maxlen=self.n)
 
     def _stacked(self) -> np.ndarray:
         return np.concatenate(list(self._past)[::-1]).astype(self.observation_space.dtype)

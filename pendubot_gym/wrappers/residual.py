@@ -101,10 +101,10 @@ class ResidualAction(gym.Wrapper):
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action must be finite, got {action!r}")
         a = np.clip(a, -1.0, 1.0)
-        if self.gate is not None and self.reference.balancing(self._memory[0]) != (
-            self.gate == "balance"
-        ):
-            a = np.zeros_like(a)
+        if self.gate is not None:
+            balancing = self.reference.balancing(self._memory[0])
+            if balancing == (self.gate == "swingup"):  # the gate is closed
+                a = np.zeros_like(a)
         base = self._base
         # With a = 0 this is base exactly (float32 -> float64 -> float32 round-trips).
         u = np.clip(base + self.scale * a, -1.0, 1.0).astype(np.float32)
