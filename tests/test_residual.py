@@ -170,3 +170,38 @@ def test_observation_history_puts_the_newest_first_and_keeps_the_reference():
     assert np.array_equal(states, np.vstack([ep["states"], ep["info"]["state"]]))
     with pytest.raises(ValueError, match="n must be"):
         ObservationHistory(gym.make("PendubotSwingUp-v0"), n=1)
+
+
+def test_experiment_residuals_switch_and_friction():
+    """baselines/residual_experiments.py: a closed switch leaves the reference's episode
+    bit for bit whatever the residual asks, an open one applies it; the privileged
+    observation is the plant's elbow Coulomb friction over the condition's."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "baselines"))
+    from residual_experiments import PrivilegedResidual, SwitchResidual
+
+    from pendubot_gym.wrappers.model_error import FRICTION, make_condition_env
+
+    ref_states, ref_total = _residual_episode("PendubotSwingUp-v0", {}, lambda o: np.zeros(1))
+    rng = np.random.default_rng(0)
+    closed = SwitchResidual(gym.make("PendubotSwingUp-v0"), scale=1.0, gate=None)
+    states, total = _residual_episode(
+        None, None, lambda o: np.array([rng.uniform(-1, 1), -0.5]), env=closed
+    )
+    assert np.array_equal(states, ref_states) and total == ref_total
+    opened = SwitchResidual(gym.make("PendubotSwingUp-v0"), scale=1.0, gate=None)
+    states, _ = _residual_episode(None, None, lambda o: np.array([0.3, 0.5]), env=opened)
+    assert not np.array_equal(states, ref_states)
+    with pytest.raises(ValueError, match="open_above"):
+        SwitchResidual(gym.make("PendubotSwingUp-v0"), open_above=1.0)
+    env = PrivilegedResidual(make_condition_env("PendubotSwingUp-v0", "randomized"), gate=None)
+    for seed in range(3):
+        obs, info = env.reset(seed=seed)
+        limit = env.unwrapped.torque_limit
+        k = info["plant"]["friction"][1] / (FRICTION[1] * limit)
+        assert 0.0 <= k <= 1.0 and obs[-1] == np.float32(k)
+        assert np.array_equal(env.step(np.zeros(1))[0][-1], np.float32(k))
+    nominal = PrivilegedResidual(gym.make("PendubotSwingUp-v0"), gate=None)
+    assert nominal.reset(seed=0)[0][-1] == 0.0
