@@ -33,22 +33,36 @@ from pendubot_gym.wrappers.residual import ResidualAction
 class SwitchResidual(gym.Wrapper):
     """``ResidualAction(env, scale, gate)`` with the agent's last action entry as a
     switch: the residual (the entries before it) acts only where it is above
-    ``open_above`` (in [-1, 1); -0.5 opens it for an untrained agent)."""
+    ``open_above`` (in [-1, 1); -0.5 opens it for an untrained agent). With
+    ``latch``, the first step the switch is at or below it while ``gate`` is open
+    closes the residual for the rest of the episode: one decision per episode,
+    "this plant needs the reference as it is"."""
 
     residual_capable = True
 
-    def __init__(self, env, residual=True, scale=1.0, gate="balance", open_above=0.0):
+    def __init__(self, env, residual=True, scale=1.0, gate="balance", open_above=0.0, latch=False):
         if not -1.0 <= open_above < 1.0:
             raise ValueError(f"open_above must be in [-1, 1), got {open_above!r}")
         super().__init__(ResidualAction(env, scale=scale, gate=gate))
         k = self.env.action_space.shape[0]
         self.action_space = spaces.Box(-1.0, 1.0, (k + 1,), dtype=np.float32)
-        self.open_above = float(open_above)
+        self.open_above, self.latch = float(open_above), bool(latch)
+        self._latched = False
+
+    def reset(self, **kwargs):
+        self._latched = False
+        return self.env.reset(**kwargs)
 
     def step(self, action):
         a = np.asarray(action, dtype=np.float64).reshape(self.action_space.shape)
         residual, switch = a[:-1], a[-1]
-        return self.env.step(residual if switch > self.open_above else np.zeros_like(residual))
+        opened = switch > self.open_above and not self._latched
+        if self.latch and not opened and self.env.gate_open():
+            self._latched = True
+        obs, reward, terminated, truncated, info = self.env.step(
+            residual if opened else np.zeros_like(residual)
+        )
+        return obs, reward, terminated, truncated, dict(info, latched=self._latched)
 
 
 class PrivilegedResidual(gym.Wrapper):

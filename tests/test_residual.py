@@ -194,6 +194,20 @@ def test_experiment_residuals_switch_and_friction():
     opened = SwitchResidual(gym.make("PendubotSwingUp-v0"), scale=1.0, gate=None)
     states, _ = _residual_episode(None, None, lambda o: np.array([0.3, 0.5]), env=opened)
     assert not np.array_equal(states, ref_states)
+    # latched: closed once at step 20, the residual stays off though the switch reopens
+    steps = iter(range(10**6))
+    latched = SwitchResidual(gym.make("PendubotSwingUp-v0"), scale=1.0, gate=None, latch=True)
+    states, _ = _residual_episode(
+        None, None, lambda o: np.array([0.3, -0.9 if next(steps) == 20 else 0.5]), env=latched
+    )
+    steps = iter(range(10**6))
+    expect, _ = _residual_episode(
+        None,
+        None,
+        lambda o: np.array([0.3 if next(steps) < 20 else 0.0]),
+        env=ResidualAction(gym.make("PendubotSwingUp-v0"), scale=1.0),
+    )
+    assert np.array_equal(states, expect)
     with pytest.raises(ValueError, match="open_above"):
         SwitchResidual(gym.make("PendubotSwingUp-v0"), open_above=1.0)
     env = PrivilegedResidual(make_condition_env("PendubotSwingUp-v0", "randomized"), gate=None)

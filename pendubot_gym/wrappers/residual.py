@@ -96,15 +96,20 @@ class ResidualAction(gym.Wrapper):
         obs, info = self.env.reset(seed=seed, options=options)
         return self._observe(obs, start=True), info
 
+    def gate_open(self) -> bool:
+        """Whether the residual acts on the next step (always without a gate)."""
+        if self.gate is None:
+            return True
+        balancing = self.reference.balancing(self._memory[0])
+        return balancing == (self.gate == "balance")
+
     def step(self, action):
         a = np.asarray(action, dtype=np.float64).reshape(self.action_space.shape)
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action must be finite, got {action!r}")
         a = np.clip(a, -1.0, 1.0)
-        if self.gate is not None:
-            balancing = self.reference.balancing(self._memory[0])
-            if balancing == (self.gate == "swingup"):  # the gate is closed
-                a = np.zeros_like(a)
+        if not self.gate_open():
+            a = np.zeros_like(a)
         base = self._base
         # With a = 0 this is base exactly (float32 -> float64 -> float32 round-trips).
         u = np.clip(base + self.scale * a, -1.0, 1.0).astype(np.float32)
