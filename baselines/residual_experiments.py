@@ -1,23 +1,22 @@
-"""Two residual variants for the ``randomized`` experiments in NOTES.md (not package API).
+"""A teacher for the ``randomized`` residual experiments in NOTES.md (not package API).
 
-Both are ``env_wrapper`` classes for ``python -m train --residual`` (they take the
-residual themselves, ``residual_capable``); put ``baselines/`` on the path::
+:class:`PrivilegedResidual` is an ``env_wrapper`` for ``python -m train
+--residual`` (it takes the residual itself, ``residual_capable``): a
+:class:`~pendubot_gym.wrappers.ResidualAction`, or with ``switch`` a
+:class:`~pendubot_gym.wrappers.SwitchResidual`, whose observation gains the
+episode's elbow Coulomb friction over the ``friction`` condition's (0 nominal,
+U(0, 1) under ``randomized``), information no controller has on a rig. It
+tells whether PPO fails to find a balance for both plants because it cannot
+tell them apart or because of the search, and it is the teacher that
+``distill_residual.py`` distils into a student without it. Put ``baselines/``
+on the path::
 
     PYTHONPATH=baselines python -m train --env PendubotSwingUp-v0 --algo ppo --residual \\
-        --hp 'env_wrapper={"residual_experiments:SwitchResidual": {"open_above": -0.5}}' ...
+        --hp 'env_wrapper={"residual_experiments:PrivilegedResidual":
+              {"scale": 1.0, "gate": "balance", "switch": {"latch": true}}}' ...
 
-* :class:`SwitchResidual`: the agent's action gains one entry ``s`` that opens the
-  residual (``s > open_above``), a policy with two modes, "the reference" and
-  "the reference plus the residual", between which the agent chooses per step.
-* :class:`PrivilegedResidual`: the observation gains the episode's elbow Coulomb
-  friction over the ``friction`` condition's (0 nominal, U(0, 1) under
-  ``randomized``), information no controller has on a rig: a teacher, to tell
-  whether PPO fails to find a balance for both plants because it cannot tell
-  them apart or because of the search.
-
-Both keep :class:`~pendubot_gym.wrappers.ResidualAction`'s ``gate`` and the
-zero-residual-equals-reference property (with ``SwitchResidual`` and the zero
-output layer, ``s = 0`` and the residual 0).
+(``SwitchResidual`` is imported here too: the NOTES runs name it
+``residual_experiments:SwitchResidual``.)
 """
 
 from __future__ import annotations
@@ -27,54 +26,26 @@ import numpy as np
 from gymnasium import spaces
 
 from pendubot_gym.wrappers.model_error import FRICTION
-from pendubot_gym.wrappers.residual import ResidualAction
+from pendubot_gym.wrappers.residual import ResidualAction, SwitchResidual
 
-
-class SwitchResidual(gym.Wrapper):
-    """``ResidualAction(env, scale, gate)`` with the agent's last action entry as a
-    switch: the residual (the entries before it) acts only where it is above
-    ``open_above`` (in [-1, 1); -0.5 opens it for an untrained agent). With
-    ``latch``, the first step the switch is at or below it while ``gate`` is open
-    closes the residual for the rest of the episode: one decision per episode,
-    "this plant needs the reference as it is"."""
-
-    residual_capable = True
-
-    def __init__(self, env, residual=True, scale=1.0, gate="balance", open_above=0.0, latch=False):
-        if not -1.0 <= open_above < 1.0:
-            raise ValueError(f"open_above must be in [-1, 1), got {open_above!r}")
-        super().__init__(ResidualAction(env, scale=scale, gate=gate))
-        k = self.env.action_space.shape[0]
-        self.action_space = spaces.Box(-1.0, 1.0, (k + 1,), dtype=np.float32)
-        self.open_above, self.latch = float(open_above), bool(latch)
-        self._latched = False
-
-    def reset(self, **kwargs):
-        self._latched = False
-        return self.env.reset(**kwargs)
-
-    def step(self, action):
-        a = np.asarray(action, dtype=np.float64).reshape(self.action_space.shape)
-        residual, switch = a[:-1], a[-1]
-        opened = switch > self.open_above and not self._latched
-        if self.latch and not opened and self.env.gate_open():
-            self._latched = True
-        obs, reward, terminated, truncated, info = self.env.step(
-            residual if opened else np.zeros_like(residual)
-        )
-        return obs, reward, terminated, truncated, dict(info, latched=self._latched)
+__all__ = ["PrivilegedResidual", "SwitchResidual"]
 
 
 class PrivilegedResidual(gym.Wrapper):
     """``ResidualAction(env, scale, gate)`` whose observation gains, last, the plant's
     elbow Coulomb friction over ``FRICTION[1]`` times the torque limit (from the
     ``plant`` that :class:`~pendubot_gym.wrappers.model_error.PlantPerturbation`
-    puts in ``info``; 0 without it)."""
+    puts in ``info``; 0 without it). ``switch``: keyword arguments of a
+    :class:`SwitchResidual` to build inside instead of a plain ``ResidualAction``."""
 
     residual_capable = True
 
-    def __init__(self, env, residual=True, scale=1.0, gate="balance"):
-        super().__init__(ResidualAction(env, scale=scale, gate=gate))
+    def __init__(self, env, residual=True, scale=1.0, gate="balance", switch=None):
+        if switch is None:
+            inner = ResidualAction(env, scale=scale, gate=gate)
+        else:  # {"open_above": ..., "latch": ...}: a SwitchResidual inside
+            inner = SwitchResidual(env, scale=scale, gate=gate, **switch)
+        super().__init__(inner)
         o = self.env.observation_space
         self.observation_space = spaces.Box(
             np.append(o.low, 0.0).astype(np.float32),

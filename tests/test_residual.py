@@ -8,7 +8,7 @@ import pytest
 
 import pendubot_gym
 from pendubot_gym.evaluation import run_episode
-from pendubot_gym.wrappers import ResidualAction
+from pendubot_gym.wrappers import ResidualAction, SwitchResidual
 
 CASES = [
     ("PendubotSwingUp-v0", {}),
@@ -173,30 +173,31 @@ def test_observation_history_puts_the_newest_first_and_keeps_the_reference():
 
 
 def test_experiment_residuals_switch_and_friction():
-    """baselines/residual_experiments.py: a closed switch leaves the reference's episode
-    bit for bit whatever the residual asks, an open one applies it; the privileged
-    observation is the plant's elbow Coulomb friction over the condition's."""
+    """SwitchResidual: a closed switch leaves the reference's episode bit for bit
+    whatever the residual asks, an open one applies it, a latched one stays closed;
+    baselines/residual_experiments.py's privileged observation is the plant's elbow
+    Coulomb friction over the condition's."""
     import sys
     from pathlib import Path
 
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "baselines"))
-    from residual_experiments import PrivilegedResidual, SwitchResidual
+    from residual_experiments import PrivilegedResidual
 
     from pendubot_gym.wrappers.model_error import FRICTION, make_condition_env
 
     ref_states, ref_total = _residual_episode("PendubotSwingUp-v0", {}, lambda o: np.zeros(1))
     rng = np.random.default_rng(0)
-    closed = SwitchResidual(gym.make("PendubotSwingUp-v0"), scale=1.0, gate=None)
+    closed = SwitchResidual(gym.make("PendubotSwingUp-v0"), scale=1.0, open_above=0.0)
     states, total = _residual_episode(
         None, None, lambda o: np.array([rng.uniform(-1, 1), -0.5]), env=closed
     )
     assert np.array_equal(states, ref_states) and total == ref_total
-    opened = SwitchResidual(gym.make("PendubotSwingUp-v0"), scale=1.0, gate=None)
+    opened = SwitchResidual(gym.make("PendubotSwingUp-v0"), scale=1.0, open_above=0.0)
     states, _ = _residual_episode(None, None, lambda o: np.array([0.3, 0.5]), env=opened)
     assert not np.array_equal(states, ref_states)
     # latched: closed once at step 20, the residual stays off though the switch reopens
     steps = iter(range(10**6))
-    latched = SwitchResidual(gym.make("PendubotSwingUp-v0"), scale=1.0, gate=None, latch=True)
+    latched = SwitchResidual(gym.make("PendubotSwingUp-v0"), scale=1.0, open_above=0.0, latch=True)
     states, _ = _residual_episode(
         None, None, lambda o: np.array([0.3, -0.9 if next(steps) == 20 else 0.5]), env=latched
     )
@@ -208,6 +209,11 @@ def test_experiment_residuals_switch_and_friction():
         env=ResidualAction(gym.make("PendubotSwingUp-v0"), scale=1.0),
     )
     assert np.array_equal(states, expect)
+    # untrained (zero action, open_above -0.5: open, residual 0), with 8 frames of history
+    hist = SwitchResidual(gym.make("PendubotSwingUp-v0"), history=8, latch=True)
+    assert hist.observation_space.shape == (6 * 8 + 1,) and hist.action_space.shape == (2,)
+    states, total = _residual_episode(None, None, lambda o: np.zeros(2), env=hist)
+    assert np.array_equal(states, ref_states) and total == ref_total
     with pytest.raises(ValueError, match="open_above"):
         SwitchResidual(gym.make("PendubotSwingUp-v0"), open_above=1.0)
     env = PrivilegedResidual(make_condition_env("PendubotSwingUp-v0", "randomized"), gate=None)

@@ -10,7 +10,7 @@ from pendubot_gym.wrappers.model_error import (
     PlantPerturbation,
     make_condition_env,
 )
-from pendubot_gym.wrappers.residual import ResidualAction
+from pendubot_gym.wrappers.residual import ResidualAction, SwitchResidual
 from pendubot_gym.wrappers.torque_rate import TorqueRate
 
 __all__ = [
@@ -20,6 +20,7 @@ __all__ = [
     "ObservationHistory",
     "PlantPerturbation",
     "ResidualAction",
+    "SwitchResidual",
     "TorqueRate",
     "make_agent_env",
     "make_condition_env",

@@ -25,7 +25,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-__all__ = ["GATES", "ResidualAction"]
+__all__ = ["GATES", "ResidualAction", "SwitchResidual"]
 
 #: Gates of the residual: None (always on), ``"swingup"`` (off while balancing) or
 #: ``"balance"`` (on only while balancing).
@@ -116,3 +116,61 @@ class ResidualAction(gym.Wrapper):
         obs, reward, terminated, truncated, info = self.env.step(u)
         info = dict(info, base_action=base.copy(), residual=a)
         return self._observe(obs, start=False), reward, terminated, truncated, info
+
+
+class SwitchResidual(gym.Wrapper):
+    """A residual the agent switches on and off: ``ResidualAction(env, scale=scale,
+    gate=gate)`` whose action gains a last entry ``s``; the residual (the entries
+    before it) acts only while ``s > open_above``. With ``latch``, the first step
+    on which ``s <= open_above`` while the gate is open closes the residual for the
+    rest of the episode: one decision per episode, "this plant wants the reference
+    as it is" (a policy with two modes, the reference's and the corrected one).
+    ``history`` > 0 puts :class:`~pendubot_gym.wrappers.ObservationHistory` of that
+    length under the residual (the observation: the last ``history`` observations,
+    newest first, then the reference's action). An ``env_wrapper`` for residual
+    agents (``residual_capable``); with a zero action and ``open_above`` < 0 the
+    episode is the reference's, bit for bit (tested).
+
+    ``info`` gains ``latched`` (whether the latch has closed the residual).
+    """
+
+    residual_capable = True
+
+    def __init__(
+        self,
+        env: gym.Env,
+        residual: bool = True,
+        scale: float = 1.0,
+        gate=None,
+        open_above: float = -0.5,
+        latch: bool = False,
+        history: int = 0,
+    ) -> None:
+        if not residual:
+            raise ValueError("SwitchResidual is for residual agents (residual=True)")
+        if not (isinstance(open_above, (int, float)) and -1.0 <= open_above < 1.0):
+            raise ValueError(f"open_above must be in [-1, 1), got {open_above!r}")
+        if history:
+            from pendubot_gym.wrappers.history import ObservationHistory
+
+            env = ObservationHistory(env, history)
+        super().__init__(ResidualAction(env, scale=scale, gate=gate))
+        k = self.env.action_space.shape[0]
+        self.action_space = spaces.Box(-1.0, 1.0, (k + 1,), dtype=np.float32)
+        self.open_above, self.latch = float(open_above), bool(latch)
+        self._latched = False
+
+    def reset(self, **kwargs):
+        self._latched = False
+        return self.env.reset(**kwargs)
+
+    def step(self, action):
+        a = np.asarray(action, dtype=np.float64).reshape(self.action_space.shape)
+        residual, switch = a[:-1], a[-1]
+        opened = switch > self.open_above and not self._latched
+        if self.latch and not opened and self.env.gate_open():
+            self._latched = True
+        obs, reward, terminated, truncated, info = self.env.step(
+            residual if opened else np.zeros_like(residual)
+        )
+        return obs, reward, terminated, truncated, dict(info, latched=self._latched)
