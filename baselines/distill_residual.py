@@ -186,7 +186,9 @@ def write_run(out: Path, student: Student, teacher_run: Path, history: int, swit
             "history": history,
         }
     }
-    c = dict(cfg["config"], env_wrapper=wrapper, normalize=False, residual_gate=None)
+    c = dict(
+        cfg["config"], env_wrapper=wrapper, normalize=False, residual_gate=None, residual_scale=1.0
+    )
     env = make_agent_env(ENV_ID, c["env_kwargs"], True, env_wrapper=wrapper)
     model = sb3.PPO("MlpPolicy", env, policy_kwargs={"net_arch": [128, 128]}, device="cpu", seed=0)
     lin = [m for m in student.net if isinstance(m, torch.nn.Linear)]

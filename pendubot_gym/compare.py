@@ -199,6 +199,12 @@ def _conditions(meta: dict) -> str:
     return "a mixture of " + " and ".join(parts)
 
 
+def _wrapper_name(spec) -> str:
+    """The class name of an ``env_wrapper`` spec ("module:Class" or {"module:Class": {...}})."""
+    path = next(iter(spec)) if isinstance(spec, dict) else str(spec)
+    return path.rpartition(":")[2]
+
+
 def markdown_table(result: dict) -> str:
     """The section of one env in RESULTS.md."""
     env_id = result["env_id"]
@@ -213,6 +219,8 @@ def markdown_table(result: dict) -> str:
             gate = meta.get("residual_gate")
             kind += f" residual (scale {meta.get('residual_scale')}"
             kind += f", gate {gate})" if gate else ")"
+            if meta.get("env_wrapper"):
+                kind += f" through `{_wrapper_name(meta['env_wrapper'])}`"
         lines.append(
             f"`{name}`: {kind}, trained on {_conditions(meta)} for "
             f"{meta.get('timesteps', '?')} steps in {format_value(meta.get('wall_time_min'))} min."
