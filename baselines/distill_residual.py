@@ -11,8 +11,10 @@ by DAgger (Ross, Gordon and Bagnell 2011): iteration 0 on the teacher's own
 episodes, iteration i on episodes in which the student acts at each step with
 probability 1 - 0.5^i, every visited step labelled with the teacher's action.
 Training episodes start within 0.05 rad and 0.2 rad/s of the top (``--episodes``
-per condition and iteration) and, with ``--hanging-episodes``, hanging (the
-swing-up is the reference's; seeds from 10000), half nominal, half ``randomized``.
+per condition and iteration; reset seeds from 20000) and, with
+``--hanging-episodes``, hanging (the swing-up is the reference's; seeds from
+10000), half nominal, half ``randomized``: a reset seed draws the episode's
+plant, so none of these is a plant of the scored seeds.
 
 Figures, teacher and student: episodes held of 20 from the study's starts at the
 top (``randomized_balance.top_start``, seeds 1000-1019) and, with ``--hanging``,
@@ -187,7 +189,13 @@ def write_run(out: Path, student: Student, teacher_run: Path, history: int, swit
         }
     }
     c = dict(
-        cfg["config"], env_wrapper=wrapper, normalize=False, residual_gate=None, residual_scale=1.0
+        cfg["config"],
+        env_wrapper=wrapper,
+        normalize=False,
+        residual_gate=None,
+        residual_scale=1.0,
+        condition=["nominal", "randomized"],  # the DAgger episodes'
+        policy_kwargs={"net_arch": [128, 128], "log_std_init": -3.0},
     )
     env = make_agent_env(ENV_ID, c["env_kwargs"], True, env_wrapper=wrapper)
     model = sb3.PPO("MlpPolicy", env, policy_kwargs={"net_arch": [128, 128]}, device="cpu", seed=0)
@@ -261,7 +269,8 @@ def main(argv=None) -> int:
         beta = 0.5**it
         for _ in tqdm(range(2 * args.episodes), desc=f"DAgger iteration {it}, from the top"):
             cond = ("nominal", "randomized")[seed % 2]
-            x, y = dagger_episode(envs[cond], teacher, student, beta, seed, rng)
+            # seeds from 20000: no plant of the scored seeds (a seed draws the plant)
+            x, y = dagger_episode(envs[cond], teacher, student, beta, 20000 + seed, rng)
             X, Y, seed = X + x, Y + y, seed + 1
         for _ in tqdm(range(2 * args.hanging_episodes), desc=f"DAgger iteration {it}, hanging"):
             cond = ("nominal", "randomized")[seed % 2]  # seeds from 10000: not the scored 0-49

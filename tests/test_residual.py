@@ -209,6 +209,12 @@ def test_experiment_residuals_switch_and_friction():
         env=ResidualAction(gym.make("PendubotSwingUp-v0"), scale=1.0),
     )
     assert np.array_equal(states, expect)
+    # a reset opens the latch again: the next episode is the open one
+    states_open, _ = _residual_episode(None, None, lambda o: np.array([0.3, 0.5]), env=latched)
+    again, _ = _residual_episode(None, None, lambda o: np.array([0.3, 0.5]), env=opened)
+    assert np.array_equal(states_open, again)
+    with pytest.raises(ValueError, match="finite"):
+        latched.step(np.array([0.0, np.nan]))
     # untrained (zero action, open_above -0.5: open, residual 0), with 8 frames of history
     hist = SwitchResidual(gym.make("PendubotSwingUp-v0"), history=8, latch=True)
     assert hist.observation_space.shape == (6 * 8 + 1,) and hist.action_space.shape == (2,)

@@ -166,6 +166,8 @@ class SwitchResidual(gym.Wrapper):
 
     def step(self, action):
         a = np.asarray(action, dtype=np.float64).reshape(self.action_space.shape)
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite, got {action!r}")
         residual, switch = a[:-1], a[-1]
         opened = switch > self.open_above and not self._latched
         if self.latch and not opened and self.env.gate_open():
