@@ -42,6 +42,7 @@ sys.path[:0] = [str(Path(__file__).resolve().parent), str(Path(__file__).resolve
 from randomized_balance import ENV_ID, ENV_KWARGS, held  # noqa: E402
 from residual_experiments import PrivilegedResidual  # noqa: E402
 
+from pendubot_gym.evaluation import run_episode  # noqa: E402
 from pendubot_gym.io import atomic_path, write_json_atomic  # noqa: E402
 from pendubot_gym.wrappers import ObservationHistory  # noqa: E402
 from pendubot_gym.wrappers.model_error import make_condition_env  # noqa: E402
@@ -151,14 +152,8 @@ def figures(f, history: int, switch, hanging: bool) -> dict:
         out[f"top_{cond}_of_20"] = sum(held(env, AsPolicy(f), 1000 + s) for s in range(20))
     if hanging:
         for cond in ("nominal", "randomized"):
-            env, ok = make_env(cond, history, switch, COMPARISON_KWARGS), 0
-            for s in range(50):
-                obs, _ = env.reset(seed=s)
-                while True:
-                    obs, _, terminated, truncated, info = env.step(f(obs))
-                    if terminated or truncated:
-                        ok += bool(info["is_success"])
-                        break
+            env = make_env(cond, history, switch, COMPARISON_KWARGS)
+            ok = sum(run_episode(AsPolicy(f), env, seed=s)["is_success"] for s in range(50))
             out[f"hanging_{cond}_of_50"] = ok
     return out
 

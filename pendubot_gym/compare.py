@@ -26,6 +26,7 @@ from pendubot_gym.analysis.metrics import format_value
 from pendubot_gym.evaluation import evaluate_policy
 from pendubot_gym.io import atomic_path, write_json_atomic
 from pendubot_gym.wrappers import CONDITIONS, make_agent_env, make_condition_env
+from pendubot_gym.wrappers.agent_env import resolve_wrapper
 
 __all__ = [
     "AGENTS",
@@ -199,12 +200,6 @@ def _conditions(meta: dict) -> str:
     return "a mixture of " + " and ".join(parts)
 
 
-def _wrapper_name(spec) -> str:
-    """The class name of an ``env_wrapper`` spec ("module:Class" or {"module:Class": {...}})."""
-    path = next(iter(spec)) if isinstance(spec, dict) else str(spec)
-    return path.rpartition(":")[2]
-
-
 def markdown_table(result: dict) -> str:
     """The section of one env in RESULTS.md."""
     env_id = result["env_id"]
@@ -220,7 +215,7 @@ def markdown_table(result: dict) -> str:
             kind += f" residual (scale {meta.get('residual_scale')}"
             kind += f", gate {gate})" if gate else ")"
             if meta.get("env_wrapper"):
-                kind += f" through `{_wrapper_name(meta['env_wrapper'])}`"
+                kind += f" through `{resolve_wrapper(meta['env_wrapper'])[0].__name__}`"
         lines.append(
             f"`{name}`: {kind}, trained on {_conditions(meta)} for "
             f"{meta.get('timesteps', '?')} steps in {format_value(meta.get('wall_time_min'))} min."

@@ -25,11 +25,21 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from pendubot_gym.wrappers.history import ObservationHistory
+
 __all__ = ["GATES", "ResidualAction", "SwitchResidual"]
 
 #: Gates of the residual: None (always on), ``"swingup"`` (off while balancing) or
 #: ``"balance"`` (on only while balancing).
 GATES = (None, "swingup", "balance")
+
+
+def _finite(action, shape) -> np.ndarray:
+    """``action`` as float64 of ``shape``; a ValueError if any entry is not finite."""
+    a = np.asarray(action, dtype=np.float64).reshape(shape)
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"action must be finite, got {action!r}")
+    return a
 
 
 class ResidualAction(gym.Wrapper):
@@ -104,10 +114,7 @@ class ResidualAction(gym.Wrapper):
         return balancing == (self.gate == "balance")
 
     def step(self, action):
-        a = np.asarray(action, dtype=np.float64).reshape(self.action_space.shape)
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be finite, got {action!r}")
-        a = np.clip(a, -1.0, 1.0)
+        a = np.clip(_finite(action, self.action_space.shape), -1.0, 1.0)
         if not self.gate_open():
             a = np.zeros_like(a)
         base = self._base
@@ -151,8 +158,6 @@ class SwitchResidual(gym.Wrapper):
         if not (isinstance(open_above, (int, float)) and -1.0 <= open_above < 1.0):
             raise ValueError(f"open_above must be in [-1, 1), got {open_above!r}")
         if history:
-            from pendubot_gym.wrappers.history import ObservationHistory
-
             env = ObservationHistory(env, history)
         super().__init__(ResidualAction(env, scale=scale, gate=gate))
         k = self.env.action_space.shape[0]
@@ -165,9 +170,7 @@ class SwitchResidual(gym.Wrapper):
         return self.env.reset(**kwargs)
 
     def step(self, action):
-        a = np.asarray(action, dtype=np.float64).reshape(self.action_space.shape)
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be finite, got {action!r}")
+        a = _finite(action, self.action_space.shape)
         residual, switch = a[:-1], a[-1]
         opened = switch > self.open_above and not self._latched
         if self.latch and not opened and self.env.gate_open():
