@@ -263,6 +263,26 @@ def test_torque_command_slews_to_the_asked_torque_at_the_rate():
         TorqueRate(gym.make("PendubotSwingUp-v0"), command="position")
 
 
+def test_ramp_command_is_piecewise_linear_through_the_asked_torques():
+    # command="ramp": each decision's torque runs in equal 2 ms steps to the one asked,
+    # reached at the decision's end; a step larger than max_rate * 2 ms is cut to it.
+    spec = {k: dict(v, command="ramp", max_rate=50.0, repeat=10) for k, v in WRAPPER.items()}
+    env = make_agent_env("PendubotSwingUp-v0", ra.ENV_KWARGS, env_wrapper=spec)
+    env.reset(options={"state": ra.HANGING})
+    asks = [0.1, 0.05, -0.1, 0.5]  # 0.6, 0.3, -0.6 N m; then 3 N m, beyond 50 N m/s
+    U = []
+    for a in asks:
+        _, _, _, _, info = env.step(np.array([a]))
+        U.extend(info["protocol_torques"])
+    knots_t = np.array([0.0, 0.02, 0.04, 0.06])
+    knots_u = np.array([0.0, 0.6, 0.3, -0.6])
+    t = ra.DT * np.arange(1, 31)
+    np.testing.assert_allclose(U[:30], np.interp(t, knots_t, knots_u), atol=1e-5)
+    # The last decision asks 3.6 N m more in 20 ms: 180 N m/s, cut to 50 (0.1 N m a step).
+    np.testing.assert_allclose(np.diff(U[29:]), 0.1, atol=1e-5)
+    assert U[-1] == pytest.approx(-0.6 + 1.0, abs=1e-5)
+
+
 def test_residual_scale_bounds_the_residual_torque_on_the_reference():
     # A residual asking the full torque gets residual_scale of it, slewed: the applied
     # torque is the reference's (observed before each 2 ms step) plus the ramp.

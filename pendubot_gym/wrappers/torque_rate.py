@@ -10,7 +10,10 @@ does. :class:`TorqueRate` lets the agent command the torque's rate instead:
 * within it, at every 2 ms step, the agent's torque ``r`` moves by
   ``a * max_rate * 2 ms`` (``a`` in [-1, 1], ``max_rate`` in N m/s), clipped to
   the torque limit (``command="torque"``: ``r`` moves towards ``a * limit`` by
-  at most ``max_rate * 2 ms``, a slew-rate-limited torque); the applied torque
+  at most ``max_rate * 2 ms``, a slew-rate-limited torque; ``command="ramp"``:
+  ``r`` moves in equal 2 ms steps from its value at the decision to ``a * limit``
+  at the decision's end, each step at most ``max_rate * 2 ms``, so the torque is
+  piecewise linear with a knot per decision); the applied torque
   is ``u = r`` (from scratch) or
   ``u = clip(u_ref + r)`` (``residual=True``: ``u_ref`` the reference
   controller's torque at that 2 ms step, ``reference_policy(env,
@@ -92,6 +95,8 @@ W_RATE = 1.0
 #: Residual bases: ``reference_policy(env, swingup="energy_fast")`` or
 #: :func:`~pendubot_gym.control.realaigym_profile.profile_tvlqr`.
 BASES = ("energy_fast", "tvlqr")
+#: What the action asks: the torque's rate, a torque slewed to, a torque ramped to.
+COMMANDS = ("rate", "torque", "ramp")
 #: Time constant (s) of the blend from the agent's torque to the LQR's at a catch.
 CATCH_TAU = 0.05
 
@@ -102,9 +107,12 @@ class TorqueRate(gym.Wrapper):
     Args:
         env: a ``PendubotSwingUp-v0`` env (the protocol's: ``realaigym.make_protocol_env``).
         max_rate: the largest torque rate (N m/s, > 0).
-        command: ``"rate"`` (the action is the torque's rate, ``a * max_rate``) or
+        command: ``"rate"`` (the action is the torque's rate, ``a * max_rate``),
             ``"torque"`` (the action is the torque asked, ``a * limit``, which the
-            agent's torque follows at up to ``max_rate``: a slew-rate limiter).
+            agent's torque follows at up to ``max_rate``: a slew-rate limiter) or
+            ``"ramp"`` (the torque asked at the decision's end, reached in
+            ``repeat`` equal steps of at most ``max_rate * 2 ms``: a piecewise
+            linear torque, knots ``repeat * 2 ms`` apart).
         repeat: protocol steps per agent decision (>= 1).
         residual: add the agent's torque to the reference controller's.
         catch: leave the top to the reference's LQR once its switch catches.
@@ -130,8 +138,8 @@ class TorqueRate(gym.Wrapper):
             random walk of the torque spins the frictionless arm up without bound
             (200 rad/s within 2.5 s), and those costs teach the critic to keep still.
         residual_scale: with ``residual``, the bound on the agent's torque as a
-            fraction of the limit, in (0, 1] (``command="torque"``: the torque
-            asked is ``a * residual_scale * limit``).
+            fraction of the limit, in (0, 1] (``command="torque"`` or ``"ramp"``:
+            the torque asked is ``a * residual_scale * limit``).
         residual_base: with ``residual``, the reference added to: ``"energy_fast"``
             (``reference_policy(env, swingup="energy_fast")``, its catch by
             ``catch_rule``) or ``"tvlqr"``
@@ -195,8 +203,8 @@ class TorqueRate(gym.Wrapper):
         ):
             raise ValueError(f"speed_limit must be a positive number of rad/s, got {speed_limit!r}")
         self.speed_limit, self.speed_penalty = speed_limit, float(speed_penalty)
-        if command not in ("rate", "torque"):
-            raise ValueError(f"command must be 'rate' or 'torque', got {command!r}")
+        if command not in COMMANDS:
+            raise ValueError(f"command must be one of {COMMANDS}, got {command!r}")
         self.command = command
         if not (isinstance(residual_scale, (int, float)) and 0 < residual_scale <= 1):
             raise ValueError(f"residual_scale must be in (0, 1], got {residual_scale!r}")
@@ -313,6 +321,8 @@ class TorqueRate(gym.Wrapper):
         terminated = truncated = False
         # With catch_horizon, a catch at the last 2 ms step rolls on with the LQR.
         n_steps, k, rolling, caught = self.repeat, 0, False, False
+        b = self._bound
+        ramp = min(max((a * b - self._r) / self.repeat, -self._step_rate), self._step_rate)
         while True:
             if k > 0 and self.residual:
                 self._u_ref = self._reference(self._obs, start=False)
@@ -321,10 +331,11 @@ class TorqueRate(gym.Wrapper):
             if caught:
                 u, self._r = u_caught
             else:
-                b = self._bound
                 if self.command == "torque":  # slew towards the asked torque
                     step = min(max(a * b - self._r, -self._step_rate), self._step_rate)
                     self._r = min(max(self._r + step, -b), b)
+                elif self.command == "ramp":  # equal steps to the asked torque
+                    self._r = min(max(self._r + ramp, -b), b)
                 else:
                     self._r = min(max(self._r + a * self._step_rate, -b), b)
                 u = min(max(self._u_ref + self._r, -1.0), 1.0) if self.residual else self._r
