@@ -197,6 +197,36 @@ def test_height_and_energy_prices_are_the_time_cost_below_the_top():
     assert r == pytest.approx(-5 * ra.DT * (1 + 3.0 * 2 + 4.0), rel=1e-9)
 
 
+def test_basin_price_is_the_top_lqrs_cost_to_go_on_the_arm():
+    from pendubot_gym.control.balance import BALANCE_Q, BALANCE_R
+
+    spec = {k: dict(v, basin_price=2.0, height_price=0.0) for k, v in CATCH.items()}
+    env = make_agent_env("PendubotSwingUp-v0", ra.ENV_KWARGS, env_wrapper=spec)
+    # Hanging at rest the price is basin_price (the fraction is 1) on top of the time.
+    env.reset(options={"state": ra.HANGING})
+    _, r, _, _, _ = env.step(np.array([0.0]))
+    assert r == pytest.approx(-5 * ra.DT * (1 + 2.0), rel=1e-9)
+    # V = e'Pe is the LQR's cost-to-go on the arm's own dynamics: near the top, under
+    # u = u_eq - R^-1 b'P e (b the torque's effect, by central differences of the
+    # nonlinear model), dV/dt = -(e'Qe + R (u - u_eq)^2) to first order in e.
+    w = env
+    while not isinstance(w, TorqueRate):
+        w = w.env
+    params = env.unwrapped.nominal_params
+    x_top, u_eq = pb.equilibrium(params, math.pi / 2)
+    h = 1e-6
+    b = (pb.dynamics(params, x_top, u_eq + h) - pb.dynamics(params, x_top, u_eq - h)) / (2 * h)
+    R = float(np.asarray(BALANCE_R).reshape(-1)[0])
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        e = 1e-4 * rng.normal(size=4)
+        u = u_eq - (b @ w._P @ e) / R
+        v_dot = 2 * e @ w._P @ pb.dynamics(params, x_top + e, u)
+        assert v_dot == pytest.approx(-(e @ BALANCE_Q @ e + R * (u - u_eq) ** 2), rel=1e-3)
+    with pytest.raises(ValueError, match="basin_price"):
+        TorqueRate(ra.make_protocol_env(), catch=True, basin_price=-1.0)
+
+
 def test_speed_limit_ends_a_whirl_in_training_only(monkeypatch):
     # Full torque rate from hanging spins the frictionless arm up; with a speed
     # limit the episode ends at the first 2 ms step over it, with the penalty.

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
-__all__ = ["dlqr_gain", "lqr_gain", "lqrd_gain", "zoh_discretize"]
+__all__ = ["dlqr_gain", "lqr_cost_to_go", "lqr_gain", "lqrd_gain", "zoh_discretize"]
 
 
 def _check(A, B, Q, R):
@@ -19,11 +19,16 @@ def _check(A, B, Q, R):
     return A, B, Q, R
 
 
+def lqr_cost_to_go(A, B, Q, R) -> np.ndarray:
+    """P (n, n) of the continuous LQR's cost-to-go x'Px (the algebraic Riccati solution)."""
+    A, B, Q, R = _check(A, B, Q, R)
+    return sla.solve_continuous_are(A, B, Q, R)
+
+
 def lqr_gain(A, B, Q, R) -> np.ndarray:
     """Continuous LQR gain K (m, n) of u = -K x minimising the integral of x'Qx + u'Ru."""
     A, B, Q, R = _check(A, B, Q, R)
-    P = sla.solve_continuous_are(A, B, Q, R)
-    return np.linalg.solve(R, B.T @ P)
+    return np.linalg.solve(R, B.T @ lqr_cost_to_go(A, B, Q, R))
 
 
 def zoh_discretize(A, B, dt: float) -> tuple[np.ndarray, np.ndarray]:

@@ -48,7 +48,8 @@ from the reference's catch on, the applied torque is the reference's LQR plus th
 residual at the catch, decaying with ``CATCH_TAU``, so the residual shapes the
 swing-up only. With ``catch`` the reward per 2 ms step is::
 
-    -dt (1 + height_price (1 - h) + energy_price |E - E*| / (E* - E_0)) [not caught]
+    -dt (1 + height_price (1 - h) + energy_price |E - E*| / (E* - E_0)
+         + basin_price min(1, V(x) / V(hanging))) [not caught]
       - K (pi / 5) (criteria costs as above)
       - step_price * du^2
 
@@ -133,6 +134,12 @@ class TorqueRate(gym.Wrapper):
             before the catch (>= 0): a cost the frictionless arm, once pumped to
             ``E*``, stops paying without any torque, where a height price also pays
             for a tilted arm held still.
+        basin_price: with ``catch``, price per second of the top LQR's cost-to-go
+            ``V(x) = e' P e`` (``e`` the wrapped error to the top, ``P`` the continuous
+            Riccati solution of the balance's weights on the nominal model), as a
+            fraction of the hanging rest's and at most 1, before the catch (>= 0): a
+            price that falls only as the arm nears the top slowly, where the LQR's
+            basin lies.
         speed_limit: training only, rad/s: a joint faster than this before a catch
             ends the episode with ``speed_penalty`` (None: never). Without it a
             random walk of the torque spins the frictionless arm up without bound
@@ -168,6 +175,7 @@ class TorqueRate(gym.Wrapper):
         catch_rule: str = "switch",
         height_price: float = 0.5,
         energy_price: float = 0.0,
+        basin_price: float = 0.0,
         speed_limit: float | None = None,
         speed_penalty: float = 0.0,
         command: str = "rate",
@@ -193,6 +201,7 @@ class TorqueRate(gym.Wrapper):
             ("step_price", step_price),
             ("height_price", height_price),
             ("energy_price", energy_price),
+            ("basin_price", basin_price),
             ("speed_penalty", speed_penalty),
         )
         for name, v in prices:
@@ -229,9 +238,18 @@ class TorqueRate(gym.Wrapper):
         self.catch_bonus, self.rate_price = float(catch_bonus), float(rate_price)
         self.step_price, self.height_price = float(step_price), float(height_price)
         self.energy_price = float(energy_price)
-        from pendubot_gym.envs.swingup import EnergyGap
+        from pendubot_gym.envs.swingup import HANGING_STATE, EnergyGap
 
         self._energy_gap = EnergyGap(base.nominal_params, base.target_state)
+        self.basin_price = float(basin_price)
+        if self.basin_price:
+            from pendubot_gym.control.balance import BALANCE_Q, BALANCE_R
+            from pendubot_gym.control.lqr import lqr_cost_to_go
+
+            x_top = np.asarray(base.target_state, np.float64)
+            A, B = pb.linearize(base.nominal_params, *pb.equilibrium(base.nominal_params, x_top[0]))
+            self._top, self._P = x_top, lqr_cost_to_go(A, B, BALANCE_Q, BALANCE_R)
+            self._V_hanging = self._cost_to_go(np.array(HANGING_STATE, np.float64))
         self.limit = base.torque_limit
         self._step_rate = self.max_rate * base.dt / self.limit  # normalised, per 2 ms step
         # The reference: the residual's base, and with catch its switch and LQR.
@@ -264,6 +282,12 @@ class TorqueRate(gym.Wrapper):
         self._obs = None
         self._ref_state = None
         self._u_ref = 0.0
+
+    def _cost_to_go(self, x: np.ndarray) -> float:
+        """The top LQR's ``e' P e``, ``e`` the state's wrapped error to the top."""
+        e = np.asarray(x, np.float64) - self._top
+        e[:2] = pb.wrap_angle(e[:2])
+        return float(e @ self._P @ e)
 
     def _reference(self, obs, start: bool) -> float:
         a, self._ref_state = self.reference.predict(
@@ -353,6 +377,8 @@ class TorqueRate(gym.Wrapper):
             if self.catch:
                 if not caught:
                     gap = self.energy_price * self._energy_gap(x) if self.energy_price else 0.0
+                    if self.basin_price:
+                        gap += self.basin_price * min(1.0, self._cost_to_go(x) / self._V_hanging)
                     reward -= dt * (1.0 + self.height_price * (1.0 - h) + gap)
                 du = (u - self._u_prev) * self.limit
                 reward -= self.step_price * du * du
