@@ -346,7 +346,11 @@ class TorqueRate(gym.Wrapper):
         # With catch_horizon, a catch at the last 2 ms step rolls on with the LQR.
         n_steps, k, rolling, caught = self.repeat, 0, False, False
         b = self._bound
-        ramp = min(max((a * b - self._r) / self.repeat, -self._step_rate), self._step_rate)
+        # "torque" slews towards the asked torque at max_rate; "ramp" is the same slew
+        # at the rate that reaches it in `repeat` equal steps (at most max_rate).
+        slew = self._step_rate
+        if self.command == "ramp":
+            slew = min(abs(a * b - self._r) / self.repeat, slew)
         while True:
             if k > 0 and self.residual:
                 self._u_ref = self._reference(self._obs, start=False)
@@ -355,11 +359,9 @@ class TorqueRate(gym.Wrapper):
             if caught:
                 u, self._r = u_caught
             else:
-                if self.command == "torque":  # slew towards the asked torque
-                    step = min(max(a * b - self._r, -self._step_rate), self._step_rate)
+                if self.command != "rate":  # slew towards the asked torque
+                    step = min(max(a * b - self._r, -slew), slew)
                     self._r = min(max(self._r + step, -b), b)
-                elif self.command == "ramp":  # equal steps to the asked torque
-                    self._r = min(max(self._r + ramp, -b), b)
                 else:
                     self._r = min(max(self._r + a * self._step_rate, -b), b)
                 u = min(max(self._u_ref + self._r, -1.0), 1.0) if self.residual else self._r
