@@ -261,6 +261,43 @@ def test_a_resume_names_the_settings_it_changes(tmp_path):
     assert history[0]["config"]["batch_size"] == 32
 
 
+def test_init_model_starts_a_new_run_from_a_trained_agent(tmp_path):
+    # A second stage: the trained agent's weights (actor, critics, entropy
+    # coefficient), bit for bit, with the new run's hyperparameters, an empty buffer,
+    # a step count from 0 and no uniform random warm-up; its first evaluation, on the
+    # same seeds, is the trained agent's last.
+    import torch as th
+    from stable_baselines3 import SAC
+
+    env_id = "TwoLinkFlip-v0"
+    Run(tmp_path / "a", env_id, "sac", config=tiny_config(env_id, "sac")).train(progress=False)
+    source = tmp_path / "a" / "final_model.zip"
+    c = tiny_config(env_id, "sac", init_model=str(source), learning_rate=1e-4, n_timesteps=96)
+    run = Run(tmp_path / "b", env_id, "sac", config=c)
+    model, trained = run.build(False), SAC.load(str(source))
+    a, b = trained.policy.state_dict(), model.policy.state_dict()
+    assert list(a) == list(b) and all(th.equal(a[k], b[k]) for k in a)
+    assert th.equal(model.log_ent_coef, trained.log_ent_coef)
+    assert model.num_timesteps == 0 and model.learning_starts == 0
+    assert model.replay_buffer.size() == 0 and model.learning_rate == 1e-4
+    summary = run.train(progress=False)
+    assert summary["num_timesteps"] == 96
+    first = json.loads((tmp_path / "b" / "evaluations.json").read_text())[0]
+    last = json.loads((tmp_path / "a" / "evaluations.json").read_text())[-1]
+    assert first["num_timesteps"] == 0 and first["return_mean"] == last["return_mean"]
+    bad = [
+        ({"init_model": str(tmp_path / "none.zip")}, False, "no model file"),
+        ({"policy_kwargs": {"net_arch": [8]}}, False, "the run's policy_kwargs ask"),
+        ({}, True, "a residual run starts as its reference"),
+    ]
+    for over, residual, match in bad:
+        with pytest.raises(ValueError, match=match):
+            Run(tmp_path / "c", env_id, "sac", residual, config=dict(c, **over)).build(False)
+    other = tiny_config("SpringAcrobotBalance-v0", "sac", init_model=str(source))
+    with pytest.raises(ValueError, match="not a sac model of this env"):
+        Run(tmp_path / "c", "SpringAcrobotBalance-v0", "sac", config=other).build(False)
+
+
 def test_residual_runs_take_the_residual_section(tmp_path):
     cfg = tmp_path / "sac.yml"
     cfg.write_text(

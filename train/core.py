@@ -72,6 +72,7 @@ RUN_KEYS = {
     "eval_conditions": None,
     "env_wrapper": None,
     "select_by": "return",
+    "init_model": None,
 }
 #: What picks ``best_model.zip`` among the evaluations (``select_by``): the mean
 #: return of the training reward, or the RealAIGym protocol's score of one episode
@@ -583,8 +584,10 @@ class Run:
             else:
                 env = VecNormalize(env, norm_obs=True, norm_reward=True)
         kwargs = {k: v for k, v in c.items() if k not in RUN_KEYS}
-        if self.residual and self.algo in ("sac", "td3"):
-            kwargs["learning_starts"] = 0  # no uniform random warm-up around the reference
+        init = None if state is not None else c["init_model"]
+        if (self.residual or init) and self.algo in ("sac", "td3"):
+            # No uniform random warm-up around the reference or the trained agent.
+            kwargs["learning_starts"] = 0
         sigma = c["action_noise"]
         if sigma:
             # Gaussian exploration noise on the actions (std in action units):
@@ -607,10 +610,44 @@ class Run:
             )
             if (self.checkpoint_dir / "replay_buffer.pkl").exists():
                 model.load_replay_buffer(str(self.checkpoint_dir / "replay_buffer.pkl"))
+        elif init:
+            model = self._init_from(cls, Path(init), env, kwargs)
         else:
             model = cls(env=env, seed=self.seed, tensorboard_log=str(self.out / "tb"), **kwargs)
             if self.residual:
                 zero_output_layer(model)
+        return model
+
+    def _init_from(self, cls, path: Path, env, kwargs: dict):
+        """A new run that starts from a trained agent's weights (run key ``init_model``,
+        rl-baselines3-zoo's ``--trained-agent``): its actor, critics and entropy
+        coefficient from the ``.zip`` of the same algorithm, the run's hyperparameters
+        from here on, an empty replay buffer and a step count from 0. The network must
+        be the file's (``policy_kwargs`` equal or unset); a ValueError names the file
+        otherwise, or if it is missing or of another algorithm or env."""
+        if self.residual:
+            raise ValueError(
+                "init_model: a residual run starts as its reference, not a trained agent"
+            )
+        if not path.is_file():
+            raise ValueError(f"init_model: no model file {path}")
+        asked = kwargs.get("policy_kwargs") or {}
+        kwargs = {k: v for k, v in kwargs.items() if k not in ("policy", "policy_kwargs")}
+        try:
+            model = cls.load(
+                str(path), env=env, seed=self.seed, tensorboard_log=str(self.out / "tb"), **kwargs
+            )
+        except (ValueError, KeyError) as e:
+            raise ValueError(
+                f"init_model {path}: not a {self.algo} model of this env ({e})"
+            ) from None
+        differ = {k: v for k, v in asked.items() if model.policy_kwargs.get(k) != v}
+        if differ:
+            raise ValueError(
+                f"init_model {path}: its network is {model.policy_kwargs}, "
+                f"the run's policy_kwargs ask {differ}"
+            )
+        model.num_timesteps, model._episode_num = 0, 0
         return model
 
     # --- training -----------------------------------------------------
