@@ -271,10 +271,17 @@ def test_init_model_starts_a_new_run_from_a_trained_agent(tmp_path):
 
     env_id = "TwoLinkFlip-v0"
     Run(tmp_path / "a", env_id, "sac", config=tiny_config(env_id, "sac")).train(progress=False)
-    source = tmp_path / "a" / "final_model.zip"
+    trained = SAC.load(str(tmp_path / "a" / "final_model.zip"))
+    # A sharp policy (std 0.007 before the squashing), so that its draws are told
+    # apart from stable-baselines3's uniform warm-up below.
+    with th.no_grad():
+        trained.actor.log_std.weight.zero_()
+        trained.actor.log_std.bias.fill_(-5.0)
+    source = tmp_path / "sharp.zip"
+    trained.save(str(source))
     c = tiny_config(env_id, "sac", init_model=str(source), learning_rate=1e-4, n_timesteps=96)
     run = Run(tmp_path / "b", env_id, "sac", config=c)
-    model, trained = run.build(False), SAC.load(str(source))
+    model = run.build(False)
     a, b = trained.policy.state_dict(), model.policy.state_dict()
     assert list(a) == list(b) and all(th.equal(a[k], b[k]) for k in a)
     assert th.equal(model.log_ent_coef, trained.log_ent_coef)
@@ -282,9 +289,19 @@ def test_init_model_starts_a_new_run_from_a_trained_agent(tmp_path):
     assert model.replay_buffer.size() == 0 and model.learning_rate == 1e-4
     summary = run.train(progress=False)
     assert summary["num_timesteps"] == 96
+    # The evaluation is deterministic (the mean action), which the std leaves alone.
     first = json.loads((tmp_path / "b" / "evaluations.json").read_text())[0]
     last = json.loads((tmp_path / "a" / "evaluations.json").read_text())[-1]
     assert first["num_timesteps"] == 0 and first["return_mean"] == last["return_mean"]
+    # Its first learning_starts (64) steps act with the trained policy and update
+    # nothing; the updates come after them.
+    ckpt = tmp_path / "b" / "checkpoint"
+    final = SAC.load(str(ckpt / "model.zip"))
+    final.load_replay_buffer(str(ckpt / "replay_buffer.pkl"))
+    assert final._n_updates == 96 - 64  # counted from 0, as the steps
+    obs, acts = final.replay_buffer.observations[:64, 0], final.replay_buffer.actions[:64, 0]
+    mean = trained.policy.scale_action(trained.predict(obs, deterministic=True)[0])
+    assert np.abs(acts - mean).max() < 0.05
     bad = [
         ({"init_model": str(tmp_path / "none.zip")}, False, "no model file"),
         ({"policy_kwargs": {"net_arch": [8]}}, False, "the run's policy_kwargs ask"),

@@ -584,10 +584,11 @@ class Run:
             else:
                 env = VecNormalize(env, norm_obs=True, norm_reward=True)
         kwargs = {k: v for k, v in c.items() if k not in RUN_KEYS}
-        init = None if state is not None else c["init_model"]
-        if (self.residual or init) and self.algo in ("sac", "td3"):
-            # No uniform random warm-up around the reference or the trained agent.
+        if (self.residual or c["init_model"]) and self.algo in ("sac", "td3"):
+            # No uniform random warm-up around the reference or the trained agent
+            # (an init_model run acts with its own policy before its first update).
             kwargs["learning_starts"] = 0
+        init = None if state is not None else c["init_model"]
         sigma = c["action_noise"]
         if sigma:
             # Gaussian exploration noise on the actions (std in action units):
@@ -622,7 +623,9 @@ class Run:
         """A new run that starts from a trained agent's weights (run key ``init_model``,
         rl-baselines3-zoo's ``--trained-agent``): its actor, critics and entropy
         coefficient from the ``.zip`` of the same algorithm, the run's hyperparameters
-        from here on, an empty replay buffer and a step count from 0. The network must
+        from here on, an empty replay buffer and a step count from 0 (its first
+        ``learning_starts`` steps act with the trained agent's policy, before any update:
+        no uniform random warm-up). The network must
         be the file's (``policy_kwargs`` equal or unset); a ValueError names the file
         otherwise, or if it is missing or of another algorithm or env."""
         if self.residual:
@@ -647,7 +650,7 @@ class Run:
                 f"init_model {path}: its network is {model.policy_kwargs}, "
                 f"the run's policy_kwargs ask {differ}"
             )
-        model.num_timesteps, model._episode_num = 0, 0
+        model.num_timesteps, model._episode_num, model._n_updates = 0, 0, 0
         return model
 
     # --- training -----------------------------------------------------
@@ -697,6 +700,13 @@ class Run:
             for name in eval_conditions(c)
         }
         run = self
+        # An init_model run collects its first learning_starts steps with the trained
+        # agent's own actions before any update: its gradient steps are held at 0.
+        hold, gradient_steps = 0, None
+        if c["init_model"] and self.algo in ("sac", "td3"):
+            defaults = inspect.signature(algorithm_class(self.algo).__init__).parameters
+            hold = int(c.get("learning_starts", defaults["learning_starts"].default))
+            gradient_steps = c.get("gradient_steps", defaults["gradient_steps"].default)
         warmup = c["residual_warmup"]
         if not _is_count(warmup):
             raise ValueError(
@@ -724,6 +734,8 @@ class Run:
                     # Critic warm-up: the actor's output stays zero (the agent acts as
                     # the reference) while the critic learns the reference's values.
                     zero_output_layer(self.model)
+                if hold:
+                    self.model.gradient_steps = 0 if n < hold else gradient_steps
                 if run.stop_requested:
                     run.save_checkpoint(self.model)
                     self.stop_saved = True
