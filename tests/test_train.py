@@ -315,6 +315,43 @@ def test_init_model_starts_a_new_run_from_a_trained_agent(tmp_path):
         Run(tmp_path / "c", "SpringAcrobotBalance-v0", "sac", config=other).build(False)
 
 
+def test_critic_warmup_holds_the_trained_actor_while_the_critic_learns(tmp_path):
+    # A second stage whose reward changed: for its first critic_warmup steps the
+    # trained agent's actor and entropy coefficient are put back at every step (its
+    # evaluations and saved actor are the trained agent's exactly), while the critic
+    # learns; without it, the actor moves at once.
+    import torch as th
+    from stable_baselines3 import SAC
+
+    env_id = "TwoLinkFlip-v0"
+    Run(tmp_path / "a", env_id, "sac", config=tiny_config(env_id, "sac")).train(progress=False)
+    source = tmp_path / "a" / "final_model.zip"
+    trained = SAC.load(str(source))
+
+    def run(out, critic_warmup):
+        c = tiny_config(env_id, "sac", init_model=str(source), learning_starts=16)
+        c.update(n_timesteps=128, eval_freq=32, critic_warmup=critic_warmup)
+        Run(out, env_id, "sac", config=c).train(progress=False)
+        return SAC.load(str(out / "final_model.zip")), json.loads(
+            (out / "evaluations.json").read_text()
+        )
+
+    held, evals = run(tmp_path / "held", 10**6)
+    assert len(evals) >= 4 and len({e["return_mean"] for e in evals}) == 1
+    a, b = trained.actor.state_dict(), held.actor.state_dict()
+    assert all(th.equal(a[k], b[k]) for k in a)
+    assert th.equal(held.log_ent_coef, trained.log_ent_coef)
+    critic = trained.critic.state_dict()
+    assert not all(th.equal(critic[k], held.critic.state_dict()[k]) for k in critic)
+    free, evals = run(tmp_path / "free", 0)
+    assert not all(th.equal(a[k], free.actor.state_dict()[k]) for k in a)
+    with pytest.raises(ValueError, match="critic_warmup must be a whole number"):
+        run(tmp_path / "bad", -1)
+    c = tiny_config(env_id, "sac", critic_warmup=64)
+    with pytest.raises(ValueError, match="it needs init_model"):
+        Run(tmp_path / "bad", env_id, "sac", config=c).train(progress=False)
+
+
 def test_residual_runs_take_the_residual_section(tmp_path):
     cfg = tmp_path / "sac.yml"
     cfg.write_text(

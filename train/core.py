@@ -73,6 +73,7 @@ RUN_KEYS = {
     "env_wrapper": None,
     "select_by": "return",
     "init_model": None,
+    "critic_warmup": 0,
 }
 #: What picks ``best_model.zip`` among the evaluations (``select_by``): the mean
 #: return of the training reward, or the RealAIGym protocol's score of one episode
@@ -473,6 +474,31 @@ def zero_output_layer(model) -> None:
         layer.bias.zero_()
 
 
+def actor_state(model) -> dict:
+    """Copies of an off-policy model's actor (and its target, TD3) and SAC's entropy
+    coefficient: what :func:`set_actor_state` puts back."""
+    import copy
+
+    state = {"actor": copy.deepcopy(model.actor.state_dict())}
+    if getattr(model, "actor_target", None) is not None:
+        state["actor_target"] = copy.deepcopy(model.actor_target.state_dict())
+    if getattr(model, "log_ent_coef", None) is not None:
+        state["log_ent_coef"] = model.log_ent_coef.detach().clone()
+    return state
+
+
+def set_actor_state(model, state: dict) -> None:
+    """Put back an :func:`actor_state` (in place: the optimisers keep their tensors)."""
+    import torch as th
+
+    model.actor.load_state_dict(state["actor"])
+    if "actor_target" in state:
+        model.actor_target.load_state_dict(state["actor_target"])
+    if "log_ent_coef" in state:
+        with th.no_grad():
+            model.log_ent_coef.copy_(state["log_ent_coef"])
+
+
 def versions() -> dict[str, str]:
     import stable_baselines3
     import torch
@@ -712,6 +738,18 @@ class Run:
             raise ValueError(
                 f"residual_warmup must be a whole number of steps >= 0, got {warmup!r}"
             )
+        # critic_warmup: the trained agent's actor (and entropy coefficient) is put back
+        # at every rollout for the first N steps, while the critic learns this run's
+        # reward; a checkpoint within it holds that actor, so a resume keeps it.
+        critic_warmup, frozen = c["critic_warmup"], None
+        if not _is_count(critic_warmup):
+            raise ValueError(
+                f"critic_warmup must be a whole number of steps >= 0, got {critic_warmup!r}"
+            )
+        if critic_warmup and not (c["init_model"] and self.algo in ("sac", "td3")):
+            raise ValueError("critic_warmup holds a trained agent's actor: it needs init_model")
+        if model.num_timesteps < critic_warmup:
+            frozen = actor_state(model)
         evals_path = self.out / "evaluations.json"
         evaluations = json.loads(evals_path.read_text()) if (resume and evals_path.exists()) else []
         self._wall_start = time.perf_counter()
@@ -736,6 +774,8 @@ class Run:
                     zero_output_layer(self.model)
                 if hold:
                     self.model.gradient_steps = 0 if n < hold else gradient_steps
+                if frozen is not None and n < critic_warmup:
+                    set_actor_state(self.model, frozen)
                 if run.stop_requested:
                     run.save_checkpoint(self.model)
                     self.stop_saved = True
@@ -753,6 +793,8 @@ class Run:
             def _on_training_end(self) -> None:
                 if run.residual and self.model.num_timesteps < warmup:
                     zero_output_layer(self.model)  # saved as it acted: the reference
+                if frozen is not None and self.model.num_timesteps < critic_warmup:
+                    set_actor_state(self.model, frozen)  # saved as it acted
 
         def request_stop(signum, frame):
             run.stop_requested = True
