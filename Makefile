@@ -28,9 +28,11 @@ $(VENV)/.test: pyproject.toml | $(BIN)/python
 demo: $(VENV)/.demo
 	$(BIN)/python -m pendubot_gym.evaluate --all
 
+# The tests run on every core (pytest-xdist, a worker per core, torch on one thread
+# in each): the suite is many independent minutes-long tests.
 test: $(VENV)/.test
 	$(BIN)/ruff check .
-	SDL_VIDEODRIVER=dummy $(BIN)/python -m pytest -q -ra
+	SDL_VIDEODRIVER=dummy OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q -ra -n auto --dist worksteal
 
 reproduce: $(VENV)/.demo
 	$(BIN)/python -m pendubot_gym.reproduce

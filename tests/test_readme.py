@@ -50,7 +50,10 @@ def test_listed_commands_run(tmp_path):
             argv[1] = str(ROOT / argv[1])
             argv += ["--steps", "2000", "--repeats", "1"]  # just that it runs
         elif "--all" in argv:
-            argv += ["--episodes", "1", "--no-gif"]  # the demo, as test_cli runs it in full
+            # The demo: test_cli.test_evaluate_all_writes_demo_outputs runs this very
+            # command (one episode each, GIFs included) and checks what it writes.
+            assert argv[1:] == ["-m", "pendubot_gym.evaluate", "--all"], line
+            continue
         proc = subprocess.run(
             [sys.executable, *argv[1:]],
             cwd=tmp_path,
@@ -61,5 +64,4 @@ def test_listed_commands_run(tmp_path):
         )
         assert proc.returncode == 0, (line, proc.stderr[-2000:])
     assert (tmp_path / "runs" / "mid.json").exists() and (tmp_path / "runs" / "mid.gif").exists()
-    assert (tmp_path / "runs" / "demo" / "results.json").exists()
     assert (tmp_path / "runs" / "reproduce.json").exists()
