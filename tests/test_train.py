@@ -345,6 +345,15 @@ def test_critic_warmup_holds_the_trained_actor_while_the_critic_learns(tmp_path)
     assert not all(th.equal(critic[k], held.critic.state_dict()[k]) for k in critic)
     free, evals = run(tmp_path / "free", 0)
     assert not all(th.equal(a[k], free.actor.state_dict()[k]) for k in a)
+    # Shipped, the agent names the run it started from, at that model's step.
+    from train.ship import ship
+
+    meta = json.loads(ship(tmp_path / "held", "scratch", "final", tmp_path / "m")[1].read_text())
+    parent = json.loads((tmp_path / "a" / "evaluations.json").read_text())[-1]
+    lineage = meta["init_from"]
+    assert lineage["run"] == str(tmp_path / "a") and lineage["model"] == "final_model.zip"
+    assert lineage["model_timesteps"] == 192 and lineage["evaluation"] == parent
+    assert lineage["config"]["n_timesteps"] == 192 and lineage["init_from"] is None
     with pytest.raises(ValueError, match="critic_warmup must be a whole number"):
         run(tmp_path / "bad", -1)
     c = tiny_config(env_id, "sac", critic_warmup=64)

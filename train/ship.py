@@ -3,8 +3,9 @@
 taken at step ``N``) into ``baselines/models/<task>/<name>.zip`` (``<task>``: the
 env id unless given, e.g. ``realaigym``) with its metadata (``<name>.json``: env id,
 algorithm, residual scale, env kwargs and wrapper, training condition, steps,
-wall-clock time, versions, evaluations, and the observation statistics of a run
-trained behind VecNormalize), for the comparison suite."""
+wall-clock time, versions, evaluations, the observation statistics of a run
+trained behind VecNormalize, and for a run started from a trained agent
+(``init_model``) that agent's lineage, ``init_from``), for the comparison suite."""
 
 from __future__ import annotations
 
@@ -87,8 +88,47 @@ def ship(
         "config_history": cfg.get("history", []),
         "versions": cfg["versions"],
         "evaluations": evaluations,
+        "init_from": _lineage(c),
     }
     return [folder / f"{name}.zip", write_json_atomic(folder / f"{name}.json", meta)]
+
+
+def _lineage(config: dict) -> dict | None:
+    """The trained agent a run started from (its ``init_model``), None for a run from
+    its own start. For a run's best or final model: that run's folder, the model's
+    step and the training wall-clock time up to it (the evaluation row of that step),
+    the run's configurations and, in turn, its own ``init_from`` (the time of a
+    lineage is the sum of its stages' up to the model each next one started from);
+    for another file, its path only."""
+    init = config.get("init_model")
+    if not init:
+        return None
+    path = Path(init) if Path(init).exists() else ROOT / init
+    run_dir = path.parent
+    if not (run_dir / "config.yml").exists():  # an agent from outside a run folder
+        return {"model": str(path)}
+    cfg = yaml.safe_load((run_dir / "config.yml").read_text())
+    evals_path = run_dir / "evaluations.json"
+    evaluations = json.loads(evals_path.read_text()) if evals_path.exists() else []
+    if path.name == "best_model.zip":
+        key = selection_key(cfg["config"])
+        row = max((e for e in evaluations if key in e), key=lambda e: e[key], default=None)
+    elif path.name == "final_model.zip":
+        row = evaluations[-1] if evaluations else None
+    else:
+        row = None
+    if row is None:
+        raise ValueError(f"init_model {init}: no evaluation of it in {evals_path}")
+    return {
+        "run": str(run_dir),
+        "model": path.name,
+        "model_timesteps": row["num_timesteps"],
+        "wall_time_min": round(row["wall_time_s"] / 60.0, 1),
+        "evaluation": row,
+        "config": cfg["config"],
+        "config_history": cfg.get("history", []),
+        "init_from": _lineage(cfg["config"]),
+    }
 
 
 def _normalization(run_dir: Path, model: str, config: dict) -> dict | None:
