@@ -97,9 +97,9 @@ def _lineage(config: dict) -> dict | None:
     """The trained agent a run started from (its ``init_model``), None for a run from
     its own start. For a run's best or final model: that run's folder, the model's
     step and the training wall-clock time up to it (the evaluation row of that step),
-    the run's configurations and, in turn, its own ``init_from`` (the time of a
-    lineage is the sum of its stages' up to the model each next one started from);
-    for another file, its path only."""
+    the run's configuration at that step, its history and, in turn, its own
+    ``init_from`` (the time of a lineage is the sum of its stages' up to the model
+    each next one started from); for another file, its path only."""
     init = config.get("init_model")
     if not init:
         return None
@@ -119,15 +119,21 @@ def _lineage(config: dict) -> dict | None:
         row = None
     if row is None:
         raise ValueError(f"init_model {init}: no evaluation of it in {evals_path}")
+    # The configuration in force at the model's step (a resume may have changed it since).
+    history = cfg.get("history", [])
+    config = next(
+        (h["config"] for h in history if h["until_timestep"] >= row["num_timesteps"]),
+        cfg["config"],
+    )
     return {
         "run": str(run_dir),
         "model": path.name,
         "model_timesteps": row["num_timesteps"],
         "wall_time_min": round(row["wall_time_s"] / 60.0, 1),
         "evaluation": row,
-        "config": cfg["config"],
-        "config_history": cfg.get("history", []),
-        "init_from": _lineage(cfg["config"]),
+        "config": config,
+        "config_history": history,
+        "init_from": _lineage(config),
     }
 
 
