@@ -337,7 +337,9 @@ def test_critic_warmup_holds_the_trained_actor_while_the_critic_learns(tmp_path)
         )
 
     held, evals = run(tmp_path / "held", 10**6)
-    assert len(evals) >= 4 and len({e["return_mean"] for e in evals}) == 1
+    # Evaluated at step 0 and at the end only: within the warm-up the actor is held.
+    assert [e["num_timesteps"] for e in evals] == [0, 128]
+    assert len({e["return_mean"] for e in evals}) == 1
     a, b = trained.actor.state_dict(), held.actor.state_dict()
     assert all(th.equal(a[k], b[k]) for k in a)
     assert th.equal(held.log_ent_coef, trained.log_ent_coef)
@@ -345,6 +347,7 @@ def test_critic_warmup_holds_the_trained_actor_while_the_critic_learns(tmp_path)
     assert not all(th.equal(critic[k], held.critic.state_dict()[k]) for k in critic)
     free, evals = run(tmp_path / "free", 0)
     assert not all(th.equal(a[k], free.actor.state_dict()[k]) for k in a)
+    assert len(evals) >= 4  # every 32 steps
     # Shipped, the agent names the run it started from, at that model's step.
     from train.ship import ship
 

@@ -783,7 +783,10 @@ class Run:
                 if n - self.last_ckpt >= c["checkpoint_freq"]:
                     run.save_checkpoint(self.model)
                     self.last_ckpt = n
-                if n - self.last_eval >= c["eval_freq"]:
+                # Within the critic warm-up the actor is the trained agent's, evaluated
+                # at step 0: the evaluations start again with the first free step.
+                held = frozen is not None and n < critic_warmup
+                if n - self.last_eval >= c["eval_freq"] and not held:
                     self.last_eval = n
                     run._evaluate(self.model, eval_envs, n, evaluations, evals_path)
 
