@@ -63,6 +63,9 @@ def test_smoke_run_saves_loads_and_evaluates(tmp_path, env_id, algo):
     action, _ = model.predict(obs, deterministic=True)
     assert env.action_space.contains(action)
     assert not list(tmp_path.rglob("*.tmp"))  # atomic writes leave nothing behind
+    if algo == "sac" and env_id == "PendubotSwingUp-v0":  # a new run never overwrites one
+        with pytest.raises(ValueError, match="holds a run already"):
+            Run(tmp_path, env_id, algo, config=tiny_config(env_id, algo)).train(progress=False)
 
 
 @pytest.mark.parametrize("algo", ["sac", "ppo"])

@@ -685,6 +685,10 @@ class Run:
         summary written to ``config.yml``'s neighbour ``summary.json``."""
         from stable_baselines3.common.callbacks import BaseCallback
 
+        if not resume and (self.out / "config.yml").exists():
+            raise ValueError(
+                f"{self.out} holds a run already: continue it with --resume or give another --out"
+            )
         self.out.mkdir(parents=True, exist_ok=True)
         c = self.config
         record = {

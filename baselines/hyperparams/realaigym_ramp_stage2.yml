@@ -1,9 +1,10 @@
 # Second stage of realaigym_ramp.yml (SAC from scratch on the RealAIGym protocol's
 # arm, a torque knot every 100 ms): it starts from that run's best agent
-# (init_model; override with --hp init_model=RUN/best_model.zip) and prices what the
-# protocol scores. Every episode starts exactly hanging (fixed_start, the protocol's
-# start); the height and energy prices of the first stage, which pay for a fast
-# swing-up the score does not value, are gone; step_price 1.5 per N^2 m^2 is about
+# (init_model: runs/train/stage1, the first stage run with --out runs/train/stage1;
+# or --hp init_model=RUN/best_model.zip) and prices what the protocol scores.
+# Every episode starts exactly hanging (fixed_start, the protocol's start); the
+# height and energy prices of the first stage, which pay for a fast swing-up the
+# score does not value, are gone; step_price 1.5 per N^2 m^2 is about
 # the smoothness criterion's price near 0.01 N m (the first stage's 1.0 is less).
 # The first 3000 steps act with the trained agent and update nothing, and its actor
 # is held for the first 15000 (critic_warmup) while the critic learns this reward:
@@ -26,7 +27,7 @@ default:
   checkpoint_freq: 5000
   select_by: realaigym
   fixed_start: [-1.5707963267948966, 0.0, 0.0, 0.0]
-  init_model: runs/train/PendubotSwingUp-v0-sac-s0/best_model.zip
+  init_model: runs/train/stage1/best_model.zip
   critic_warmup: 15000
 PendubotSwingUp-v0:
   env_kwargs:
