@@ -650,10 +650,10 @@ class Run:
         rl-baselines3-zoo's ``--trained-agent``): its actor, critics and entropy
         coefficient from the ``.zip`` of the same algorithm, the run's hyperparameters
         from here on, an empty replay buffer and a step count from 0 (its first
-        ``learning_starts`` steps act with the trained agent's policy, before any update:
-        no uniform random warm-up). The network must
-        be the file's (``policy_kwargs`` equal or unset); a ValueError names the file
-        otherwise, or if it is missing or of another algorithm or env."""
+        ``learning_starts`` steps act with the trained agent's policy, before any
+        update: no uniform random warm-up). The network must be the file's
+        (``policy_kwargs`` equal or unset); a ValueError names the file otherwise, or
+        if it is missing or of another algorithm or env."""
         if self.residual:
             raise ValueError(
                 "init_model: a residual run starts as its reference, not a trained agent"
@@ -778,7 +778,8 @@ class Run:
                     zero_output_layer(self.model)
                 if hold:
                     self.model.gradient_steps = 0 if n < hold else gradient_steps
-                if frozen is not None and n < critic_warmup:
+                held = frozen is not None and n < critic_warmup
+                if held:
                     set_actor_state(self.model, frozen)
                 if run.stop_requested:
                     run.save_checkpoint(self.model)
@@ -789,7 +790,6 @@ class Run:
                     self.last_ckpt = n
                 # Within the critic warm-up the actor is the trained agent's, evaluated
                 # at step 0: the evaluations start again with the first free step.
-                held = frozen is not None and n < critic_warmup
                 if n - self.last_eval >= c["eval_freq"] and not held:
                     self.last_eval = n
                     run._evaluate(self.model, eval_envs, n, evaluations, evals_path)
