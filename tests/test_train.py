@@ -362,9 +362,10 @@ def test_critic_warmup_holds_the_trained_actor_while_the_critic_learns(tmp_path)
     assert lineage["config"]["n_timesteps"] == 192 and lineage["init_from"] is None
     with pytest.raises(ValueError, match="critic_warmup must be a whole number"):
         run(tmp_path / "bad", -1)
+    assert not (tmp_path / "bad").exists()  # refused before the run folder is written
     c = tiny_config(env_id, "sac", critic_warmup=64)
     with pytest.raises(ValueError, match="it needs init_model"):
-        Run(tmp_path / "bad", env_id, "sac", config=c).train(progress=False)
+        Run(tmp_path / "bad2", env_id, "sac", config=c).train(progress=False)
 
 
 def test_residual_runs_take_the_residual_section(tmp_path):

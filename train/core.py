@@ -685,6 +685,13 @@ class Run:
         summary written to ``config.yml``'s neighbour ``summary.json``."""
         from stable_baselines3.common.callbacks import BaseCallback
 
+        critic_warmup = self.config["critic_warmup"]
+        if not _is_count(critic_warmup):
+            raise ValueError(
+                f"critic_warmup must be a whole number of steps >= 0, got {critic_warmup!r}"
+            )
+        if critic_warmup and not (self.config["init_model"] and self.algo in ("sac", "td3")):
+            raise ValueError("critic_warmup holds a trained agent's actor: it needs init_model")
         if not resume and (self.out / "config.yml").exists():
             raise ValueError(
                 f"{self.out} holds a run already: continue it with --resume or give another --out"
@@ -746,12 +753,6 @@ class Run:
         # at every rollout for the first N steps, while the critic learns this run's
         # reward; a checkpoint within it holds that actor, so a resume keeps it.
         critic_warmup, frozen = c["critic_warmup"], None
-        if not _is_count(critic_warmup):
-            raise ValueError(
-                f"critic_warmup must be a whole number of steps >= 0, got {critic_warmup!r}"
-            )
-        if critic_warmup and not (c["init_model"] and self.algo in ("sac", "td3")):
-            raise ValueError("critic_warmup holds a trained agent's actor: it needs init_model")
         if model.num_timesteps < critic_warmup:
             frozen = actor_state(model)
         evals_path = self.out / "evaluations.json"
