@@ -752,7 +752,7 @@ class Run:
         # critic_warmup: the trained agent's actor (and entropy coefficient) is put back
         # at every rollout for the first N steps, while the critic learns this run's
         # reward; a checkpoint within it holds that actor, so a resume keeps it.
-        critic_warmup, frozen = c["critic_warmup"], None
+        frozen = None
         if model.num_timesteps < critic_warmup:
             frozen = actor_state(model)
         evals_path = self.out / "evaluations.json"

@@ -59,10 +59,8 @@ def ship(
     with atomic_path(folder / f"{name}.zip") as tmp:
         shutil.copyfile(src, tmp)
     c = cfg["config"]
-    evals_path = run_dir / "evaluations.json"
-    evaluations = json.loads(evals_path.read_text()) if evals_path.exists() else []
-    key = selection_key(c)  # the row that picked best_model.zip
-    best = max((e for e in evaluations if key in e), key=lambda e: e[key], default=None)
+    evaluations = _evaluations(run_dir)
+    best = _best_row(evaluations, c)
     meta = {
         "env_id": cfg["env_id"],
         "observation_normalization": _normalization(run_dir, model, c),
@@ -93,6 +91,18 @@ def ship(
     return [folder / f"{name}.zip", write_json_atomic(folder / f"{name}.json", meta)]
 
 
+def _evaluations(run_dir: Path) -> list[dict]:
+    """The run's ``evaluations.json`` rows ([] if it has none)."""
+    path = run_dir / "evaluations.json"
+    return json.loads(path.read_text()) if path.exists() else []
+
+
+def _best_row(evaluations: list[dict], config: dict) -> dict | None:
+    """The evaluation row that picked the run's ``best_model.zip`` (``select_by``)."""
+    key = selection_key(config)
+    return max((e for e in evaluations if key in e), key=lambda e: e[key], default=None)
+
+
 def _lineage(config: dict) -> dict | None:
     """The trained agent a run started from (its ``init_model``), None for a run from
     its own start. For a run's best or final model: that run's folder, the model's
@@ -108,17 +118,15 @@ def _lineage(config: dict) -> dict | None:
     if not (run_dir / "config.yml").exists():  # an agent from outside a run folder
         return {"model": str(path)}
     cfg = yaml.safe_load((run_dir / "config.yml").read_text())
-    evals_path = run_dir / "evaluations.json"
-    evaluations = json.loads(evals_path.read_text()) if evals_path.exists() else []
+    evaluations = _evaluations(run_dir)
     if path.name == "best_model.zip":
-        key = selection_key(cfg["config"])
-        row = max((e for e in evaluations if key in e), key=lambda e: e[key], default=None)
+        row = _best_row(evaluations, cfg["config"])
     elif path.name == "final_model.zip":
         row = evaluations[-1] if evaluations else None
     else:
         row = None
     if row is None:
-        raise ValueError(f"init_model {init}: no evaluation of it in {evals_path}")
+        raise ValueError(f"init_model {init}: no evaluation of it in {run_dir}")
     # The configuration in force at the model's step (a resume may have changed it since).
     history = cfg.get("history", [])
     config = next(
