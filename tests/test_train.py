@@ -368,6 +368,49 @@ def test_critic_warmup_holds_the_trained_actor_while_the_critic_learns(tmp_path)
         Run(tmp_path / "bad2", env_id, "sac", config=c).train(progress=False)
 
 
+def test_lineage_takes_the_configuration_in_force_at_the_models_step(tmp_path):
+    # A parent run resumed with another configuration (its config.yml's history):
+    # a child started from its best model records the configuration of the stage
+    # in which that model was evaluated, and its grandparent in turn.
+    from train.ship import _lineage
+
+    def run_folder(name, config, evaluations, history=()):
+        folder = tmp_path / name
+        folder.mkdir()
+        record = {"config": config, "history": list(history)}
+        (folder / "config.yml").write_text(yaml.safe_dump(record))
+        (folder / "evaluations.json").write_text(json.dumps(evaluations))
+        (folder / "best_model.zip").write_bytes(b"")
+        return folder
+
+    grand = run_folder(
+        "g", {"lr": 1}, [{"num_timesteps": 10, "return_mean": 1.0, "wall_time_s": 60}]
+    )
+    first = {"lr": 2, "init_model": str(grand / "best_model.zip")}
+    later = dict(first, lr=3)
+
+    def rows(best_step):
+        steps = (50, 100, 150, 200)
+        return [
+            {"num_timesteps": s, "return_mean": float(s == best_step), "wall_time_s": 6 * s}
+            for s in steps
+        ]
+
+    history = [{"until_timestep": 100, "config": first, "argv": []}]
+    for best, config in ((50, first), (100, first), (150, later)):
+        parent = run_folder(f"p{best}", later, rows(best), history)
+        lineage = _lineage({"init_model": str(parent / "best_model.zip")})
+        assert lineage["model_timesteps"] == best and lineage["config"] == config
+        assert lineage["wall_time_min"] == round(6 * best / 60, 1)
+        assert lineage["init_from"]["run"] == str(grand)
+        assert lineage["init_from"]["config"] == {"lr": 1}
+        assert lineage["init_from"]["init_from"] is None
+    empty = run_folder("e", {"lr": 1}, [])
+    with pytest.raises(ValueError, match="no evaluation of it"):
+        _lineage({"init_model": str(empty / "best_model.zip")})
+    assert _lineage({}) is None
+
+
 def test_residual_runs_take_the_residual_section(tmp_path):
     cfg = tmp_path / "sac.yml"
     cfg.write_text(
