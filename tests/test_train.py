@@ -239,6 +239,30 @@ def test_interrupted_run_resumes_without_losing_steps(tmp_path):
     assert np.isfinite(summary["wall_time_s"])
 
 
+def test_a_resume_past_a_lost_checkpoint_marks_the_evaluations_it_redoes(tmp_path):
+    # A run killed without its stop checkpoint resumes from an earlier one: simulated
+    # by putting back the checkpoint of step 96 after the run went on to 192. The
+    # rows after 96 stay, marked superseded; the unmarked rows are one per step.
+    import shutil
+
+    env_id = "TwoLinkFlip-v0"
+    out = tmp_path / "run"
+    c = tiny_config(env_id, "sac", learning_starts=16, eval_freq=32, n_timesteps=96)
+    Run(out, env_id, "sac", config=c).train(progress=False)
+    shutil.copytree(out / "checkpoint", tmp_path / "at96")
+    c = dict(c, n_timesteps=192)
+    Run(out, env_id, "sac", config=c).train(resume=True, progress=False)
+    shutil.rmtree(out / "checkpoint")
+    shutil.copytree(tmp_path / "at96", out / "checkpoint")
+    Run(out, env_id, "sac", config=c).train(resume=True, progress=False)
+    rows = json.loads((out / "evaluations.json").read_text())
+    old = [e["num_timesteps"] for e in rows if e.get("superseded")]
+    live = [e["num_timesteps"] for e in rows if not e.get("superseded")]
+    assert old and min(old) > 96
+    assert live == sorted(set(live)) and live[0] == 0 and live[-1] == 192
+    assert set(old) <= set(live)  # each was evaluated again on the resumed timeline
+
+
 def test_a_resume_names_the_settings_it_changes(tmp_path):
     # The configuration of a resumed run is its command's: a setting changed or left
     # out is named (old -> new) on stderr, and the earlier one goes to the history.

@@ -757,6 +757,8 @@ class Run:
             frozen = actor_state(model)
         evals_path = self.out / "evaluations.json"
         evaluations = json.loads(evals_path.read_text()) if (resume and evals_path.exists()) else []
+        if resume:
+            mark_superseded(evaluations, model.num_timesteps, evals_path)
         self._wall_start = time.perf_counter()
         self._wall_prior = (self.checkpoint_state() or {}).get("wall_time", 0.0) if resume else 0.0
 
@@ -876,6 +878,23 @@ class Run:
         write_json_atomic(path, evaluations)
         if row[key] > best:
             save_model(model, self.out, "best_")
+
+
+def mark_superseded(evaluations: list[dict], step: int, path: Path) -> None:
+    """A run killed without its stop checkpoint (SIGKILL, a crash) resumes from an
+    earlier checkpoint, at ``step``, and evaluates its later steps again. Its rows past
+    ``step`` stay (``best_model.zip`` may be one of their models) and get
+    ``"superseded": true``; the rows without it are one timeline, a row per step."""
+    late = [e for e in evaluations if e["num_timesteps"] > step and not e.get("superseded")]
+    if late:
+        logger.warning(
+            "--resume from step %d: %d evaluations after it are kept as superseded",
+            step,
+            len(late),
+        )
+        for e in late:
+            e["superseded"] = True
+        write_json_atomic(path, evaluations)
 
 
 def save_model(model, out: Path, prefix: str = "") -> None:
