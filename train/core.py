@@ -173,6 +173,18 @@ def selection_key(config: dict) -> str:
     return "protocol_score" if config.get("select_by") == "realaigym" else "return_mean"
 
 
+def read_evaluations(run_dir: Path) -> list[dict]:
+    """The run's ``evaluations.json`` rows ([] if it has none)."""
+    path = Path(run_dir) / "evaluations.json"
+    return json.loads(path.read_text()) if path.exists() else []
+
+
+def best_row(evaluations: list[dict], config: dict) -> dict | None:
+    """The evaluation row that picked the run's ``best_model.zip`` (``select_by``)."""
+    key = selection_key(config)
+    return max((e for e in evaluations if key in e), key=lambda e: e[key], default=None)
+
+
 class RandomStarts(gym.Wrapper):
     """Training only: start some episodes of the Pendubot elsewhere than the env's own
     start (hanging): a fraction ``p_target`` near the target (its state plus uniform
@@ -756,7 +768,7 @@ class Run:
         if model.num_timesteps < critic_warmup:
             frozen = actor_state(model)
         evals_path = self.out / "evaluations.json"
-        evaluations = json.loads(evals_path.read_text()) if (resume and evals_path.exists()) else []
+        evaluations = read_evaluations(self.out) if resume else []
         if resume:
             mark_superseded(evaluations, model.num_timesteps, evals_path)
         self._wall_start = time.perf_counter()
@@ -873,10 +885,10 @@ class Run:
 
             meta = {"residual": self.residual, "env_wrapper": self.config["env_wrapper"]}
             row[key] = score_agent(model, meta)["score"]
-        best = max((e[key] for e in evaluations if key in e), default=-np.inf)
+        best = best_row(evaluations, self.config)
         evaluations.append(row)
         write_json_atomic(path, evaluations)
-        if row[key] > best:
+        if best is None or row[key] > best[key]:
             save_model(model, self.out, "best_")
 
 

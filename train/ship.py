@@ -19,7 +19,7 @@ from pathlib import Path
 import yaml
 
 from pendubot_gym.io import atomic_path, write_json_atomic
-from train.core import selection_key
+from train.core import best_row, read_evaluations
 
 ROOT = Path(__file__).resolve().parents[1]
 MAX_BYTES = 5 * 1024 * 1024
@@ -59,8 +59,8 @@ def ship(
     with atomic_path(folder / f"{name}.zip") as tmp:
         shutil.copyfile(src, tmp)
     c = cfg["config"]
-    evaluations = _evaluations(run_dir)
-    best = _best_row(evaluations, c)
+    evaluations = read_evaluations(run_dir)
+    best = best_row(evaluations, c)
     meta = {
         "env_id": cfg["env_id"],
         "observation_normalization": _normalization(run_dir, model, c),
@@ -91,18 +91,6 @@ def ship(
     return [folder / f"{name}.zip", write_json_atomic(folder / f"{name}.json", meta)]
 
 
-def _evaluations(run_dir: Path) -> list[dict]:
-    """The run's ``evaluations.json`` rows ([] if it has none)."""
-    path = run_dir / "evaluations.json"
-    return json.loads(path.read_text()) if path.exists() else []
-
-
-def _best_row(evaluations: list[dict], config: dict) -> dict | None:
-    """The evaluation row that picked the run's ``best_model.zip`` (``select_by``)."""
-    key = selection_key(config)
-    return max((e for e in evaluations if key in e), key=lambda e: e[key], default=None)
-
-
 def _lineage(config: dict) -> dict | None:
     """The trained agent a run started from (its ``init_model``), None for a run from
     its own start. For a run's best or final model: that run's folder, the model's
@@ -118,9 +106,9 @@ def _lineage(config: dict) -> dict | None:
     if not (run_dir / "config.yml").exists():  # an agent from outside a run folder
         return {"model": str(path)}
     cfg = yaml.safe_load((run_dir / "config.yml").read_text())
-    evaluations = _evaluations(run_dir)
+    evaluations = read_evaluations(run_dir)
     if path.name == "best_model.zip":
-        row = _best_row(evaluations, cfg["config"])
+        row = best_row(evaluations, cfg["config"])
     elif path.name == "final_model.zip":
         row = evaluations[-1] if evaluations else None
     else:
