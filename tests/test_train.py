@@ -239,7 +239,7 @@ def test_interrupted_run_resumes_without_losing_steps(tmp_path):
     assert np.isfinite(summary["wall_time_s"])
 
 
-def test_a_resume_past_a_lost_checkpoint_marks_the_evaluations_it_redoes(tmp_path):
+def test_a_resume_past_a_lost_checkpoint_marks_what_it_redoes(tmp_path):
     # A run killed without its stop checkpoint resumes from an earlier one: simulated
     # by putting back the checkpoint of step 96 after the run went on to 192. The
     # rows after 96 stay, marked superseded; the unmarked rows are one per step.
@@ -247,8 +247,9 @@ def test_a_resume_past_a_lost_checkpoint_marks_the_evaluations_it_redoes(tmp_pat
 
     env_id = "TwoLinkFlip-v0"
     out = tmp_path / "run"
-    c = tiny_config(env_id, "sac", learning_starts=16, eval_freq=32, n_timesteps=96)
+    c = tiny_config(env_id, "sac", learning_starts=16, eval_freq=32, n_timesteps=96, n_envs=2)
     Run(out, env_id, "sac", config=c).train(progress=False)
+    assert c["policy_kwargs"] == {"net_arch": [16]}  # the caller's config is left as it was
     shutil.copytree(out / "checkpoint", tmp_path / "at96")
     c = dict(c, n_timesteps=192)
     Run(out, env_id, "sac", config=c).train(resume=True, progress=False)
@@ -261,6 +262,23 @@ def test_a_resume_past_a_lost_checkpoint_marks_the_evaluations_it_redoes(tmp_pat
     assert old and min(old) > 96
     assert live == sorted(set(live)) and live[0] == 0 and live[-1] == 192
     assert set(old) <= set(live)  # each was evaluated again on the resumed timeline
+    # The Monitor logs likewise: the episodes that ended after 96 on the lost timeline
+    # moved to env<i>.superseded.csv, and what load_results reads is one timeline, on
+    # which each episode's steps (2 envs stepped together) fit after the one before.
+    from stable_baselines3.common.monitor import get_monitor_files
+
+    for i in range(2):
+        lost = (out / "monitor" / f"env{i}.superseded.csv").read_text().splitlines()
+        assert lost[0] == "r,l,t,run_step" and all(int(r.split(",")[3]) > 96 for r in lost[1:])
+        kept = (out / "monitor" / f"env{i}.monitor.csv").read_text().splitlines()[2:]
+        ends = [0] + [int(r.split(",")[3]) for r in kept]
+        lengths = [int(r.split(",")[1]) for r in kept]
+        assert all(b - a >= 2 * n for a, b, n in zip(ends[:-1], ends[1:], lengths, strict=True))
+        assert len(lost) > 1 and ends[-1] <= 192
+    assert sorted(Path(f).name for f in get_monitor_files(str(out / "monitor"))) == [
+        "env0.monitor.csv",
+        "env1.monitor.csv",
+    ]
 
 
 def test_a_resume_names_the_settings_it_changes(tmp_path):

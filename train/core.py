@@ -3,7 +3,10 @@
 A run folder holds::
 
     config.yml          the exact configuration, the command line and package versions
-    monitor/            Monitor logs of the training envs (episode returns and lengths)
+    monitor/            Monitor logs of the training envs (episode returns, lengths and
+                        the run's step count at each episode's end, ``run_step``);
+                        ``*.superseded.csv``: the episodes a resume past a lost
+                        checkpoint collected again
     tb/                 TensorBoard logs
     evaluations.json    periodic evaluations on a separate, seeded env
     checkpoint/         model.zip, replay_buffer.pkl (off-policy), vecnormalize.pkl,
@@ -20,6 +23,7 @@ SIGTERM make the run write a checkpoint at the current step and stop, so
 
 from __future__ import annotations
 
+import copy
 import inspect
 import json
 import logging
@@ -183,6 +187,21 @@ def best_row(evaluations: list[dict], config: dict) -> dict | None:
     """The evaluation row that picked the run's ``best_model.zip`` (``select_by``)."""
     key = selection_key(config)
     return max((e for e in evaluations if key in e), key=lambda e: e[key], default=None)
+
+
+class RunStep(gym.Wrapper):
+    """Puts the run's step count after each step into ``info["run_step"]``, for the
+    Monitor log: env ``i`` of ``stride`` envs stepped together, built at the run's step
+    ``start``, is at ``start + stride * k`` after its ``k``-th step."""
+
+    def __init__(self, env: gym.Env, start: int, stride: int):
+        super().__init__(env)
+        self.run_step, self.stride = int(start), int(stride)
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self.run_step += self.stride
+        return obs, reward, terminated, truncated, dict(info, run_step=self.run_step)
 
 
 class RandomStarts(gym.Wrapper):
@@ -591,10 +610,12 @@ class Run:
                 env = make_env(self.env_id, c, self.residual, index=i, start_step=start_step)
                 if monitor:
                     (self.out / "monitor").mkdir(parents=True, exist_ok=True)
-                    # A resumed run appends to its Monitor logs.
-                    env = Monitor(
-                        env, str(self.out / "monitor" / f"env{i}"), override_existing=not resume
-                    )
+                    # A resumed run appends to its Monitor logs (logs written before
+                    # run_step was, go on without it).
+                    path = self.out / "monitor" / f"env{i}"
+                    keys = monitor_keys(path) if resume else ("run_step",)
+                    env = RunStep(env, start_step, n_envs) if keys else env
+                    env = Monitor(env, str(path), info_keywords=keys, override_existing=not resume)
                 env.reset(seed=seed + i)
                 env.action_space.seed(seed + i)
                 return env
@@ -611,6 +632,8 @@ class Run:
             raise ValueError(f"--resume: no checkpoint in {self.checkpoint_dir}")
         # A resumed run seeds its envs past the original seeds, not replaying its first episodes.
         offset = state["num_timesteps"] if state else 0
+        if state is not None:
+            supersede_episodes(self.out / "monitor", offset)
         env = self._vec_env(
             int(c["n_envs"]), self.seed + offset, monitor=True, resume=resume, start_step=offset
         )
@@ -621,7 +644,8 @@ class Run:
                 env = VecNormalize.load(str(self.checkpoint_dir / "vecnormalize.pkl"), env)
             else:
                 env = VecNormalize(env, norm_obs=True, norm_reward=True)
-        kwargs = {k: v for k, v in c.items() if k not in RUN_KEYS}
+        # A copy: stable-baselines3 writes into policy_kwargs (use_sde), the run's config stays.
+        kwargs = copy.deepcopy({k: v for k, v in c.items() if k not in RUN_KEYS})
         if (self.residual or c["init_model"]) and self.algo in ("sac", "td3"):
             # No uniform random warm-up around the reference or the trained agent
             # (an init_model run acts with its own policy before its first update).
@@ -907,6 +931,48 @@ def mark_superseded(evaluations: list[dict], step: int, path: Path) -> None:
         for e in late:
             e["superseded"] = True
         write_json_atomic(path, evaluations)
+
+
+def monitor_keys(path: Path) -> tuple[str, ...]:
+    """The info keys the Monitor log at ``path`` (``env<i>``, without the suffix)
+    records: ``("run_step",)``, or ``()`` for a log written before it was."""
+    csv_path = path.with_name(path.name + ".monitor.csv")
+    if not csv_path.exists():
+        return ("run_step",)
+    lines = csv_path.read_text(encoding="utf-8").splitlines()
+    return ("run_step",) if len(lines) > 1 and "run_step" in lines[1].split(",") else ()
+
+
+def supersede_episodes(monitor_dir: Path, step: int) -> None:
+    """A resume from the checkpoint at ``step`` collects the steps after it again: the
+    Monitor rows of episodes that ended after it move from ``env<i>.monitor.csv`` to
+    ``env<i>.superseded.csv`` (both written atomically; stable-baselines3's
+    ``load_results`` reads only the first), so the Monitor logs are one timeline."""
+    import csv
+
+    for path in sorted(monitor_dir.glob("*.monitor.csv")):
+        lines = path.read_text(encoding="utf-8").splitlines(keepends=True)
+        if len(lines) < 2 or "run_step" not in lines[1].rstrip("\r\n").split(","):
+            continue
+        column = lines[1].rstrip("\r\n").split(",").index("run_step")
+        keep, late = lines[:2], []
+        for line in lines[2:]:
+            row = next(csv.reader([line]))
+            (late if int(row[column]) > step else keep).append(line)
+        if not late:
+            continue
+        logger.warning(
+            "--resume from step %d: %d episodes of %s after it moved to its superseded log",
+            step,
+            len(late),
+            path.name,
+        )
+        old = path.with_name(path.name.replace(".monitor.csv", ".superseded.csv"))
+        before = old.read_text(encoding="utf-8") if old.exists() else lines[1]
+        with atomic_path(old) as tmp:
+            Path(tmp).write_text(before + "".join(late), encoding="utf-8")
+        with atomic_path(path) as tmp:
+            Path(tmp).write_text("".join(keep), encoding="utf-8")
 
 
 def save_model(model, out: Path, prefix: str = "") -> None:
