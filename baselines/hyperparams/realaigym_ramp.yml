@@ -9,7 +9,11 @@
 # energy's gap + height_price times the tip's height below the top (without the
 # height price the arm was pumped to the top's energy with link 2 swinging below
 # link 1, and never caught); a joint faster than 20 rad/s ends the episode with a
-# penalty of 150. This recipe scored 0.575 on the protocol at 35k decisions (28 min).
+# penalty of 150. max_rate 20 N m/s: knots at most 2 N m apart (the CMA-ES
+# profile's largest step is 1.3 N m) and 2 ms steps of at most 0.04 N m. The
+# shipped agent's first stage: 0.604 on the protocol at 90k decisions (76.5 min),
+# with 2 training catches in 4100 episodes; with max_rate 60 (the lineage before)
+# 0.575 at 35k (28 min), with 15 none above 0.08 to 74k (62 min).
 # gamma 0.99 per 100 ms decision (a horizon of about 10 s): the bonus's discount
 # prices a second of delay at about 0.1 catch_bonus, 1 unit with the bonus of 10,
 # as the score's swing-up time does.
@@ -31,7 +35,7 @@ PendubotSwingUp-v0:
     {params: realaigym, target: top, dt: 0.002, substeps: 1, torque_limit: 6.0, episode_time: 5.0}
   env_wrapper:
     pendubot_gym.wrappers.torque_rate:TorqueRate:
-      {command: ramp, max_rate: 60.0, repeat: 50, catch: true, catch_rule: basin, catch_horizon: 1.0,
+      {command: ramp, max_rate: 20.0, repeat: 50, catch: true, catch_rule: basin, catch_horizon: 1.0,
        catch_bonus: 10.0, step_price: 1.0, height_price: 2.0, energy_price: 10.0,
        speed_limit: 20.0, speed_penalty: 150.0}
   energy_shaping: 10.0

@@ -1,6 +1,7 @@
-# Further stages after realaigym_ramp_stage2.yml, each from the best agent of the
-# one before (--hp init_model=RUN/best_model.zip --seed K): a short policy
-# iteration. The first 2000 steps act with the agent and update nothing; its actor
+# Further stages after realaigym_ramp.yml (the shipped agent's lineage; the lineage
+# before had realaigym_ramp_stage2.yml between), each from the best agent of the
+# one before (--hp init_model=RUN/best_model.zip --seed K; two seeds a stage side
+# by side, the better one's best goes on): a short policy iteration. The first 2000 steps act with the agent and update nothing; its actor
 # is held to 8000 (critic_warmup) while the critic learns the agent's values on
 # its own data; then 1000 steps of actor updates, evaluated on the protocol every
 # 50 (select_by: realaigym keeps the best, which the next stage starts from).
@@ -28,7 +29,7 @@ PendubotSwingUp-v0:
     {params: realaigym, target: top, dt: 0.002, substeps: 1, torque_limit: 6.0, episode_time: 5.0}
   env_wrapper:
     pendubot_gym.wrappers.torque_rate:TorqueRate:
-      {command: ramp, max_rate: 60.0, repeat: 50, catch: true, catch_rule: basin, catch_horizon: 1.0,
+      {command: ramp, max_rate: 20.0, repeat: 50, catch: true, catch_rule: basin, catch_horizon: 1.0,
        catch_bonus: 10.0, step_price: 1.5, height_price: 0.0, energy_price: 0.0,
        speed_limit: 20.0, speed_penalty: 150.0}
   energy_shaping: 10.0

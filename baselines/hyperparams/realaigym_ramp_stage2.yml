@@ -11,7 +11,10 @@
 # without the hold the first updates lost the swing-up (score 0 within 1000 steps).
 # The first evaluation after the hold, 15k steps (18 min), scored 0.5971 (its
 # first-stage agent 0.5752); every later one was lower (0-0.32 at 100-step spacing,
-# lr 1e-5). select_by: realaigym keeps that one.
+# lr 1e-5). select_by: realaigym keeps that one. That was with max_rate 60 (the
+# first stage's then); from the max_rate 20 first stage the evaluations after the
+# hold scored 0 (seed 0) and 0.586, 0, 0, 0.401, 0 (seed 1), below its start's
+# 0.604, and the shipped lineage went from it to realaigym_ramp_iterate.yml.
 default:
   policy: MlpPolicy
   n_timesteps: 20000
@@ -34,7 +37,7 @@ PendubotSwingUp-v0:
     {params: realaigym, target: top, dt: 0.002, substeps: 1, torque_limit: 6.0, episode_time: 5.0}
   env_wrapper:
     pendubot_gym.wrappers.torque_rate:TorqueRate:
-      {command: ramp, max_rate: 60.0, repeat: 50, catch: true, catch_rule: basin, catch_horizon: 1.0,
+      {command: ramp, max_rate: 20.0, repeat: 50, catch: true, catch_rule: basin, catch_horizon: 1.0,
        catch_bonus: 10.0, step_price: 1.5, height_price: 0.0, energy_price: 0.0,
        speed_limit: 20.0, speed_penalty: 150.0}
   energy_shaping: 10.0
