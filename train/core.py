@@ -24,6 +24,7 @@ SIGTERM make the run write a checkpoint at the current step and stop, so
 from __future__ import annotations
 
 import copy
+import csv
 import inspect
 import json
 import logging
@@ -201,7 +202,9 @@ class RunStep(gym.Wrapper):
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
         self.run_step += self.stride
-        return obs, reward, terminated, truncated, dict(info, run_step=self.run_step)
+        if terminated or truncated:  # the Monitor reads it at an episode's end only
+            info["run_step"] = self.run_step
+        return obs, reward, terminated, truncated, info
 
 
 class RandomStarts(gym.Wrapper):
@@ -933,14 +936,19 @@ def mark_superseded(evaluations: list[dict], step: int, path: Path) -> None:
         write_json_atomic(path, evaluations)
 
 
+def _monitor_columns(csv_path: Path) -> list[str]:
+    """The column names of a Monitor log (its second line; [] if it has none)."""
+    lines = csv_path.read_text(encoding="utf-8").splitlines()[:2] if csv_path.exists() else []
+    return lines[1].split(",") if len(lines) > 1 else []
+
+
 def monitor_keys(path: Path) -> tuple[str, ...]:
     """The info keys the Monitor log at ``path`` (``env<i>``, without the suffix)
     records: ``("run_step",)``, or ``()`` for a log written before it was."""
     csv_path = path.with_name(path.name + ".monitor.csv")
     if not csv_path.exists():
         return ("run_step",)
-    lines = csv_path.read_text(encoding="utf-8").splitlines()
-    return ("run_step",) if len(lines) > 1 and "run_step" in lines[1].split(",") else ()
+    return ("run_step",) if "run_step" in _monitor_columns(csv_path) else ()
 
 
 def supersede_episodes(monitor_dir: Path, step: int) -> None:
@@ -948,17 +956,15 @@ def supersede_episodes(monitor_dir: Path, step: int) -> None:
     Monitor rows of episodes that ended after it move from ``env<i>.monitor.csv`` to
     ``env<i>.superseded.csv`` (both written atomically; stable-baselines3's
     ``load_results`` reads only the first), so the Monitor logs are one timeline."""
-    import csv
-
     for path in sorted(monitor_dir.glob("*.monitor.csv")):
-        lines = path.read_text(encoding="utf-8").splitlines(keepends=True)
-        if len(lines) < 2 or "run_step" not in lines[1].rstrip("\r\n").split(","):
+        columns = _monitor_columns(path)
+        if "run_step" not in columns:
             continue
-        column = lines[1].rstrip("\r\n").split(",").index("run_step")
+        column = columns.index("run_step")
+        lines = path.read_text(encoding="utf-8").splitlines(keepends=True)
         keep, late = lines[:2], []
         for line in lines[2:]:
-            row = next(csv.reader([line]))
-            (late if int(row[column]) > step else keep).append(line)
+            (late if int(next(csv.reader([line]))[column]) > step else keep).append(line)
         if not late:
             continue
         logger.warning(
