@@ -66,9 +66,7 @@ class LQRBalance(Controller):
         self.K = balance_gain(params, q1, dt) if K is None else np.asarray(K, float).reshape(4)
 
     def error(self, x: np.ndarray, memory=None) -> np.ndarray:
-        e = x - self.x_eq
-        e[:2] = pb.wrap_angle(e[:2])
-        return e
+        return pb.state_error(x, self.x_eq)
 
     def torque(self, x, memory=None) -> float:
         return float(self.u_eq - self.K @ self.error(x))
@@ -131,15 +129,11 @@ class ManifoldBalance(LQRBalance):
 
     def error(self, x: np.ndarray, memory=None) -> np.ndarray:
         x_eq, _, _ = self._at(self.reference(memory))
-        e = x - x_eq
-        e[:2] = pb.wrap_angle(e[:2])
-        return e
+        return pb.state_error(x, x_eq)
 
     def torque(self, x, memory=None) -> float:
         x_eq, u_eq, K = self._at(self.reference(memory))
-        e = x - x_eq
-        e[:2] = pb.wrap_angle(e[:2])
-        return float(u_eq - K @ e)
+        return float(u_eq - K @ pb.state_error(x, x_eq))
 
 
 class SteppedBalance(ManifoldBalance):

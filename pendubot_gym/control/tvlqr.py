@@ -146,6 +146,4 @@ class TrajectoryLQR(Controller):
             memory[1], memory[2] = 1.0, memory[0]
         if k >= self.U.shape[0]:
             return self.balance.torque(x)
-        e = x - self.X[k]
-        e[:2] = pb.wrap_angle(e[:2])
-        return float(self.U[k] - self.K[k] @ e)
+        return float(self.U[k] - self.K[k] @ pb.state_error(x, self.X[k]))

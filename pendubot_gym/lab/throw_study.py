@@ -26,6 +26,7 @@ import pendubot_gym  # noqa: F401  (registers the envs)
 from pendubot_gym.control.reference import reference_policy
 from pendubot_gym.evaluation import run_episode
 from pendubot_gym.io import atomic_path, write_json_atomic
+from pendubot_gym.models import pendubot as pb
 
 #: A throw "holds the elbow" when |theta2 - theta2d| stays below this (rad) until the release.
 HELD = 0.05
@@ -59,9 +60,7 @@ def throw(theta2d: float, z0: float, objective: str, torque_limit: float = 20.0)
         "release_time": info["release_time"] if released else nan,
         "max_abs_torque": float(np.abs(ep["torques"]).max()) if len(ep["torques"]) else 0.0,
         # How well the elbow was held: the output y = theta2 - theta2d before the release.
-        "max_abs_y": float(
-            np.abs((ep["states"][:, 1] - theta2d + np.pi) % (2 * np.pi) - np.pi).max()
-        ),
+        "max_abs_y": float(np.abs(pb.wrap_angle(ep["states"][:, 1] - theta2d)).max()),
     }
 
 

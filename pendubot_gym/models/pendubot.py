@@ -61,6 +61,7 @@ __all__ = [
     "elbow_position",
     "total_energy",
     "wrap_angle",
+    "state_error",
     "scaled",
 ]
 
@@ -72,6 +73,14 @@ PAPER_ORDER = np.array([0, 2, 1, 3])
 def wrap_angle(a):
     """Wrap angles (rad, any shape) to the interval [-pi, pi)."""
     return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def state_error(x, x_ref) -> np.ndarray:
+    """``x - x_ref`` for states (4,) ``(q1, q2, dq1, dq2)``, the angles wrapped to
+    [-pi, pi): the error a linear controller about ``x_ref`` acts on (float64)."""
+    e = np.asarray(x, np.float64) - np.asarray(x_ref, np.float64)
+    e[:2] = wrap_angle(e[:2])
+    return e
 
 
 def _check_finite_positive(name: str, value: float, *, allow_zero: bool = False) -> None:

@@ -285,8 +285,7 @@ class TorqueRate(gym.Wrapper):
 
     def _cost_to_go(self, x: np.ndarray) -> float:
         """The top LQR's ``e' P e``, ``e`` the state's wrapped error to the top."""
-        e = np.asarray(x, np.float64) - self._top
-        e[:2] = pb.wrap_angle(e[:2])
+        e = pb.state_error(x, self._top)
         return float(e @ self._P @ e)
 
     def _reference(self, obs, start: bool) -> float:
