@@ -92,16 +92,3 @@ def test_cli_protocol(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "RealAI score" in text and "TVLQR 0.526" in text and f"wrote {path}" in text
     assert path.exists()
-
-
-def test_play_episode_scores_a_controller_as_the_protocol_does():
-    # play_episode takes the applied torques from the env's info, run_protocol the
-    # policy's chosen ones: from the same start on the ideal env they agree.
-    from pendubot_gym.evaluate import make_policy
-
-    ref = rag.run_protocol(lambda env: make_policy("reference-fast", env))
-    env = rag.make_protocol_env()
-    out = rag.play_episode(make_policy("reference-fast", env), env, options={"state": rag.HANGING})
-    np.testing.assert_allclose(out["X"], ref["X"], atol=1e-12)
-    np.testing.assert_allclose(out["U"][:-1], ref["U"][:-1], atol=1e-5)  # float32 actions
-    assert out["score"] == pytest.approx(ref["score"], abs=1e-6)

@@ -144,34 +144,19 @@ def run_protocol(policy_factory, start=None, plant: dict | None = None) -> dict[
     the nominal model) depart from the protocol, for robustness studies; the
     defaults are the protocol.
 
-    Returns ``T`` (N,), ``X`` (N, 4) in the leaderboard's convention, ``U`` (N, 2)
-    (N = 5001 samples: the start and every 2 ms step; ``U[k]`` is the torque
-    the policy chose at ``T[k]``), the criteria and the score.
+    Returns what :func:`play_episode` returns: ``T`` (N,), ``X`` (N, 4) in the
+    leaderboard's convention, ``U`` (N, 2) (N = 5001 samples: the start and every
+    2 ms step; ``U[k]`` the torque applied from ``T[k]``, ``U[-1]`` repeating the
+    last), the criteria and the score.
     """
     env = make_protocol_env()
     try:
         if plant:
             env.unwrapped.set_plant(**plant)
         policy = policy_factory(env)
-        obs, info = env.reset(options={"state": HANGING if start is None else start})
-        T, X, U = [0.0], [info["state"]], []
-        state, start, done = None, True, False
-        while True:
-            action, state = policy.predict(
-                obs, state=state, episode_start=np.array([start]), deterministic=True
-            )
-            start = False
-            tau = float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -1, 1))
-            U.append(tau * env.unwrapped.torque_limit)
-            if done:
-                break
-            obs, _, terminated, truncated, info = env.step(action)
-            T.append(info["time"])
-            X.append(info["state"])
-            done = terminated or truncated
+        return play_episode(policy, env, options={"state": HANGING if start is None else start})
     finally:
         env.close()
-    return _scored(T, X, U)
 
 
 def _scored(T, X, U) -> dict[str, Any]:
