@@ -225,6 +225,10 @@ def test_basin_price_is_the_top_lqrs_cost_to_go_on_the_arm():
         assert v_dot == pytest.approx(-(e @ BALANCE_Q @ e + R * (u - u_eq) ** 2), rel=1e-3)
     with pytest.raises(ValueError, match="basin_price"):
         TorqueRate(ra.make_protocol_env(), catch=True, basin_price=-1.0)
+    with pytest.raises(ValueError, match="basin_price prices the time before a catch"):
+        TorqueRate(ra.make_protocol_env(), basin_price=1.0)
+    with pytest.raises(ValueError, match="energy_price prices the time before a catch"):
+        TorqueRate(ra.make_protocol_env(), energy_price=1.0)
 
 
 def test_speed_limit_ends_a_whirl_in_training_only(monkeypatch):

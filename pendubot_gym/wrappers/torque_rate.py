@@ -233,6 +233,9 @@ class TorqueRate(gym.Wrapper):
             raise ValueError(f"catch_rule must be 'switch' or 'basin', got {catch_rule!r}")
         if catch_rule == "basin" and not catch:
             raise ValueError("catch_rule='basin' needs catch=True")
+        for name, v in (("energy_price", energy_price), ("basin_price", basin_price)):
+            if v and not catch:  # they price the time before a catch, which there is not
+                raise ValueError(f"{name} prices the time before a catch: it needs catch=True")
         self.max_rate, self.repeat, self.residual = float(max_rate), repeat, bool(residual)
         self.catch, self.catch_horizon = bool(catch), catch_horizon
         self.catch_bonus, self.rate_price = float(catch_bonus), float(rate_price)
