@@ -125,8 +125,10 @@ class TorqueRate(gym.Wrapper):
         catch_rule: with ``catch``, ``"switch"`` (Block & Spong's windows, the
             reference's own rule) or ``"basin"``
             (:class:`~pendubot_gym.control.supervisor.BasinSwitch`: wherever the LQR
-            is predicted to hold on the nominal model); a residual's reference
-            switches by the same rule.
+            is predicted to hold on the nominal model; the prediction rolls out
+            the LQR alone, without the 50 ms blend from the agent's torque, so a
+            catch with a large offset can still lose the arm); a residual's
+            reference switches by the same rule.
         height_price: with ``catch``, price per second of the tip's height below the
             top (``1 - h``, h in [-1, 1]) before the catch (>= 0): exploration.
         energy_price: with ``catch``, price per second of the total energy's gap to the
