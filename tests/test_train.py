@@ -275,6 +275,8 @@ def test_a_resume_past_a_lost_checkpoint_marks_what_it_redoes(tmp_path):
         lengths = [int(r.split(",")[1]) for r in kept]
         assert all(b - a >= 2 * n for a, b, n in zip(ends[:-1], ends[1:], lengths, strict=True))
         assert len(lost) > 1 and ends[-1] <= 192
+        times = [float(r.split(",")[2]) for r in kept]  # from the log's t_start, each process
+        assert times == sorted(times)
     assert sorted(Path(f).name for f in get_monitor_files(str(out / "monitor"))) == [
         "env0.monitor.csv",
         "env1.monitor.csv",

@@ -619,6 +619,8 @@ class Run:
                     keys = monitor_keys(path) if resume else ("run_step",)
                     env = RunStep(env, start_step, n_envs) if keys else env
                     env = Monitor(env, str(path), info_keywords=keys, override_existing=not resume)
+                    if resume:  # its times go on from the log's start, not from 0
+                        env.t_start = monitor_start(path, env.t_start)
                 env.reset(seed=seed + i)
                 env.action_space.seed(seed + i)
                 return env
@@ -940,6 +942,22 @@ def _monitor_columns(csv_path: Path) -> list[str]:
     """The column names of a Monitor log (its second line; [] if it has none)."""
     lines = csv_path.read_text(encoding="utf-8").splitlines()[:2] if csv_path.exists() else []
     return lines[1].split(",") if len(lines) > 1 else []
+
+
+def monitor_start(path: Path, default: float) -> float:
+    """The ``t_start`` (s since the epoch) in the header of the Monitor log at ``path``
+    (``env<i>``, without the suffix), else ``default``. A resumed Monitor appends to
+    the log but counts its ``t`` from its own start; counted from the log's,
+    ``t_start + t`` (what ``load_results`` sorts the episodes by) keeps rising."""
+    csv_path = path.with_name(path.name + ".monitor.csv")
+    if not csv_path.exists():
+        return default
+    with open(csv_path, encoding="utf-8") as f:
+        first = f.readline()
+    try:
+        return float(json.loads(first.lstrip("#"))["t_start"])
+    except (ValueError, KeyError, TypeError):
+        return default
 
 
 def monitor_keys(path: Path) -> tuple[str, ...]:
