@@ -2,6 +2,8 @@
 
     python -m pendubot_gym.evaluate --env PendubotSwingUp-v0 [--policy reference]
         [--episodes N] [--seed S] [--env-kwargs JSON] [--json PATH] [--gif PATH]
+    python -m pendubot_gym.evaluate --env PendubotSwingUp-v0 --policy scratch|residual
+        [--models baselines/models] [--episodes N] [--seed S] [--json PATH]
     python -m pendubot_gym.evaluate --all [--out runs/demo] [--episodes N]
     python -m pendubot_gym.evaluate --env PendubotSwingUp-v0 --protocol realaigym-v2
         [--policy reference] [--save-trajectory PATH.csv] [--json PATH]
@@ -11,7 +13,11 @@
 ``--all`` evaluates the reference policy on every registered env (and each of
 its demo variants), prints one table, and writes ``results.json`` and one GIF
 per variant under ``--out``; the pivot-balancing envs run at most
-``DEMO_EPISODES`` episodes there.
+``DEMO_EPISODES`` episodes there. ``--policy scratch`` or ``residual`` with
+``--env`` evaluates the agent shipped for that env (``baselines/models/<env>/``)
+on the env kwargs and wrappers it was trained with, as ``--all`` does.
+``--suite compare`` writes ``RESULTS.md``, ``results.json`` and a plot under
+``--out`` (default ``baselines/``).
 """
 
 from __future__ import annotations
@@ -19,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import sys
 import time
 from pathlib import Path
@@ -80,8 +87,8 @@ class RandomPolicy:
         return self.rng.uniform(-1, 1, size=shape).astype(np.float32), state
 
 
-#: Shipped RealAIGym agents (``--protocol realaigym-v2 --policy scratch``), in
-#: ``baselines/models/realaigym/``.
+#: Shipped agents: with ``--env ID``, those of ``baselines/models/<ID>/``; with
+#: ``--protocol realaigym-v2``, the RealAIGym agents of ``baselines/models/realaigym/``.
 AGENT_POLICIES = ("scratch", "residual")
 REALAIGYM_TASK = "realaigym"
 
@@ -92,7 +99,7 @@ def make_policy(name: str, env: gym.Env, seed: int = 0):
     if name == "reference":
         return reference_policy(env)
     if name == "reference-fast":
-        return reference_policy(env, swingup="energy_fast")
+        return fast_reference(env)
     if name == "tvlqr":
         from pendubot_gym.control.realaigym_profile import profile_tvlqr
 
@@ -105,6 +112,29 @@ def make_policy(name: str, env: gym.Env, seed: int = 0):
     raise ValueError(
         f"unknown policy {name!r}; choose reference, reference-fast, tvlqr, zero or random"
     )
+
+
+def fast_reference(env: gym.Env):
+    """The swing-up reference with the ``energy_fast`` law (``reference-fast``).
+
+    Its gains are tuned for the swing-up to the top: it is defined for
+    PendubotSwingUp-v0 with a target reached from the top (``"top"`` or a q1 in
+    (0, pi)); towards the mid position it barely moves the arm (ValueError naming
+    what the env is instead).
+    """
+    from pendubot_gym.envs.swingup import PendubotSwingUpEnv
+
+    base = env.unwrapped
+    need = 'PendubotSwingUp-v0 with target "top" (or a q1 in (0, pi))'
+    if not isinstance(base, PendubotSwingUpEnv):
+        given = env.spec.id if env.spec is not None else type(base).__name__
+        raise ValueError(f"the energy_fast swing-up is tuned for {need}; this env is {given}")
+    if not math.remainder(base.target_q1, 2 * math.pi) > 0:
+        raise ValueError(
+            f"the energy_fast swing-up is tuned for {need}; this env's target is "
+            f"q1 = {base.target_q1:.4g} rad (use --policy reference)"
+        )
+    return reference_policy(env, swingup="energy_fast")
 
 
 def write_gif(frames, path: str | Path, fps: float) -> Path:
@@ -212,9 +242,9 @@ def run_realaigym(args) -> int:
     from pendubot_gym.analysis import realaigym
 
     if args.policy in AGENT_POLICIES:
-        from pendubot_gym.compare import ROOT, load_agent
+        from pendubot_gym.compare import load_agent
 
-        models = Path(args.models) if args.models else ROOT / "baselines" / "models"
+        models = agent_models(args.models)
         loaded = load_agent(models, REALAIGYM_TASK, args.policy)
         if loaded is None:
             raise SystemExit(f"no agent {args.policy!r} in {models / REALAIGYM_TASK}")
@@ -297,10 +327,38 @@ def realaigym_agent_scores() -> list[tuple[str, float]]:
     return out
 
 
+def evaluate_agent(
+    models: str | Path, env_id: str, name: str, episodes: int, seed: int
+) -> tuple[str, EvaluationResult] | None:
+    """The shipped agent ``name`` of ``env_id`` in ``models`` on its nominal env (the
+    env kwargs and wrappers of its metadata), as a table row ``("<env> (<ALGO>
+    <name>)", result)``; None if ``models`` holds no such agent."""
+    from pendubot_gym.compare import agent_env, load_agent
+
+    loaded = load_agent(models, env_id, name)
+    if loaded is None:
+        return None
+    model, meta = loaded
+    env = agent_env(env_id, meta)
+    try:
+        r = evaluate_policy(
+            model,
+            env,
+            n_episodes=episodes,
+            seed=seed,
+            env_kwargs=meta.get("env_kwargs"),
+            policy_name=name,
+            progress=True,
+        )
+    finally:
+        env.close()
+    return f"{env_id} ({meta['algo'].upper()} {name})", r
+
+
 def shipped_agent_results(episodes: int, seed: int) -> list[tuple[str, EvaluationResult]]:
     """The agents shipped in ``baselines/models/`` on their nominal envs, beside the
     references of ``--all`` (none if stable-baselines3 is not installed)."""
-    from pendubot_gym.compare import AGENTS, agent_env, load_agent
+    from pendubot_gym.compare import AGENTS
 
     models = _shipped_models("*/*.zip")
     if models is None:
@@ -308,19 +366,18 @@ def shipped_agent_results(episodes: int, seed: int) -> list[tuple[str, Evaluatio
     out = []
     for env_id in pendubot_gym.ENV_IDS:
         for name in AGENTS:
-            loaded = load_agent(models, env_id, name)
-            if loaded is None:
-                continue
-            model, meta = loaded
-            env = agent_env(env_id, meta)
             n = min(episodes, DEMO_EPISODES.get(env_id, episodes))
-            label = f"{meta['algo'].upper()} {name}"
-            r = evaluate_policy(
-                model, env, n_episodes=n, seed=seed, policy_name=name, progress=True
-            )
-            env.close()
-            out.append((f"{env_id} ({label})", r))
+            row = evaluate_agent(models, env_id, name, n, seed)
+            if row is not None:
+                out.append(row)
     return out
+
+
+def agent_models(models: str | None) -> Path:
+    """The folder of the shipped agents: ``--models`` or ``baselines/models/``."""
+    from pendubot_gym.compare import ROOT
+
+    return Path(models) if models else ROOT / "baselines" / "models"
 
 
 def run_compare(args, env_kwargs: dict) -> int:
@@ -336,101 +393,62 @@ def run_compare(args, env_kwargs: dict) -> int:
         progress=True,
     )
     print(markdown_table(result))
-    out = None if args.out == "runs/demo" else args.out
-    for path in write_results(result, out):
+    for path in write_results(result, args.out):  # default (None): baselines/
         print(f"wrote {path}")
     return 0
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(
-        prog="python -m pendubot_gym.evaluate",
-        description="Evaluate a policy on a pendubot_gym env.",
-    )
-    ap.add_argument("--env", help="env id, e.g. PendubotSwingUp-v0")
-    ap.add_argument(
-        "--all", action="store_true", help="the reference policy on every registered env (the demo)"
-    )
-    ap.add_argument(
-        "--policy",
-        default="reference",
-        choices=["reference", "reference-fast", "tvlqr", "zero", "random", *AGENT_POLICIES],
-        help="reference (the paper's controller, default), reference-fast, tvlqr (the "
-        "RealAIGym arm's optimised profile tracked by TVLQR), zero or random; "
-        "with --protocol also the shipped RealAIGym agents scratch and residual "
-        "(baselines/models/realaigym/)",
-    )
-    ap.add_argument("--episodes", type=int, default=100, help="episodes per env (default 100)")
-    ap.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
-    ap.add_argument(
-        "--env-kwargs", default="{}", help='gym.make kwargs as JSON, e.g. \'{"target": "mid"}\''
-    )
-    ap.add_argument("--json", metavar="PATH", help="write results (summary and per-episode rows)")
-    ap.add_argument("--gif", metavar="PATH", help="write an animation of the first episode")
-    ap.add_argument("--out", default="runs/demo", help="output folder of --all (default runs/demo)")
-    ap.add_argument("--no-gif", action="store_true", help="with --all: skip the animations")
-    ap.add_argument(
-        "--protocol",
-        choices=["realaigym-v2"],
-        help="score one episode as the RealAIGym pendubot leaderboard (v2) does",
-    )
-    ap.add_argument(
-        "--save-trajectory",
-        metavar="PATH.csv",
-        help="with --protocol: write time,pos1,pos2,vel1,vel2,tau1,tau2",
-    )
-    ap.add_argument(
-        "--suite",
-        choices=["compare"],
-        help="compare: the reference and the shipped agents on every model-error condition",
-    )
-    ap.add_argument(
-        "--models",
-        help="with --suite compare or --protocol: folder of the agents (baselines/models)",
-    )
-    args = ap.parse_args(argv)
-    logging.basicConfig(level=logging.WARNING)
-
-    if args.episodes < 1:
-        ap.error("--episodes must be at least 1")
+def check_env_kwargs(env_id: str, env_kwargs: dict) -> str | None:
+    """Why ``gym.make(env_id, **env_kwargs)`` fails (the env's own message), or None."""
     try:
-        env_kwargs = json.loads(args.env_kwargs)
-    except json.JSONDecodeError as e:
-        ap.error(f"--env-kwargs is not valid JSON: {e}")
-    if not isinstance(env_kwargs, dict):
-        ap.error("--env-kwargs must be a JSON object")
+        gym.make(env_id, **env_kwargs).close()
+    except (TypeError, ValueError) as e:
+        # Gymnasium re-raises a TypeError of the env with its kwargs appended.
+        return str(e.__cause__ or e)
+    return None
 
-    if args.all == bool(args.env):
-        ap.error("give either --env ID or --all")
-    if args.suite:
-        if args.env not in gym.registry:
-            ap.error(f"unknown env id {args.env!r}; registered: {', '.join(pendubot_gym.ENV_IDS)}")
-        return run_compare(args, env_kwargs)
-    if args.protocol:
-        if args.env != "PendubotSwingUp-v0":
-            ap.error("--protocol realaigym-v2 is defined for --env PendubotSwingUp-v0")
-        return run_realaigym(args)
-    if args.save_trajectory:
-        ap.error("--save-trajectory needs --protocol")
-    if args.policy in AGENT_POLICIES:
-        ap.error(f"--policy {args.policy} is a RealAIGym agent: use it with --protocol")
+
+def run_agent(ap: argparse.ArgumentParser, args, env_kwargs: dict) -> tuple[str, EvaluationResult]:
+    """``--policy scratch|residual --env ID``: the agent shipped for ID (in ``--models``,
+    default ``baselines/models/``) on the env it was trained on, as ``--all`` runs it;
+    argument errors through ``ap.error``."""
+    if args.all:
+        ap.error(f"--policy {args.policy} needs --env ID (--all evaluates every shipped agent)")
+    if env_kwargs:
+        ap.error(
+            f"--env-kwargs: --policy {args.policy} runs on the env kwargs it was trained "
+            "with (its .json beside the .zip); --suite compare takes other env kwargs"
+        )
+    if args.gif:
+        ap.error(f"--gif records the controllers, not the agent --policy {args.policy}")
+    models = agent_models(args.models)
+    try:
+        row = evaluate_agent(models, args.env, args.policy, args.episodes, args.seed)
+    except ImportError as e:
+        ap.error(f"--policy {args.policy} needs stable-baselines3 ({e}): pip install '.[train]'")
+    if row is None:
+        shipped = sorted(p.stem for p in (models / args.env).glob("*.zip"))
+        ap.error(
+            f"--policy {args.policy}: no agent {args.policy!r} is shipped for {args.env} "
+            f"(no {models / args.env / args.policy}.zip; shipped there: "
+            f"{', '.join(shipped) or 'none'})"
+        )
+    return row
+
+
+def run_controllers(ap: argparse.ArgumentParser, args, env_kwargs: dict):
+    """The controller ``--policy`` on ``--env`` (with ``env_kwargs``) or, with ``--all``,
+    on every demo variant, and their GIFs: the table rows and the files written."""
     if args.all:
         runs = [
             (env_id, label, kw)
             for env_id in pendubot_gym.ENV_IDS
             for label, kw in DEMO_VARIANTS.get(env_id, [("default", {})])
         ]
-        out = Path(args.out)
-        json_path = Path(args.json) if args.json else out / "results.json"
     else:
-        if args.env not in gym.registry:
-            ap.error(f"unknown env id {args.env!r}; registered: {', '.join(pendubot_gym.ENV_IDS)}")
         runs = [(args.env, "", env_kwargs)]
-        out = None
-        json_path = Path(args.json) if args.json else None
-
+    out = Path(args.out or "runs/demo")
     results, written = [], []
-    t0 = time.perf_counter()
     for env_id, label, kw in runs:
         env = gym.make(env_id, **kw)
         episodes = min(args.episodes, DEMO_EPISODES.get(env_id, args.episodes))
@@ -458,9 +476,15 @@ def main(argv=None) -> int:
             gif = Path(args.gif)
         if gif is not None:
             written.append(record_gif(env_id, kw, args.policy, gif, seed=args.seed))
-
     if args.all:
         results += shipped_agent_results(args.episodes, args.seed)
+    return results, written
+
+
+def report(args, results, written: list[Path], t0: float) -> int:
+    """Print the table (with ``--all`` also the RealAIGym scores) and the time, write
+    the JSON (``--json``; with ``--all`` by default ``--out``/results.json), and end
+    with one ``wrote PATH`` line per file written."""
     print(format_table(results))
     if args.all:
         scores = realaigym_agent_scores()
@@ -469,6 +493,9 @@ def main(argv=None) -> int:
             for name, s in scores:
                 print(f"  {name:<34} score {s:.4f}")
     print(f"({time.perf_counter() - t0:.1f} s)")
+    json_path = Path(args.json) if args.json else None
+    if json_path is None and args.all:
+        json_path = Path(args.out or "runs/demo") / "results.json"
     if json_path is not None:
         data = {
             "pendubot_gym": pendubot_gym.__version__,
@@ -478,6 +505,106 @@ def main(argv=None) -> int:
     for path in written:
         print(f"wrote {path}")
     return 0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="python -m pendubot_gym.evaluate",
+        description="Evaluate a policy on a pendubot_gym env.",
+    )
+    ap.add_argument("--env", help="env id, e.g. PendubotSwingUp-v0")
+    ap.add_argument(
+        "--all", action="store_true", help="the reference policy on every registered env (the demo)"
+    )
+    ap.add_argument(
+        "--policy",
+        default="reference",
+        choices=["reference", "reference-fast", "tvlqr", "zero", "random", *AGENT_POLICIES],
+        help="reference (the paper's controller, default), reference-fast (PendubotSwingUp-v0 "
+        "towards the top), tvlqr (the RealAIGym arm's optimised profile tracked by TVLQR), zero "
+        "or random; scratch or residual: the agent shipped for --env in --models "
+        "(baselines/models/<env>/), on the env kwargs it was trained with; with --protocol the "
+        "shipped RealAIGym agents (baselines/models/realaigym/)",
+    )
+    ap.add_argument("--episodes", type=int, default=100, help="episodes per env (default 100)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
+    ap.add_argument(
+        "--env-kwargs", default="{}", help='gym.make kwargs as JSON, e.g. \'{"target": "mid"}\''
+    )
+    ap.add_argument("--json", metavar="PATH", help="write results (summary and per-episode rows)")
+    ap.add_argument("--gif", metavar="PATH", help="write an animation of the first episode")
+    ap.add_argument(
+        "--out",
+        metavar="DIR",
+        help="output folder: of --all (results.json and GIFs; default runs/demo); of --suite "
+        "compare (RESULTS.md, results.json and the env's plot; default baselines/)",
+    )
+    ap.add_argument("--no-gif", action="store_true", help="with --all: skip the animations")
+    ap.add_argument(
+        "--protocol",
+        choices=["realaigym-v2"],
+        help="score one episode as the RealAIGym pendubot leaderboard (v2) does",
+    )
+    ap.add_argument(
+        "--save-trajectory",
+        metavar="PATH.csv",
+        help="with --protocol: write time,pos1,pos2,vel1,vel2,tau1,tau2",
+    )
+    ap.add_argument(
+        "--suite",
+        choices=["compare"],
+        help="compare: the reference and the shipped agents on every model-error condition",
+    )
+    ap.add_argument(
+        "--models",
+        metavar="DIR",
+        help="folder of the shipped agents (default baselines/models), for --suite compare, "
+        "--protocol and --policy scratch|residual",
+    )
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING)
+
+    if args.episodes < 1:
+        ap.error("--episodes must be at least 1")
+    try:
+        env_kwargs = json.loads(args.env_kwargs)
+    except json.JSONDecodeError as e:
+        ap.error(f"--env-kwargs is not valid JSON: {e}")
+    if not isinstance(env_kwargs, dict):
+        ap.error("--env-kwargs must be a JSON object")
+
+    if args.all == bool(args.env):
+        ap.error("give either --env ID or --all")
+    if args.env and args.env not in gym.registry:
+        ap.error(f"unknown env id {args.env!r}; registered: {', '.join(pendubot_gym.ENV_IDS)}")
+    if args.models and not Path(args.models).is_dir():
+        ap.error(f"--models {args.models}: no such folder")
+    if args.protocol and env_kwargs:
+        ap.error(
+            f"--env-kwargs cannot be combined with --protocol {args.protocol}: "
+            "the protocol fixes its env (realaigym.ENV_KWARGS)"
+        )
+    if args.env and env_kwargs:
+        why = check_env_kwargs(args.env, env_kwargs)
+        if why is not None:
+            ap.error(f"--env-kwargs {args.env_kwargs}: {why}")
+    if args.suite:
+        if not args.env:
+            ap.error(f"--suite {args.suite} needs --env ID")
+        return run_compare(args, env_kwargs)
+    if args.protocol:
+        if args.env != "PendubotSwingUp-v0":
+            ap.error("--protocol realaigym-v2 is defined for --env PendubotSwingUp-v0")
+        return run_realaigym(args)
+    if args.save_trajectory:
+        ap.error("--save-trajectory needs --protocol")
+
+    t0 = time.perf_counter()
+    if args.policy in AGENT_POLICIES:
+        results, written = [run_agent(ap, args, env_kwargs)], []
+    else:
+        results, written = run_controllers(ap, args, env_kwargs)
+    return report(args, results, written, t0)
 
 
 if __name__ == "__main__":

@@ -132,3 +132,115 @@ def test_reproduce_prints_and_writes(tmp_path, capsys):
     assert wrong == {("IV-B, B.3", "d00(q^e)"), ("IV-C, (22)", "M11(q^e)")}
     assert "known misprint" in text
     assert {r["quantity"] for r in rows} >= {"K_top[q1]", "K_mid[dq2]", "B[dq1']", "z_r [rad]"}
+
+
+SHORT = '{"episode_time": 0.1}'  # episodes of 0.1 s: quick even where a check would be missed
+
+
+def _cli_error(args, capsys) -> str:
+    """Run the evaluate CLI in-process; assert it stops with argparse's exit code 2
+    and return its stderr."""
+    with pytest.raises(SystemExit) as e:
+        evaluate.main(args)
+    assert e.value.code == 2
+    return capsys.readouterr().err
+
+
+@pytest.fixture
+def repo_root_in_tmp(tmp_path, monkeypatch):
+    """The suite's default folders (``<ROOT>/baselines/...``) moved into tmp_path, so a
+    test of the defaults never writes into the tracked baselines/."""
+    from pendubot_gym import compare
+
+    monkeypatch.setattr(compare, "ROOT", tmp_path)
+    return tmp_path
+
+
+def test_suite_rejects_a_missing_models_folder_before_running(tmp_path, repo_root_in_tmp, capsys):
+    missing = tmp_path / "nonexistent"
+    args = ["--env", "PendubotSwingUp-v0", "--suite", "compare", "--episodes", "1"]
+    args += ["--models", str(missing), "--env-kwargs", SHORT]
+    err = _cli_error(args, capsys)
+    assert f"--models {missing}: no such folder" in err
+    assert not list(tmp_path.rglob("*.md")) and not list(tmp_path.rglob("*.json"))
+
+
+def test_suite_writes_into_out_or_baselines_and_says_where(tmp_path, repo_root_in_tmp, capsys):
+    models = tmp_path / "models"
+    models.mkdir()
+    args = ["--env", "PendubotThrow-v0", "--suite", "compare", "--episodes", "1"]
+    args += ["--models", str(models), "--env-kwargs", SHORT]
+    for out, argv in [
+        (tmp_path / "res", [*args, "--out", str(tmp_path / "res")]),
+        (tmp_path / "baselines", args),  # the default: <ROOT>/baselines
+    ]:
+        assert evaluate.main(argv) == 0
+        lines = capsys.readouterr().out.strip().splitlines()
+        wrote = [out / "results.json", out / "RESULTS.md"]
+        if (out / "PendubotThrow-v0.png").exists():
+            wrote.append(out / "PendubotThrow-v0.png")
+        assert lines[-len(wrote) :] == [f"wrote {p}" for p in wrote]
+        assert json.loads((out / "results.json").read_text())["PendubotThrow-v0"]["env_kwargs"]
+    with pytest.raises(SystemExit):
+        evaluate.main(["--help"])
+    assert "RESULTS.md" in capsys.readouterr().out  # --help says where the suite writes
+
+
+@pytest.mark.parametrize(
+    "env_id,kwargs,given",
+    [
+        ("TwoLinkFlip-v0", "{}", "this env is TwoLinkFlip-v0"),
+        ("PendubotSwingUp-v0", '{"target": "mid", "episode_time": 0.1}', "q1 = -1.571 rad"),
+    ],
+)
+def test_reference_fast_names_the_env_it_needs(env_id, kwargs, given, capsys):
+    args = ["--env", env_id, "--policy", "reference-fast", "--episodes", "1"]
+    err = _cli_error([*args, "--env-kwargs", kwargs], capsys)
+    assert f"--policy reference-fast on {env_id}" in err
+    assert 'PendubotSwingUp-v0 with target "top"' in err and given in err
+
+
+@pytest.mark.parametrize(
+    "extra,msg",
+    [
+        (["--env-kwargs", '{"targt": "mid"}'], "unexpected keyword argument 'targt'"),
+        (["--env-kwargs", '{"target": "side"}'], "got 'side'"),
+        (
+            ["--protocol", "realaigym-v2", "--env-kwargs", '{"target": "mid"}'],
+            "--env-kwargs cannot be combined with --protocol realaigym-v2",
+        ),
+    ],
+)
+def test_bad_env_kwargs_are_cli_errors(extra, msg, capsys):
+    err = _cli_error(["--env", "PendubotSwingUp-v0", "--episodes", "1", *extra], capsys)
+    assert msg in err
+    if "--protocol" not in extra:
+        assert f"error: --env-kwargs {extra[1]}: " in err
+
+
+def test_policy_scratch_evaluates_the_agent_shipped_for_the_env(tmp_path, capsys):
+    pytest.importorskip("stable_baselines3")
+    models = Path(__file__).resolve().parents[1] / "baselines" / "models"
+    meta_path = models / "PendubotThrow-v0" / "scratch.json"
+    if not meta_path.exists():
+        pytest.skip("no scratch agent shipped for PendubotThrow-v0")
+    meta = json.loads(meta_path.read_text())
+    out = tmp_path / "r.json"
+    args = ["--env", "PendubotThrow-v0", "--policy", "scratch", "--episodes", "2"]
+    assert evaluate.main([*args, "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    label = f"PendubotThrow-v0 ({meta['algo'].upper()} scratch)"  # the row of --all
+    row = next(line for line in text.splitlines() if line.startswith(label))
+    assert row.split()[3:5] == ["scratch", "2"]
+    res = json.loads(out.read_text())["results"][0]
+    assert res["label"] == label and res["env_kwargs"] == meta["env_kwargs"]
+    assert len(res["episodes"]) == 2
+
+
+def test_policy_scratch_without_a_shipped_agent_is_an_error(tmp_path, capsys):
+    args = ["--env", "PendubotSwingUp-v0", "--policy", "residual", "--episodes", "1"]
+    err = _cli_error([*args, "--models", str(tmp_path)], capsys)
+    assert "no agent 'residual' is shipped for PendubotSwingUp-v0" in err
+    assert str(tmp_path / "PendubotSwingUp-v0" / "residual") in err
+    err = _cli_error([*args, "--env-kwargs", '{"target": "mid"}'], capsys)
+    assert "--policy residual runs on the env kwargs it was trained with" in err
