@@ -112,7 +112,7 @@ def test_a_normalised_run_ships_its_statistics_and_acts_on_raw_observations(tmp_
     ).train(progress=False)
     for name in ("best", "final"):
         assert (run_dir / f"{name}_vecnormalize.pkl").exists()
-        ship(run_dir, "scratch", name, tmp_path / "models")
+        ship(run_dir, "scratch", name, tmp_path / "models", replace=name == "final")
         agent, meta = load_agent(tmp_path / "models", "PendubotSwingUp-v0", "scratch")
         assert isinstance(agent, NormalizedAgent) and meta["observation_normalization"]
         venv = VecNormalize.load(
@@ -130,7 +130,10 @@ def test_a_normalised_run_ships_its_statistics_and_acts_on_raw_observations(tmp_
     # A normalised run without the statistics of the model asked for is an error.
     (run_dir / "best_vecnormalize.pkl").unlink()
     with pytest.raises(ValueError, match="best_vecnormalize.pkl"):
-        ship(run_dir, "scratch", "best", tmp_path / "models")
+        ship(run_dir, "scratch", "best", tmp_path / "models", replace=True)
+    # Nor is an agent shipped already replaced by mistake.
+    with pytest.raises(ValueError, match="shipped already: give --replace"):
+        ship(run_dir, "scratch", "final", tmp_path / "models")
 
 
 def test_a_gated_residual_ships_its_gate_and_is_evaluated_through_it(tmp_path):

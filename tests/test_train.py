@@ -165,11 +165,47 @@ def test_residual_warmup_keeps_the_agent_the_reference_while_the_critic_learns(t
             {"env_id": "PendubotSwingUp-v0", "algo": "sac", "overrides": {"lerning_rate": 1}},
             "unknown hyperparameter",
         ),
+        (
+            {"env_id": "PendubotSwingUp-v0", "algo": "sac", "overrides": {"learning_rate": "abc"}},
+            "learning_rate must be a number > 0, got 'abc'",
+        ),
+        (
+            {"env_id": "PendubotSwingUp-v0", "algo": "sac", "overrides": {"batch_size": -3}},
+            "batch_size must be a whole number >= 1, got -3",
+        ),
+        (
+            {"env_id": "PendubotSwingUp-v0", "algo": "ppo", "overrides": {"n_timesteps": -5}},
+            "n_timesteps must be a whole number of steps >= 0, got -5",
+        ),
+        (
+            {"env_id": "PendubotSwingUp-v0", "algo": "td3", "overrides": {"gamma": 1.5}},
+            r"gamma must be a number in \(0, 1\], got 1.5",
+        ),
     ],
 )
 def test_configuration_errors_name_what_is_wrong(kwargs, match):
     with pytest.raises(ValueError, match=match):
         load_config(**kwargs)
+
+
+def test_a_command_that_fails_in_its_setup_leaves_no_run(tmp_path, caplog):
+    # The corrected command then runs in the same folder, a new run, not a resume; a
+    # residual run records the learning_starts it uses in place of its config's, and
+    # a run no longer than its learning_starts warns that it makes no gradient step.
+    bad = tiny_config("TwoLinkFlip-v0", "sac", condition="windy")
+    with pytest.raises(ValueError, match="unknown condition 'windy'"):
+        Run(tmp_path, "TwoLinkFlip-v0", "sac", residual=True, config=bad).train(progress=False)
+    assert not (tmp_path / "config.yml").exists()
+    good = tiny_config("TwoLinkFlip-v0", "sac", n_timesteps=32)
+    Run(tmp_path, "TwoLinkFlip-v0", "sac", residual=True, config=good).train(progress=False)
+    record = yaml.safe_load((tmp_path / "config.yml").read_text())
+    assert record["config"]["learning_starts"] == 64 and record["effective"] == {
+        "learning_starts": 0
+    }
+    with caplog.at_level("WARNING", logger="train.core"):
+        Run(tmp_path / "short", "TwoLinkFlip-v0", "sac", config=good).train(progress=False)
+    assert "learning_starts 64 >= n_timesteps 32: the run makes no gradient step" in caplog.text
+    assert "effective" not in yaml.safe_load((tmp_path / "short" / "config.yml").read_text())
 
 
 def test_cli_errors_are_clear():

@@ -17,7 +17,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from train.core import ALGOS, Run, load_config, parse_overrides
+from train.core import ALGOS, Run, load_config, parse_overrides, run_contents
 
 
 def parse(argv: list[str]) -> tuple[argparse.ArgumentParser, argparse.Namespace, dict]:
@@ -71,10 +71,7 @@ def main(argv=None) -> int:
     if "final_evaluation" in summary:
         ev = summary["final_evaluation"]
         print(f"evaluation: success {ev['success_rate']:.2f}, return {ev['return_mean']:.2f}")
-    print(
-        f"wrote {out}/ (config.yml, checkpoint/, evaluations.json, summary.json"
-        + (", final_model.zip, best_model.zip)" if not summary["stopped"] else ")")
-    )
+    print(f"wrote {out}/ ({', '.join(run_contents(out))})")
     return 0
 
 

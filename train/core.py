@@ -3,13 +3,19 @@
 A run folder holds::
 
     config.yml          the exact configuration, the command line and package versions
+                        (``effective``: values the run used in place of the
+                        configuration's, e.g. ``learning_starts`` 0 for a residual);
+                        written once the run is built, so a command that fails in
+                        its setup leaves no run behind
     monitor/            Monitor logs of the training envs (episode returns, lengths and
                         the run's step count at each episode's end, ``run_step``);
                         ``*.superseded.csv``: the episodes a resume past a lost
                         checkpoint collected again
     tb/                 TensorBoard logs
     evaluations.json    periodic evaluations on a separate, seeded env
-    checkpoint/         model.zip, replay_buffer.pkl (off-policy), vecnormalize.pkl,
+    checkpoint/         model.zip, replay_buffer.pkl (off-policy: the whole buffer as
+                        allocated, about 64 MB for buffer_size 1M of the swing-up),
+                        vecnormalize.pkl,
                         state.json (the step count; written last, so a checkpoint is
                         complete when state.json names it)
     best_model.zip      the best evaluated model (``select_by``);  final_model.zip  the last one
@@ -28,6 +34,7 @@ import csv
 import inspect
 import json
 import logging
+import math
 import platform
 import signal
 import sys
@@ -150,9 +157,31 @@ def load_config(
             f"unknown hyperparameter(s) {unknown} for {algo}; run keys: {sorted(RUN_KEYS)}, "
             f"{cls.__name__} takes: {sorted(allowed)}"
         )
+    _check_values(config)
     _check_selection(config)
     config.setdefault("policy", "MlpPolicy")
     return config
+
+
+#: Checks of the values most often given by hand (``--timesteps``, ``--n-envs``,
+#: ``--hp``), so that a bad one is named at the start, not deep in stable-baselines3.
+VALUE_CHECKS = {
+    "n_timesteps": ("a whole number of steps >= 0", lambda v: _is_count(v)),
+    "n_envs": ("a whole number of envs >= 1", lambda v: _is_count(v) and v >= 1),
+    "learning_rate": ("a number > 0", lambda v: _is_number(v) and v > 0),
+    "batch_size": ("a whole number >= 1", lambda v: _is_count(v) and v >= 1),
+    "buffer_size": ("a whole number >= 1", lambda v: _is_count(v) and v >= 1),
+    "learning_starts": ("a whole number of steps >= 0", lambda v: _is_count(v)),
+    "gamma": ("a number in (0, 1]", lambda v: _is_number(v) and 0 < v <= 1),
+    "n_steps": ("a whole number of steps >= 1", lambda v: _is_count(v) and v >= 1),
+}
+
+
+def _check_values(config: dict) -> None:
+    """A ValueError naming the first key of :data:`VALUE_CHECKS` whose value is wrong."""
+    for key, (what, ok) in VALUE_CHECKS.items():
+        if key in config and not ok(config[key]):
+            raise ValueError(f"{key} must be {what}, got {config[key]!r}")
 
 
 def _check_selection(config: dict) -> None:
@@ -176,6 +205,11 @@ def selection_key(config: dict) -> str:
     its largest value): ``protocol_score`` with ``select_by: realaigym``, else
     ``return_mean``."""
     return "protocol_score" if config.get("select_by") == "realaigym" else "return_mean"
+
+
+def run_contents(run_dir) -> list[str]:
+    """The names in a run folder, sorted, a folder's with a trailing ``/``."""
+    return sorted(p.name + ("/" if p.is_dir() else "") for p in Path(run_dir).iterdir())
 
 
 def read_evaluations(run_dir: Path) -> list[dict]:
@@ -398,6 +432,15 @@ def _weight(name: str, value) -> float:
 
 def _is_count(value) -> bool:
     return isinstance(value, int) and not isinstance(value, bool) and value >= 0
+
+
+def _count(n: int, noun: str) -> str:
+    """``"1 episode"``, ``"3 episodes"``."""
+    return f"{n} {noun}{'' if n == 1 else 's'}"
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def conditions_of(config: dict) -> list[str]:
@@ -631,6 +674,7 @@ class Run:
 
     def build(self, resume: bool):
         cls = algorithm_class(self.algo)
+        self.effective = {}  # values the run uses in place of its configuration's
         c = self.config
         state = self.checkpoint_state() if resume else None
         if resume and state is None:
@@ -655,6 +699,7 @@ class Run:
             # No uniform random warm-up around the reference or the trained agent
             # (an init_model run acts with its own policy before its first update).
             kwargs["learning_starts"] = 0
+            self.effective = {"learning_starts": 0}
         init = None if state is not None else c["init_model"]
         sigma = c["action_noise"]
         if sigma:
@@ -681,7 +726,10 @@ class Run:
         elif init:
             model = self._init_from(cls, Path(init), env, kwargs)
         else:
-            model = cls(env=env, seed=self.seed, tensorboard_log=str(self.out / "tb"), **kwargs)
+            try:
+                model = cls(env=env, seed=self.seed, tensorboard_log=str(self.out / "tb"), **kwargs)
+            except (AssertionError, TypeError, ValueError) as e:
+                raise ValueError(f"{self.algo} does not take these hyperparameters: {e}") from None
             if self.residual:
                 zero_output_layer(model)
         return model
@@ -768,15 +816,26 @@ class Run:
                     {"until_timestep": steps, "config": old["config"], "argv": old["argv"]}
                 )
                 record["history"] = history
-                _write_yaml(self.out / "config.yml", record)
-        else:
-            _write_yaml(self.out / "config.yml", record)
+        write = not resume or "history" in record
         model = self.build(resume)
         total = int(c["n_timesteps"])
         eval_envs = {
             name: make_env(self.env_id, dict(c, condition=name), self.residual, training=False)
             for name in eval_conditions(c)
         }
+        if write:
+            # Written once the run is built: a command that fails in its setup (a bad
+            # hyperparameter's value, an unknown condition) leaves no run to block
+            # the corrected command, nor a configuration change on a resumed one.
+            if self.effective:
+                record["effective"] = self.effective
+            _write_yaml(self.out / "config.yml", record)
+        if getattr(model, "learning_starts", 0) >= total > model.num_timesteps:
+            logger.warning(
+                "learning_starts %d >= n_timesteps %d: the run makes no gradient step",
+                model.learning_starts,
+                total,
+            )
         run = self
         # An init_model run collects its first learning_starts steps with the trained
         # agent's own actions before any update: its gradient steps are held at 0.
@@ -929,9 +988,9 @@ def mark_superseded(evaluations: list[dict], step: int, path: Path) -> None:
     late = [e for e in evaluations if e["num_timesteps"] > step and not e.get("superseded")]
     if late:
         logger.warning(
-            "--resume from step %d: %d evaluations after it are kept as superseded",
+            "--resume from step %d: marked superseded, %s after it",
             step,
-            len(late),
+            _count(len(late), "evaluation"),
         )
         for e in late:
             e["superseded"] = True
@@ -986,9 +1045,9 @@ def supersede_episodes(monitor_dir: Path, step: int) -> None:
         if not late:
             continue
         logger.warning(
-            "--resume from step %d: %d episodes of %s after it moved to its superseded log",
+            "--resume from step %d: %s of %s after it moved to its superseded log",
             step,
-            len(late),
+            _count(len(late), "episode"),
             path.name,
         )
         old = path.with_name(path.name.replace(".monitor.csv", ".superseded.csv"))

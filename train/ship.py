@@ -1,11 +1,12 @@
 """``python -m train.ship RUN_DIR --name scratch|residual [--model best|final|ZIP --steps N]
-[--task T]``: copy a trained run's model (or a copy of one of its checkpoints, ``ZIP``,
+[--task T] [--replace]``: copy a trained run's model (or a copy of one of its checkpoints, ``ZIP``,
 taken at step ``N``) into ``baselines/models/<task>/<name>.zip`` (``<task>``: the
 env id unless given, e.g. ``realaigym``) with its metadata (``<name>.json``: env id,
 algorithm, residual scale, env kwargs and wrapper, training condition, steps,
 wall-clock time, versions, evaluations, the observation statistics of a run
 trained behind VecNormalize, and for a run started from a trained agent
-(``init_model``) that agent's lineage, ``init_from``), for the comparison suite."""
+(``init_model``) that agent's lineage, ``init_from``), for the comparison suite.
+An agent shipped already is replaced only with ``--replace``."""
 
 from __future__ import annotations
 
@@ -32,10 +33,12 @@ def ship(
     models_dir=None,
     task: str | None = None,
     steps: int | None = None,
+    replace: bool = False,
 ) -> list[Path]:
     """Copy ``<run_dir>/<model>_model.zip`` (``model`` best or final) or the checkpoint
     copy ``model`` (a .zip path, taken at step ``steps``) and write its metadata;
-    returns the paths."""
+    returns the paths. An agent shipped already under that name is a ValueError
+    unless ``replace``."""
     run_dir = Path(run_dir)
     cfg = yaml.safe_load((run_dir / "config.yml").read_text())
     summary = json.loads((run_dir / "summary.json").read_text())
@@ -55,9 +58,6 @@ def ship(
         )
     out = Path(models_dir) if models_dir else ROOT / "baselines" / "models"
     folder = out / (task or cfg["env_id"])
-    folder.mkdir(parents=True, exist_ok=True)
-    with atomic_path(folder / f"{name}.zip") as tmp:
-        shutil.copyfile(src, tmp)
     c = cfg["config"]
     evaluations = read_evaluations(run_dir)
     best = best_row(evaluations, c)
@@ -88,7 +88,13 @@ def ship(
         "evaluations": evaluations,
         "init_from": _lineage(c),
     }
-    return [folder / f"{name}.zip", write_json_atomic(folder / f"{name}.json", meta)]
+    target = folder / f"{name}.zip"
+    if target.exists() and not replace:
+        raise ValueError(f"{target} is shipped already: give --replace to replace it")
+    folder.mkdir(parents=True, exist_ok=True)
+    with atomic_path(target) as tmp:
+        shutil.copyfile(src, tmp)
+    return [target, write_json_atomic(folder / f"{name}.json", meta)]
 
 
 def _lineage(config: dict) -> dict | None:
@@ -156,9 +162,12 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, help="the step of a checkpoint .zip")
     ap.add_argument("--models", help="models folder (default baselines/models)")
     ap.add_argument("--task", help="subfolder of the models folder (default: the env id)")
+    ap.add_argument("--replace", action="store_true", help="replace an agent shipped already")
     args = ap.parse_args(argv)
     try:
-        paths = ship(args.run_dir, args.name, args.model, args.models, args.task, args.steps)
+        paths = ship(
+            args.run_dir, args.name, args.model, args.models, args.task, args.steps, args.replace
+        )
     except (ValueError, FileNotFoundError) as e:
         ap.error(str(e))
     for p in paths:

@@ -1,7 +1,7 @@
 """The numbers of Grizzle, Moog & Chevallereau (IV-B to IV-D), recomputed from the chain models.
 
 Rows for :mod:`pendubot_gym.reproduce`; the conventions under which they
-reproduce, and the two printed values that do not, are in ``papers/ERRATA.md``.
+reproduce, and the two printed values that do not, are in ``docs/ERRATA.md``.
 """
 
 from __future__ import annotations

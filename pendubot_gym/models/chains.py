@@ -10,7 +10,7 @@ is either
   start of link 1; the configuration is ``q = (q_0, ..., q_{n-1}, x_c, y_c)``,
   ``N = n + 2``, with ``(x_c, y_c)`` the centre of mass.
 
-Conventions (``papers/ERRATA.md``, under which the paper's numbers reproduce):
+Conventions (``docs/ERRATA.md``, under which the paper's numbers reproduce):
 ``q_0`` is the absolute angle of link 1 from the horizontal (counter-clockwise
 positive), ``q_k`` (k >= 1) the angle of link ``k + 1`` relative to link ``k``;
 ``y`` is up. The state is ``x = (q, dq)`` (float64, shape ``(..., 2 N)``).
