@@ -6,7 +6,7 @@ What a user's training run waits for: stable-baselines3's SAC with its default
 settings (MlpPolicy 256x256, one gradient step of batch 256 per env step, one
 env, torch on one thread as ``python -m train`` sets it), timed over N steps
 after a warm-up that fills the buffer past ``learning_starts``; and, for scale,
-the same env stepped alone with random actions. The envs:
+the same env stepped alone with random actions (3 N steps). The envs:
 
 * ``Pendulum-v1``, the peer: one Euler step of a pendulum per env step, pure
   Python (the env of stable-baselines3's own SAC examples);
@@ -74,8 +74,8 @@ def sac_steps_per_second(model, n_steps: int) -> float:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=int, default=1000, help="SAC steps per repeat")
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--steps", type=int, default=300, help="SAC steps per repeat")
+    ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--json", metavar="PATH")
     args = ap.parse_args(argv)
     if args.steps < 1 or args.repeats < 1:
@@ -95,7 +95,7 @@ def main(argv=None) -> int:
         for name, make in ENVS.items():
             sac[name] = max(sac[name], sac_steps_per_second(models[name], args.steps))
             env = make()
-            alone[name] = max(alone[name], env_steps_per_second(env, 10 * args.steps))
+            alone[name] = max(alone[name], env_steps_per_second(env, 3 * args.steps))
             env.close()
     peer = sac["Pendulum-v1"]
     result = {
