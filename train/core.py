@@ -672,9 +672,17 @@ class Run:
 
         return DummyVecEnv([factory(i) for i in range(n_envs)])
 
+    def effective(self) -> dict:
+        """Values the run uses in place of its configuration's: no uniform random
+        warm-up (``learning_starts`` 0) around the reference of a residual or the
+        trained agent of an ``init_model`` run (which acts with its own policy before
+        its first update), for the off-policy algorithms."""
+        if (self.residual or self.config["init_model"]) and self.algo in ("sac", "td3"):
+            return {"learning_starts": 0}
+        return {}
+
     def build(self, resume: bool):
         cls = algorithm_class(self.algo)
-        self.effective = {}  # values the run uses in place of its configuration's
         c = self.config
         state = self.checkpoint_state() if resume else None
         if resume and state is None:
@@ -695,11 +703,7 @@ class Run:
                 env = VecNormalize(env, norm_obs=True, norm_reward=True)
         # A copy: stable-baselines3 writes into policy_kwargs (use_sde), the run's config stays.
         kwargs = copy.deepcopy({k: v for k, v in c.items() if k not in RUN_KEYS})
-        if (self.residual or c["init_model"]) and self.algo in ("sac", "td3"):
-            # No uniform random warm-up around the reference or the trained agent
-            # (an init_model run acts with its own policy before its first update).
-            kwargs["learning_starts"] = 0
-            self.effective = {"learning_starts": 0}
+        kwargs.update(self.effective())
         init = None if state is not None else c["init_model"]
         sigma = c["action_noise"]
         if sigma:
@@ -827,8 +831,8 @@ class Run:
             # Written once the run is built: a command that fails in its setup (a bad
             # hyperparameter's value, an unknown condition) leaves no run to block
             # the corrected command, nor a configuration change on a resumed one.
-            if self.effective:
-                record["effective"] = self.effective
+            if self.effective():
+                record["effective"] = self.effective()
             _write_yaml(self.out / "config.yml", record)
         if getattr(model, "learning_starts", 0) >= total > model.num_timesteps:
             logger.warning(
@@ -997,10 +1001,23 @@ def mark_superseded(evaluations: list[dict], step: int, path: Path) -> None:
         write_json_atomic(path, evaluations)
 
 
-def _monitor_columns(csv_path: Path) -> list[str]:
-    """The column names of a Monitor log (its second line; [] if it has none)."""
-    lines = csv_path.read_text(encoding="utf-8").splitlines()[:2] if csv_path.exists() else []
-    return lines[1].split(",") if len(lines) > 1 else []
+def _monitor_header(csv_path: Path) -> tuple[dict, list[str]]:
+    """A Monitor log's header: its first line's JSON (``t_start``, ``env_id``) and its
+    second line's column names ({} and [] where it has none)."""
+    if not csv_path.exists():
+        return {}, []
+    with open(csv_path, encoding="utf-8") as f:
+        first, second = f.readline(), f.readline()
+    try:
+        meta = json.loads(first.lstrip("#"))
+    except ValueError:
+        meta = {}
+    return (meta if isinstance(meta, dict) else {}), second.rstrip("\r\n").split(",")
+
+
+def _monitor_csv(path: Path) -> Path:
+    """The Monitor log of ``path`` (``env<i>``, without the suffix)."""
+    return path.with_name(path.name + ".monitor.csv")
 
 
 def monitor_start(path: Path, default: float) -> float:
@@ -1008,24 +1025,17 @@ def monitor_start(path: Path, default: float) -> float:
     (``env<i>``, without the suffix), else ``default``. A resumed Monitor appends to
     the log but counts its ``t`` from its own start; counted from the log's,
     ``t_start + t`` (what ``load_results`` sorts the episodes by) keeps rising."""
-    csv_path = path.with_name(path.name + ".monitor.csv")
-    if not csv_path.exists():
-        return default
-    with open(csv_path, encoding="utf-8") as f:
-        first = f.readline()
-    try:
-        return float(json.loads(first.lstrip("#"))["t_start"])
-    except (ValueError, KeyError, TypeError):
-        return default
+    start = _monitor_header(_monitor_csv(path))[0].get("t_start")
+    return float(start) if isinstance(start, (int, float)) else default
 
 
 def monitor_keys(path: Path) -> tuple[str, ...]:
     """The info keys the Monitor log at ``path`` (``env<i>``, without the suffix)
     records: ``("run_step",)``, or ``()`` for a log written before it was."""
-    csv_path = path.with_name(path.name + ".monitor.csv")
+    csv_path = _monitor_csv(path)
     if not csv_path.exists():
         return ("run_step",)
-    return ("run_step",) if "run_step" in _monitor_columns(csv_path) else ()
+    return ("run_step",) if "run_step" in _monitor_header(csv_path)[1] else ()
 
 
 def supersede_episodes(monitor_dir: Path, step: int) -> None:
@@ -1034,7 +1044,7 @@ def supersede_episodes(monitor_dir: Path, step: int) -> None:
     ``env<i>.superseded.csv`` (both written atomically; stable-baselines3's
     ``load_results`` reads only the first), so the Monitor logs are one timeline."""
     for path in sorted(monitor_dir.glob("*.monitor.csv")):
-        columns = _monitor_columns(path)
+        columns = _monitor_header(path)[1]
         if "run_step" not in columns:
             continue
         column = columns.index("run_step")
