@@ -4,7 +4,7 @@
         [--episodes N] [--seed S] [--env-kwargs JSON] [--json PATH] [--gif PATH]
     python -m pendubot_gym.evaluate --env PendubotSwingUp-v0 --policy scratch|residual
         [--models baselines/models] [--episodes N] [--seed S] [--json PATH]
-    python -m pendubot_gym.evaluate --all [--out runs/demo] [--episodes N]
+    python -m pendubot_gym.evaluate --all [--out runs/demo] [--episodes N] [--models DIR]
     python -m pendubot_gym.evaluate --env PendubotSwingUp-v0 --protocol realaigym-v2
         [--policy reference] [--save-trajectory PATH.csv] [--json PATH]
     python -m pendubot_gym.evaluate --suite compare --env ID [--episodes N]
@@ -237,7 +237,7 @@ def format_table(results: list[tuple[str, EvaluationResult]]) -> str:
     return "\n".join(lines)
 
 
-def run_realaigym(args) -> int:
+def run_realaigym(ap: argparse.ArgumentParser, args) -> int:
     """The RealAIGym v2 protocol: one episode, its criteria and score, the published scores."""
     from pendubot_gym.analysis import realaigym
 
@@ -247,7 +247,12 @@ def run_realaigym(args) -> int:
         models = agent_models(args.models)
         loaded = load_agent(models, REALAIGYM_TASK, args.policy)
         if loaded is None:
-            raise SystemExit(f"no agent {args.policy!r} in {models / REALAIGYM_TASK}")
+            shipped = sorted(p.stem for p in (models / REALAIGYM_TASK).glob("*.zip"))
+            ap.error(
+                f"--policy {args.policy}: no agent {args.policy!r} for the protocol "
+                f"(no {models / REALAIGYM_TASK / args.policy}.zip; shipped there: "
+                f"{', '.join(shipped) or 'none'})"
+            )
         out = realaigym.score_agent(*loaded)
     else:
         out = realaigym.run_protocol(lambda env: make_policy(args.policy, env, args.seed))
@@ -286,13 +291,10 @@ def run_realaigym(args) -> int:
     return 0
 
 
-def _shipped_models(pattern: str) -> Path | None:
-    """``baselines/models/`` if it holds agents matching ``pattern`` and
-    stable-baselines3 is installed to run them (else None, with a warning if agents
-    are shipped but cannot run)."""
-    from pendubot_gym.compare import ROOT
-
-    models = ROOT / "baselines" / "models"
+def _shipped_models(pattern: str, models: Path) -> Path | None:
+    """``models`` if it holds agents matching ``pattern`` and stable-baselines3 is
+    installed to run them (else None, with a warning if agents are shipped but
+    cannot run)."""
     if not any(models.glob(pattern)):
         return None
     try:
@@ -303,14 +305,14 @@ def _shipped_models(pattern: str) -> Path | None:
     return models
 
 
-def realaigym_agent_scores() -> list[tuple[str, float]]:
+def realaigym_agent_scores(models: Path) -> list[tuple[str, float]]:
     """The RealAIGym protocol scores of the reference and of the agents shipped in
-    ``baselines/models/realaigym/`` (empty if none are shipped or stable-baselines3
-    is missing), beside the published best."""
+    ``models/realaigym/`` (empty if none are shipped or stable-baselines3 is
+    missing), beside the published best."""
     from pendubot_gym.analysis import realaigym
     from pendubot_gym.compare import load_agent
 
-    models = _shipped_models(f"{REALAIGYM_TASK}/*.zip")
+    models = _shipped_models(f"{REALAIGYM_TASK}/*.zip", models)
     if models is None:
         return []
     out = [
@@ -355,12 +357,14 @@ def evaluate_agent(
     return f"{env_id} ({meta['algo'].upper()} {name})", r
 
 
-def shipped_agent_results(episodes: int, seed: int) -> list[tuple[str, EvaluationResult]]:
-    """The agents shipped in ``baselines/models/`` on their nominal envs, beside the
-    references of ``--all`` (none if stable-baselines3 is not installed)."""
+def shipped_agent_results(
+    models: Path, episodes: int, seed: int
+) -> list[tuple[str, EvaluationResult]]:
+    """The agents shipped in ``models`` (``baselines/models/``) on their nominal envs,
+    beside the references of ``--all`` (none if stable-baselines3 is not installed)."""
     from pendubot_gym.compare import AGENTS
 
-    models = _shipped_models("*/*.zip")
+    models = _shipped_models("*/*.zip", models)
     if models is None:
         return []
     out = []
@@ -477,7 +481,7 @@ def run_controllers(ap: argparse.ArgumentParser, args, env_kwargs: dict):
         if gif is not None:
             written.append(record_gif(env_id, kw, args.policy, gif, seed=args.seed))
     if args.all:
-        results += shipped_agent_results(args.episodes, args.seed)
+        results += shipped_agent_results(agent_models(args.models), args.episodes, args.seed)
     return results, written
 
 
@@ -487,7 +491,7 @@ def report(args, results, written: list[Path], t0: float) -> int:
     with one ``wrote PATH`` line per file written."""
     print(format_table(results))
     if args.all:
-        scores = realaigym_agent_scores()
+        scores = realaigym_agent_scores(agent_models(args.models))
         if scores:
             print("\nRealAIGym pendubot v2 protocol (one episode from exactly hanging):")
             for name, s in scores:
@@ -558,7 +562,7 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--models",
         metavar="DIR",
-        help="folder of the shipped agents (default baselines/models), for --suite compare, "
+        help="folder of the shipped agents (default baselines/models), for --all, --suite compare, "
         "--protocol and --policy scratch|residual",
     )
     args = ap.parse_args(argv)
@@ -575,6 +579,8 @@ def main(argv=None) -> int:
 
     if args.all == bool(args.env):
         ap.error("give either --env ID or --all")
+    if args.all and env_kwargs:
+        ap.error("--env-kwargs needs --env ID: --all runs each env's own demo variants")
     if args.env and args.env not in gym.registry:
         ap.error(f"unknown env id {args.env!r}; registered: {', '.join(pendubot_gym.ENV_IDS)}")
     if args.models and not Path(args.models).is_dir():
@@ -595,7 +601,7 @@ def main(argv=None) -> int:
     if args.protocol:
         if args.env != "PendubotSwingUp-v0":
             ap.error("--protocol realaigym-v2 is defined for --env PendubotSwingUp-v0")
-        return run_realaigym(args)
+        return run_realaigym(ap, args)
     if args.save_trajectory:
         ap.error("--save-trajectory needs --protocol")
 

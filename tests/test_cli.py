@@ -244,3 +244,43 @@ def test_policy_scratch_without_a_shipped_agent_is_an_error(tmp_path, capsys):
     assert str(tmp_path / "PendubotSwingUp-v0" / "residual") in err
     err = _cli_error([*args, "--env-kwargs", '{"target": "mid"}'], capsys)
     assert "--policy residual runs on the env kwargs it was trained with" in err
+
+
+def test_all_evaluates_the_agents_in_models(tmp_path, monkeypatch, capsys):
+    """``--all --models DIR`` runs the agents shipped in DIR (not baselines/models)."""
+    pytest.importorskip("stable_baselines3")
+    shipped = Path(__file__).resolve().parents[1] / "baselines" / "models" / "PendubotThrow-v0"
+    if not (shipped / "scratch.zip").exists():
+        pytest.skip("no scratch agent shipped for PendubotThrow-v0")
+    monkeypatch.setattr(pendubot_gym, "ENV_IDS", ("PendubotThrow-v0",))
+    one, empty = tmp_path / "one", tmp_path / "empty"
+    (one / "PendubotThrow-v0").mkdir(parents=True)
+    empty.mkdir()
+    for suffix in (".zip", ".json"):
+        (one / "PendubotThrow-v0" / f"scratch{suffix}").write_bytes(
+            (shipped / f"scratch{suffix}").read_bytes()
+        )
+    labels = {}
+    for models in (one, empty):
+        args = ["--all", "--episodes", "1", "--no-gif", "--models", str(models)]
+        assert evaluate.main([*args, "--out", str(tmp_path / models.name / "out")]) == 0
+        data = json.loads((tmp_path / models.name / "out" / "results.json").read_text())
+        labels[models.name] = [r["label"] for r in data["results"]]
+    references = ["PendubotThrow-v0 (paper release)", "PendubotThrow-v0 (analytic release)"]
+    assert labels["empty"] == references  # baselines/models' agents are not run
+    algo = json.loads((shipped / "scratch.json").read_text())["algo"].upper()
+    assert labels["one"] == [*references, f"PendubotThrow-v0 ({algo} scratch)"]
+    # No RealAIGym agent in either folder: no protocol section.
+    assert "RealAIGym pendubot v2 protocol" not in capsys.readouterr().out
+
+
+def test_all_refuses_env_kwargs(capsys):
+    err = _cli_error(["--all", "--env-kwargs", '{"target": "mid"}'], capsys)
+    assert "--env-kwargs needs --env ID" in err
+
+
+def test_protocol_without_the_shipped_agent_is_an_error(tmp_path, capsys):
+    args = ["--env", "PendubotSwingUp-v0", "--protocol", "realaigym-v2", "--policy", "scratch"]
+    err = _cli_error([*args, "--models", str(tmp_path)], capsys)
+    assert "no agent 'scratch' for the protocol" in err
+    assert str(tmp_path / "realaigym" / "scratch") in err

@@ -208,6 +208,19 @@ def test_a_command_that_fails_in_its_setup_leaves_no_run(tmp_path, caplog):
     assert "effective" not in yaml.safe_load((tmp_path / "short" / "config.yml").read_text())
 
 
+def test_ppo_says_it_rounds_n_timesteps_up_to_whole_rollouts(tmp_path, caplog):
+    config = tiny_config("PendubotSwingUp-v0", "ppo", n_timesteps=192)  # rollouts of 2 x 64
+    with caplog.at_level("WARNING", logger="train.core"):
+        summary = Run(tmp_path, "PendubotSwingUp-v0", "ppo", config=config).train(progress=False)
+    assert "n_steps 64 x n_envs 2 = 128 steps: n_timesteps 192 runs to 256" in caplog.text
+    assert summary["num_timesteps"] == 256  # stable-baselines3's own count
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="train.core"):
+        config = tiny_config("PendubotSwingUp-v0", "ppo", n_timesteps=256)
+        Run(tmp_path / "whole", "PendubotSwingUp-v0", "ppo", config=config).train(progress=False)
+    assert "rollouts" not in caplog.text
+
+
 def test_cli_errors_are_clear():
     proc = subprocess.run(
         [sys.executable, "-m", "train", "--env", "PendubotSwingUp-v0", "--algo", "a2c"],

@@ -840,6 +840,17 @@ class Run:
                 model.learning_starts,
                 total,
             )
+        rollout = getattr(model, "n_steps", 0) * model.n_envs  # PPO's whole rollouts
+        if rollout and total % rollout:
+            logger.warning(
+                "PPO collects whole rollouts of n_steps %d x n_envs %d = %d steps: "
+                "n_timesteps %d runs to %d",
+                model.n_steps,
+                model.n_envs,
+                rollout,
+                total,
+                -(-total // rollout) * rollout,
+            )
         run = self
         # An init_model run collects its first learning_starts steps with the trained
         # agent's own actions before any update: its gradient steps are held at 0.
