@@ -237,6 +237,13 @@ def format_table(results: list[tuple[str, EvaluationResult]]) -> str:
     return "\n".join(lines)
 
 
+def missing_agent(folder: Path, name: str) -> str:
+    """What an error about the missing agent ``folder/name.zip`` adds: the file
+    looked for and the agents shipped in ``folder``."""
+    shipped = sorted(p.stem for p in folder.glob("*.zip"))
+    return f"(no {folder / name}.zip; shipped there: {', '.join(shipped) or 'none'})"
+
+
 def run_realaigym(ap: argparse.ArgumentParser, args) -> int:
     """The RealAIGym v2 protocol: one episode, its criteria and score, the published scores."""
     from pendubot_gym.analysis import realaigym
@@ -247,11 +254,9 @@ def run_realaigym(ap: argparse.ArgumentParser, args) -> int:
         models = agent_models(args.models)
         loaded = load_agent(models, REALAIGYM_TASK, args.policy)
         if loaded is None:
-            shipped = sorted(p.stem for p in (models / REALAIGYM_TASK).glob("*.zip"))
             ap.error(
                 f"--policy {args.policy}: no agent {args.policy!r} for the protocol "
-                f"(no {models / REALAIGYM_TASK / args.policy}.zip; shipped there: "
-                f"{', '.join(shipped) or 'none'})"
+                + missing_agent(models / REALAIGYM_TASK, args.policy)
             )
         out = realaigym.score_agent(*loaded)
     else:
@@ -431,11 +436,9 @@ def run_agent(ap: argparse.ArgumentParser, args, env_kwargs: dict) -> tuple[str,
     except ImportError as e:
         ap.error(f"--policy {args.policy} needs stable-baselines3 ({e}): pip install '.[train]'")
     if row is None:
-        shipped = sorted(p.stem for p in (models / args.env).glob("*.zip"))
         ap.error(
             f"--policy {args.policy}: no agent {args.policy!r} is shipped for {args.env} "
-            f"(no {models / args.env / args.policy}.zip; shipped there: "
-            f"{', '.join(shipped) or 'none'})"
+            + missing_agent(models / args.env, args.policy)
         )
     return row
 

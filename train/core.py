@@ -831,8 +831,9 @@ class Run:
             # Written once the run is built: a command that fails in its setup (a bad
             # hyperparameter's value, an unknown condition) leaves no run to block
             # the corrected command, nor a configuration change on a resumed one.
-            if self.effective():
-                record["effective"] = self.effective()
+            effective = self.effective()
+            if effective:
+                record["effective"] = effective
             _write_yaml(self.out / "config.yml", record)
         if getattr(model, "learning_starts", 0) >= total > model.num_timesteps:
             logger.warning(
@@ -840,8 +841,8 @@ class Run:
                 model.learning_starts,
                 total,
             )
-        rollout = getattr(model, "n_steps", 0) * model.n_envs  # PPO's whole rollouts
-        if rollout and total % rollout:
+        rollout = model.n_steps * model.n_envs if self.algo == "ppo" else 0
+        if rollout and total % rollout:  # PPO collects whole rollouts
             logger.warning(
                 "PPO collects whole rollouts of n_steps %d x n_envs %d = %d steps: "
                 "n_timesteps %d runs to %d",
@@ -1023,7 +1024,8 @@ def _monitor_header(csv_path: Path) -> tuple[dict, list[str]]:
         meta = json.loads(first.lstrip("#"))
     except ValueError:
         meta = {}
-    return (meta if isinstance(meta, dict) else {}), second.rstrip("\r\n").split(",")
+    columns = second.rstrip("\r\n").split(",") if second.strip() else []
+    return (meta if isinstance(meta, dict) else {}), columns
 
 
 def _monitor_csv(path: Path) -> Path:
