@@ -22,7 +22,7 @@ $(VENV)/.demo: pyproject.toml | $(BIN)/python
 # which `pip install torch==2.13.0` takes from the machine's local index) and dev.
 $(VENV)/.test: pyproject.toml | $(BIN)/python
 	$(PIP) install torch==2.13.0
-	$(PIP) install -e ".[train,render,lab,dev]"
+	$(PIP) install -e ".[train,render,lab,docs,dev]"
 	touch $@ $(VENV)/.demo
 
 demo: $(VENV)/.demo
@@ -32,6 +32,7 @@ demo: $(VENV)/.demo
 # in each): the suite is many independent minutes-long tests.
 test: $(VENV)/.test
 	$(BIN)/ruff check .
+	$(BIN)/python -m mkdocs build --strict --quiet --site-dir .site
 	SDL_VIDEODRIVER=dummy OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q -ra -n auto --dist worksteal
 
 reproduce: $(VENV)/.demo
@@ -45,4 +46,4 @@ lint: $(VENV)/.test
 	$(BIN)/ruff check .
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache
+	rm -rf $(VENV) runs .pytest_cache .site
