@@ -22,101 +22,18 @@ from typing import Any
 
 import numpy as np
 
-from pendubot_gym.analysis.metrics import format_value
-from pendubot_gym.evaluation import evaluate_policy
+from pendubot_gym.agents import AGENTS, agent_env, baselines_dir, load_agent
+from pendubot_gym.agents import models_dir as models_dir_of
+from pendubot_gym.control.reference import reference_policy
+from pendubot_gym.episodes import evaluate_policy
 from pendubot_gym.io import atomic_path, write_json_atomic
-from pendubot_gym.wrappers import CONDITIONS, make_agent_env, make_condition_env
+from pendubot_gym.metrics import format_value
+from pendubot_gym.wrappers import CONDITIONS, make_condition_env
 from pendubot_gym.wrappers.agent_env import resolve_wrapper
 
-__all__ = [
-    "AGENTS",
-    "NormalizedAgent",
-    "agent_env",
-    "compare",
-    "load_agent",
-    "normalization_stats",
-    "write_results",
-]
+__all__ = ["compare", "markdown_table", "write_results"]
 
 log = logging.getLogger(__name__)
-
-ROOT = Path(__file__).resolve().parents[1]
-#: The agents the comparison looks for in ``baselines/models/<env>/``.
-AGENTS = ("scratch", "residual")
-
-
-def load_agent(models_dir: str | Path, env_id: str, name: str) -> tuple[Any, dict] | None:
-    """The shipped agent ``name`` of ``env_id`` and its metadata, or None if absent."""
-    folder = Path(models_dir) / env_id
-    zip_path, meta_path = folder / f"{name}.zip", folder / f"{name}.json"
-    if not zip_path.exists():
-        return None
-    meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
-    algo = meta.get("algo")
-    import stable_baselines3 as sb3
-
-    classes = {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO}
-    if algo not in classes:
-        raise ValueError(f"{meta_path}: 'algo' must be one of {sorted(classes)}, got {algo!r}")
-    model = classes[algo].load(str(zip_path), device="cpu")
-    if meta.get("observation_normalization"):
-        model = NormalizedAgent(model, **meta["observation_normalization"])
-    return model, meta
-
-
-def normalization_stats(venv) -> dict:
-    """The observation statistics of a stable-baselines3 VecNormalize, as
-    :class:`NormalizedAgent` takes them: ``mean``, ``var`` (lists), ``epsilon``, ``clip``."""
-    return {
-        "mean": venv.obs_rms.mean.tolist(),
-        "var": venv.obs_rms.var.tolist(),
-        "epsilon": float(venv.epsilon),
-        "clip": float(venv.clip_obs),
-    }
-
-
-class NormalizedAgent:
-    """A model trained behind stable-baselines3's VecNormalize, acting on raw
-    observations: ``predict`` feeds it ``clip((obs - mean) / sqrt(var + epsilon),
-    -clip, clip)`` (VecNormalize's formula, with the statistics given: those shipped
-    with the model, or, in training's evaluations, the run's current ones)."""
-
-    def __init__(self, model, mean, var, epsilon: float, clip: float) -> None:
-        self.model = model
-        self.mean = np.asarray(mean, dtype=np.float64)
-        self.scale = np.sqrt(np.asarray(var, dtype=np.float64) + epsilon)
-        self.clip = float(clip)
-        if self.mean.shape != model.observation_space.shape or self.scale.shape != self.mean.shape:
-            raise ValueError(
-                f"normalisation statistics of shape {self.mean.shape} / {self.scale.shape} do "
-                f"not fit the model's observations {model.observation_space.shape}"
-            )
-
-    @property
-    def observation_space(self):
-        return self.model.observation_space
-
-    @property
-    def action_space(self):
-        return self.model.action_space
-
-    def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        obs = np.clip((np.asarray(observation) - self.mean) / self.scale, -self.clip, self.clip)
-        return self.model.predict(obs.astype(np.float32), state, episode_start, deterministic)
-
-
-def agent_env(env_id: str, meta: dict, condition: str = "nominal", env_kwargs=None):
-    """The env of a shipped agent (its metadata ``meta``; ``{}`` for the reference) under
-    ``condition``, with ``env_kwargs`` (default: the agent's)."""
-    return make_agent_env(
-        env_id,
-        meta.get("env_kwargs", {}) if env_kwargs is None else env_kwargs,
-        bool(meta.get("residual")),
-        meta.get("residual_scale") or 0.2,
-        condition,
-        meta.get("env_wrapper"),
-        meta.get("residual_gate"),
-    )
 
 
 def compare(
@@ -136,9 +53,8 @@ def compare(
     per (policy, condition): success rate and 95 % interval, mean return and the
     env's metrics (means).
     """
-    from pendubot_gym.control.reference import reference_policy
 
-    models_dir = Path(models_dir) if models_dir is not None else ROOT / "baselines" / "models"
+    models_dir = models_dir_of(models_dir)
     agents = {}
     for name in AGENTS:
         loaded = load_agent(models_dir, env_id, name)
@@ -247,7 +163,7 @@ def write_results(result: dict, out_dir: str | Path | None = None) -> list[Path]
     """Merge ``result`` into ``results.json`` and ``RESULTS.md`` under ``out_dir``
     (default ``baselines/``), and plot it; every file written atomically. ``NOTES.md``
     in ``out_dir`` (the targets and the training runs) goes before the tables."""
-    out = Path(out_dir) if out_dir is not None else ROOT / "baselines"
+    out = Path(out_dir) if out_dir is not None else baselines_dir()
     json_path = out / "results.json"
     data = json.loads(json_path.read_text()) if json_path.exists() else {}
     data[result["env_id"]] = result

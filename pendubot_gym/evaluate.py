@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import math
 import sys
 import time
 from pathlib import Path
@@ -34,10 +33,20 @@ import gymnasium as gym
 import numpy as np
 
 import pendubot_gym
-from pendubot_gym.analysis.metrics import format_value
+from pendubot_gym import realaigym
+from pendubot_gym.agents import (
+    AGENTS,
+    agent_env,
+    load_agent,
+    missing_agent,
+    models_dir,
+    shipped_models,
+)
+from pendubot_gym.compare import compare, markdown_table, write_results
 from pendubot_gym.control.reference import reference_policy
-from pendubot_gym.evaluation import EvaluationResult, evaluate_policy, run_episode
+from pendubot_gym.episodes import EvaluationResult, evaluate_policy, run_episode
 from pendubot_gym.io import atomic_path, write_json_atomic
+from pendubot_gym.metrics import format_value
 
 log = logging.getLogger(__name__)
 
@@ -89,8 +98,8 @@ class RandomPolicy:
 
 #: Shipped agents: with ``--env ID``, those of ``baselines/models/<ID>/``; with
 #: ``--protocol realaigym-v2``, the RealAIGym agents of ``baselines/models/realaigym/``.
-AGENT_POLICIES = ("scratch", "residual")
-REALAIGYM_TASK = "realaigym"
+AGENT_POLICIES = AGENTS
+REALAIGYM_TASK = realaigym.MODELS_TASK
 
 
 def make_policy(name: str, env: gym.Env, seed: int = 0):
@@ -98,12 +107,8 @@ def make_policy(name: str, env: gym.Env, seed: int = 0):
     protocol's arm only: the optimised profile tracked by TVLQR), ``zero`` or ``random``."""
     if name == "reference":
         return reference_policy(env)
-    if name == "reference-fast":
-        return fast_reference(env)
-    if name == "tvlqr":
-        from pendubot_gym.control.realaigym_profile import profile_tvlqr
-
-        return profile_tvlqr(env)
+    if name in realaigym.POLICIES:
+        return realaigym.POLICIES[name](env)
     n_actions = int(np.prod(env.action_space.shape))
     if name == "zero":
         return ZeroPolicy(n_actions)
@@ -112,29 +117,6 @@ def make_policy(name: str, env: gym.Env, seed: int = 0):
     raise ValueError(
         f"unknown policy {name!r}; choose reference, reference-fast, tvlqr, zero or random"
     )
-
-
-def fast_reference(env: gym.Env):
-    """The swing-up reference with the ``energy_fast`` law (``reference-fast``).
-
-    Its gains are tuned for the swing-up to the top: it is defined for
-    PendubotSwingUp-v0 with a target reached from the top (``"top"`` or a q1 in
-    (0, pi)); towards the mid position it barely moves the arm (ValueError naming
-    what the env is instead).
-    """
-    from pendubot_gym.envs.swingup import PendubotSwingUpEnv
-
-    base = env.unwrapped
-    need = 'PendubotSwingUp-v0 with target "top" (or a q1 in (0, pi))'
-    if not isinstance(base, PendubotSwingUpEnv):
-        given = env.spec.id if env.spec is not None else type(base).__name__
-        raise ValueError(f"the energy_fast swing-up is tuned for {need}; this env is {given}")
-    if not math.remainder(base.target_q1, 2 * math.pi) > 0:
-        raise ValueError(
-            f"the energy_fast swing-up is tuned for {need}; this env's target is "
-            f"q1 = {base.target_q1:.4g} rad (use --policy reference)"
-        )
-    return reference_policy(env, swingup="energy_fast")
 
 
 def write_gif(frames, path: str | Path, fps: float) -> Path:
@@ -237,21 +219,10 @@ def format_table(results: list[tuple[str, EvaluationResult]]) -> str:
     return "\n".join(lines)
 
 
-def missing_agent(folder: Path, name: str) -> str:
-    """What an error about the missing agent ``folder/name.zip`` adds: the file
-    looked for and the agents shipped in ``folder``."""
-    shipped = sorted(p.stem for p in folder.glob("*.zip"))
-    return f"(no {folder / name}.zip; shipped there: {', '.join(shipped) or 'none'})"
-
-
 def run_realaigym(ap: argparse.ArgumentParser, args) -> int:
     """The RealAIGym v2 protocol: one episode, its criteria and score, the published scores."""
-    from pendubot_gym.analysis import realaigym
-
     if args.policy in AGENT_POLICIES:
-        from pendubot_gym.compare import load_agent
-
-        models = agent_models(args.models)
+        models = models_dir(args.models)
         loaded = load_agent(models, REALAIGYM_TASK, args.policy)
         if loaded is None:
             ap.error(
@@ -296,52 +267,12 @@ def run_realaigym(ap: argparse.ArgumentParser, args) -> int:
     return 0
 
 
-def _shipped_models(pattern: str, models: Path) -> Path | None:
-    """``models`` if it holds agents matching ``pattern`` and stable-baselines3 is
-    installed to run them (else None, with a warning if agents are shipped but
-    cannot run)."""
-    if not any(models.glob(pattern)):
-        return None
-    try:
-        import stable_baselines3  # noqa: F401
-    except ImportError:
-        log.warning("agents are shipped in %s; pip install '.[train]' to evaluate them", models)
-        return None
-    return models
-
-
-def realaigym_agent_scores(models: Path) -> list[tuple[str, float]]:
-    """The RealAIGym protocol scores of the reference and of the agents shipped in
-    ``models/realaigym/`` (empty if none are shipped or stable-baselines3 is
-    missing), beside the published best."""
-    from pendubot_gym.analysis import realaigym
-    from pendubot_gym.compare import load_agent
-
-    models = _shipped_models(f"{REALAIGYM_TASK}/*.zip", models)
-    if models is None:
-        return []
-    out = [
-        (name, realaigym.run_protocol(lambda env, name=name: make_policy(name, env))["score"])
-        for name in ("reference-fast", "tvlqr")
-    ]
-    for name in AGENT_POLICIES:
-        loaded = load_agent(models, REALAIGYM_TASK, name)
-        if loaded is not None:
-            label = f"{loaded[1]['algo'].upper()} {name}"
-            out.append((label, realaigym.score_agent(*loaded)["score"]))
-    best = max(realaigym.PUBLISHED_SCORES.items(), key=lambda kv: kv[1])
-    out.append((f"published {best[0]}", best[1]))
-    return out
-
-
 def evaluate_agent(
     models: str | Path, env_id: str, name: str, episodes: int, seed: int
 ) -> tuple[str, EvaluationResult] | None:
     """The shipped agent ``name`` of ``env_id`` in ``models`` on its nominal env (the
     env kwargs and wrappers of its metadata), as a table row ``("<env> (<ALGO>
     <name>)", result)``; None if ``models`` holds no such agent."""
-    from pendubot_gym.compare import agent_env, load_agent
-
     loaded = load_agent(models, env_id, name)
     if loaded is None:
         return None
@@ -367,9 +298,7 @@ def shipped_agent_results(
 ) -> list[tuple[str, EvaluationResult]]:
     """The agents shipped in ``models`` (``baselines/models/``) on their nominal envs,
     beside the references of ``--all`` (none if stable-baselines3 is not installed)."""
-    from pendubot_gym.compare import AGENTS
-
-    models = _shipped_models("*/*.zip", models)
+    models = shipped_models("*/*.zip", models)
     if models is None:
         return []
     out = []
@@ -382,17 +311,8 @@ def shipped_agent_results(
     return out
 
 
-def agent_models(models: str | None) -> Path:
-    """The folder of the shipped agents: ``--models`` or ``baselines/models/``."""
-    from pendubot_gym.compare import ROOT
-
-    return Path(models) if models else ROOT / "baselines" / "models"
-
-
 def run_compare(args, env_kwargs: dict) -> int:
     """``--suite compare``: :func:`pendubot_gym.compare.compare`, printed and written."""
-    from pendubot_gym.compare import compare, markdown_table, write_results
-
     result = compare(
         args.env,
         n_episodes=args.episodes,
@@ -430,7 +350,7 @@ def run_agent(ap: argparse.ArgumentParser, args, env_kwargs: dict) -> tuple[str,
         )
     if args.gif:
         ap.error(f"--gif records the controllers, not the agent --policy {args.policy}")
-    models = agent_models(args.models)
+    models = models_dir(args.models)
     try:
         row = evaluate_agent(models, args.env, args.policy, args.episodes, args.seed)
     except ImportError as e:
@@ -484,7 +404,7 @@ def run_controllers(ap: argparse.ArgumentParser, args, env_kwargs: dict):
         if gif is not None:
             written.append(record_gif(env_id, kw, args.policy, gif, seed=args.seed))
     if args.all:
-        results += shipped_agent_results(agent_models(args.models), args.episodes, args.seed)
+        results += shipped_agent_results(models_dir(args.models), args.episodes, args.seed)
     return results, written
 
 
@@ -494,7 +414,7 @@ def report(args, results, written: list[Path], t0: float) -> int:
     with one ``wrote PATH`` line per file written."""
     print(format_table(results))
     if args.all:
-        scores = realaigym_agent_scores(agent_models(args.models))
+        scores = realaigym.agent_scores(models_dir(args.models))
         if scores:
             print("\nRealAIGym pendubot v2 protocol (one episode from exactly hanging):")
             for name, s in scores:

@@ -5,8 +5,16 @@ from __future__ import annotations
 import argparse
 import sys
 
-from pendubot_gym.analysis.reproduce import reproduction_table
+from pendubot_gym.analysis.balance import block_spong_rows
+from pendubot_gym.analysis.pivot import cyclic_variable_rows
+from pendubot_gym.analysis.published import Row
+from pendubot_gym.analysis.throw import zero_dynamics_rows
 from pendubot_gym.io import write_json_atomic
+
+
+def reproduction_table() -> list[Row]:
+    """Every reproduced number of every paper."""
+    return block_spong_rows() + zero_dynamics_rows() + cyclic_variable_rows()
 
 
 def format_table(rows) -> str:

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from pendubot_gym.analysis import realaigym as ra
+from pendubot_gym import realaigym as ra
 from pendubot_gym.control.balance import LQRBalance, LQRBasin
 from pendubot_gym.control.supervisor import BasinSwitch
 from pendubot_gym.models import pendubot as pb

@@ -150,9 +150,7 @@ def _cli_error(args, capsys) -> str:
 def repo_root_in_tmp(tmp_path, monkeypatch):
     """The suite's default folders (``<ROOT>/baselines/...``) moved into tmp_path, so a
     test of the defaults never writes into the tracked baselines/."""
-    from pendubot_gym import compare
-
-    monkeypatch.setattr(compare, "ROOT", tmp_path)
+    monkeypatch.setenv("PENDUBOT_GYM_BASELINES", str(tmp_path / "baselines"))
     return tmp_path
 
 

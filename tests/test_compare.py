@@ -88,7 +88,7 @@ def test_a_normalised_run_ships_its_statistics_and_acts_on_raw_observations(tmp_
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    from pendubot_gym.compare import NormalizedAgent, load_agent
+    from pendubot_gym.agents import NormalizedAgent, load_agent
 
     over = dict(
         n_timesteps=256,
@@ -137,7 +137,7 @@ def test_a_normalised_run_ships_its_statistics_and_acts_on_raw_observations(tmp_
 
 
 def test_a_gated_residual_ships_its_gate_and_is_evaluated_through_it(tmp_path):
-    from pendubot_gym.compare import agent_env
+    from pendubot_gym.agents import agent_env
     from pendubot_gym.wrappers import ResidualAction
 
     over = dict(
@@ -171,7 +171,7 @@ def test_a_gated_residual_ships_its_gate_and_is_evaluated_through_it(tmp_path):
 def test_a_kept_checkpoint_ships_with_its_step(tmp_path):
     import shutil
 
-    from pendubot_gym.compare import load_agent
+    from pendubot_gym.agents import load_agent
 
     _train(tmp_path, "scratch", residual=False)
     run_dir = tmp_path / "runs" / "scratch"

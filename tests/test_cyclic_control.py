@@ -17,10 +17,10 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import pendubot_gym
-from pendubot_gym.analysis.cyclic import decoupling_coefficient
-from pendubot_gym.control.cyclic import normal_form_torque, output_derivatives
+from pendubot_gym.analysis.pivot import decoupling_coefficient
 from pendubot_gym.control.jets import TimeJets
-from pendubot_gym.evaluation import run_episode
+from pendubot_gym.control.pivot import normal_form_torque, output_derivatives
+from pendubot_gym.episodes import run_episode
 from pendubot_gym.models import chains as ch
 
 B = ch.PRESETS["spring_two_link"]

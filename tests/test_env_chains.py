@@ -13,10 +13,11 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import pendubot_gym
-from pendubot_gym.control.flip import LIFTOFF, FlipReference, flight_time, liftoff_state
+from pendubot_gym.control.flip import FlipReference
 from pendubot_gym.envs.flip import TOLERANCE
-from pendubot_gym.evaluation import run_episode
+from pendubot_gym.episodes import run_episode
 from pendubot_gym.models import chains as ch
+from pendubot_gym.models.flight import LIFTOFF, flight_time, liftoff_state
 
 MAKES = [
     ("SpringAcrobotBalance-v0", {}),

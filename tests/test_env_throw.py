@@ -11,8 +11,8 @@ from scipy.integrate import solve_ivp
 
 import pendubot_gym  # noqa: F401
 from pendubot_gym import reference_policy
-from pendubot_gym.control.throwing import KD, KP, output_zeroing_torque
-from pendubot_gym.evaluation import run_episode
+from pendubot_gym.control.throw import KD, KP, output_zeroing_torque
+from pendubot_gym.episodes import run_episode
 from pendubot_gym.models import pendubot as pb
 from pendubot_gym.sim import ballistic_flight
 

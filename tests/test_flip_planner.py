@@ -14,6 +14,7 @@ from scipy.integrate import solve_ivp
 
 from pendubot_gym.control import flip
 from pendubot_gym.models import chains as ch
+from pendubot_gym.models import flight
 
 P = ch.PRESETS["flip_two_link"]
 CASES = {"D5": False, "D6": True}  # through_singularity
@@ -34,7 +35,7 @@ def independent_liftoff(q0, q1, dq0, dq1):
 def plans():
     out = {}
     for case, sing in CASES.items():
-        x0 = independent_liftoff(*flip.LIFTOFF[case])
+        x0 = independent_liftoff(*flight.LIFTOFF[case])
         out[case] = flip.plan_flip(P, x0, through_singularity=sing)
     return out
 
@@ -117,11 +118,11 @@ def landing_error(x):
 
 @pytest.mark.parametrize("case, T_paper", [("D5", 0.5173), ("D6", 0.7062)])
 def test_flight_time_reproduces_the_paper(case, T_paper):
-    x = flip.liftoff_state(P, *flip.LIFTOFF[case])
-    np.testing.assert_allclose(x, independent_liftoff(*flip.LIFTOFF[case]), atol=1e-14)
+    x = flight.liftoff_state(P, *flight.LIFTOFF[case])
+    np.testing.assert_allclose(x, independent_liftoff(*flight.LIFTOFF[case]), atol=1e-14)
     np.testing.assert_allclose(ch.velocities(P, x)[0], 0.0, atol=1e-14)
     np.testing.assert_allclose(ch.positions(P, x)[0], 0.0, atol=1e-14)
-    T = flip.flight_time(P, x, TARGET_Q)
+    T = flight.flight_time(P, x, TARGET_Q)
     assert round(T, 4) == T_paper, T
     # At T the ballistic centre of mass puts m2 (target configuration) on the ground.
     yc = x[3] + x[7] * T - 0.5 * P.g * T * T
@@ -136,7 +137,7 @@ def test_flight_time_reproduces_the_paper(case, T_paper):
 @pytest.mark.parametrize("case", list(CASES))
 def test_plan_meets_its_boundary_conditions(plans, case):
     plan = plans[case]
-    x0 = independent_liftoff(*flip.LIFTOFF[case])
+    x0 = independent_liftoff(*flight.LIFTOFF[case])
     sigma = float(ch.momentum(P, x0))
     assert sigma < 0 and plan.sigma == pytest.approx(sigma, rel=1e-14)
     assert len(plan.coefficients) == (8 if CASES[case] else 6)
@@ -183,7 +184,7 @@ def test_plan_meets_its_boundary_conditions(plans, case):
 @pytest.mark.parametrize("case", list(CASES))
 def test_shape_reference_inverts_55_and_is_smooth(plans, case):
     plan = plans[case]
-    x0 = independent_liftoff(*flip.LIFTOFF[case])
+    x0 = independent_liftoff(*flight.LIFTOFF[case])
     t = np.linspace(0.0, plan.T, 801)
     if plan.ts is not None:
         t = np.sort(np.r_[t, plan.ts, plan.ts + 1e-7, plan.ts - 1e-5])
@@ -235,7 +236,7 @@ def test_shape_reference_inverts_55_and_is_smooth(plans, case):
 
 
 def test_57_58_against_finite_differences_of_p1():
-    x0 = flip.liftoff_state(P, *flip.LIFTOFF["D6"])
+    x0 = flight.liftoff_state(P, *flight.LIFTOFF["D6"])
     tracker = flip.FlipTracker(flip.plan_flip(P, x0, through_singularity=True))
 
     def u(t):
@@ -331,9 +332,9 @@ def test_open_loop_torque_flies_the_d5_plan_on_the_nominal_model(plans):
 
 
 def test_replanning_and_feedback_correct_a_perturbed_flight(plans):
-    q0, q1, dq0, dq1 = flip.LIFTOFF["D5"]
+    q0, q1, dq0, dq1 = flight.LIFTOFF["D5"]
     nominal = flip.FlipTracker(plans["D5"])
-    x_pert = flip.liftoff_state(P, q0, q1 + 0.05, dq0 + 0.3, dq1)
+    x_pert = flight.liftoff_state(P, q0, q1 + 0.05, dq0 + 0.3, dq1)
     assert np.all(np.abs(ch.velocities(P, x_pert)[0]) < 1e-14)
     # The nominal feed-forward from the perturbed lift-off misses.
     _, x, _, _ = fly(
@@ -365,8 +366,8 @@ def test_replanning_and_feedback_correct_a_perturbed_flight(plans):
 
 
 def test_replanned_singular_flip_lands_from_a_perturbed_liftoff():
-    q0, q1, dq0, dq1 = flip.LIFTOFF["D6"]
-    x_pert = flip.liftoff_state(P, q0, q1 + 0.05, dq0 + 0.3, dq1)
+    q0, q1, dq0, dq1 = flight.LIFTOFF["D6"]
+    x_pert = flight.liftoff_state(P, q0, q1 + 0.05, dq0 + 0.3, dq1)
     tracker = flip.FlipTracker(flip.plan_flip(P, x_pert, through_singularity=True))
     T = tracker.plan.T
     t_end, x, _, xs = fly(tracker.torque, x_pert, 0.0, 2 * T, window_of(tracker), touchdown=True)
@@ -379,7 +380,7 @@ def test_replanned_singular_flip_lands_from_a_perturbed_liftoff():
 
 
 def test_bad_input_is_a_clear_value_error(plans):
-    x0 = flip.liftoff_state(P, *flip.LIFTOFF["D5"])
+    x0 = flight.liftoff_state(P, *flight.LIFTOFF["D5"])
     with pytest.raises(ValueError, match="free-flying two-link"):
         flip.plan_flip(ch.PRESETS["spring_two_link"], x0[:4])
     three = ch.ChainParams(
@@ -400,7 +401,7 @@ def test_bad_input_is_a_clear_value_error(plans):
         flip.plan_flip(P, x0, target=(1.0, -np.pi / 4, 0.0))
     # Lift-off and target in different configuration classes without the singular plan,
     # and the same class with it.
-    x6 = flip.liftoff_state(P, *flip.LIFTOFF["D6"])
+    x6 = flight.liftoff_state(P, *flight.LIFTOFF["D6"])
     with pytest.raises(ValueError, match="through_singularity=True"):
         flip.plan_flip(P, x6)
     with pytest.raises(ValueError, match="different configuration classes"):
@@ -408,9 +409,9 @@ def test_bad_input_is_a_clear_value_error(plans):
     with pytest.raises(ValueError, match="strictly inside a configuration class"):
         flip.plan_flip(P, x0, target=(-0.5, 0.0, 0.0))
     # Too slow a take-off: the centre of mass never rises to the touchdown height.
-    slow = flip.liftoff_state(P, 3 * np.pi / 4, -np.pi / 4, -0.5, 0.0)
+    slow = flight.liftoff_state(P, 3 * np.pi / 4, -np.pi / 4, -0.5, 0.0)
     with pytest.raises(ValueError, match="no touchdown"):
-        flip.flight_time(P, slow, TARGET_Q)
+        flight.flight_time(P, slow, TARGET_Q)
     with pytest.raises(ValueError, match="no touchdown"):
         flip.plan_flip(P, slow)
     with pytest.raises(ValueError, match="g > 0"):

@@ -12,7 +12,7 @@ from pendubot_gym.analysis.controllability import (
     uncontrollable_elbow_damping,
 )
 from pendubot_gym.control.balance import LQRBalance, SteppedBalance
-from pendubot_gym.evaluation import run_episode
+from pendubot_gym.episodes import run_episode
 from pendubot_gym.lab import figure7
 from pendubot_gym.models import pendubot as pb
 

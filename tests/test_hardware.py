@@ -141,7 +141,7 @@ def test_hardware_is_off_by_default_and_env_checker_passes_with_it():
 
 def _from_the_top(policy, env, seed):
     """``run_episode`` from rest within 0.02 rad of the top (angles drawn from ``seed``)."""
-    from pendubot_gym.evaluation import run_episode
+    from pendubot_gym.episodes import run_episode
 
     rng = np.random.default_rng(seed)
     x0 = [math.pi / 2 + rng.uniform(-0.02, 0.02), rng.uniform(-0.02, 0.02), 0.0, 0.0]

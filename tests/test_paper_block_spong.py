@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from pendubot_gym.analysis.reproduce import reproduction_table
 from pendubot_gym.control.balance import BALANCE_Q, BALANCE_R, balance_gain
 from pendubot_gym.control.lqr import dlqr_gain, lqr_gain, lqrd_gain, zoh_discretize
 from pendubot_gym.models import pendubot as pb
+from pendubot_gym.reproduce import reproduction_table
 
 P = pb.PAPER_ORDER  # ours -> the paper's [q1, dq1, q2, dq2]
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from pendubot_gym import evaluate
-from pendubot_gym.analysis import realaigym as rag
+from pendubot_gym import realaigym as rag
 from pendubot_gym.models import pendubot as pb
 
 

@@ -6,7 +6,7 @@ import pytest
 
 import pendubot_gym
 from pendubot_gym import evaluate_policy, reference_policy
-from pendubot_gym.evaluation import run_episode
+from pendubot_gym.episodes import run_episode
 
 ID = "PendubotSwingUp-v0"
 

@@ -10,8 +10,8 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from pendubot_gym.compare import agent_env, load_agent  # noqa: E402
-from pendubot_gym.evaluation import run_episode  # noqa: E402
+from pendubot_gym.agents import agent_env, load_agent  # noqa: E402
+from pendubot_gym.episodes import run_episode  # noqa: E402
 
 MODELS = Path(__file__).resolve().parents[1] / "baselines" / "models"
 SHIPPED = sorted(MODELS.glob("*/*.zip"))

@@ -9,8 +9,8 @@ from scipy.integrate import solve_ivp
 
 import pendubot_gym  # noqa: F401
 from pendubot_gym import reference_policy
-from pendubot_gym.analysis import zero_dynamics as zdm
-from pendubot_gym.control.throwing import output_zeroing_torque
+from pendubot_gym.analysis import throw as zdm
+from pendubot_gym.control.throw import output_zeroing_torque
 from pendubot_gym.models import pendubot as pb
 
 TD = -math.pi / 2

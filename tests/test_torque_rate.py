@@ -9,13 +9,14 @@ import math
 import numpy as np
 import pytest
 
-from pendubot_gym.analysis import realaigym as ra
+from pendubot_gym import realaigym as ra
 from pendubot_gym.evaluate import make_policy
 from pendubot_gym.models import pendubot as pb
-from pendubot_gym.wrappers import TorqueRate, make_agent_env
-from pendubot_gym.wrappers.torque_rate import K_SECONDS, W_RATE
+from pendubot_gym.realaigym import TorqueRate
+from pendubot_gym.realaigym.torque_rate import K_SECONDS, W_RATE
+from pendubot_gym.wrappers import make_agent_env
 
-WRAPPER = {"pendubot_gym.wrappers.torque_rate:TorqueRate": {"max_rate": 20.0, "repeat": 5}}
+WRAPPER = {"pendubot_gym.realaigym.torque_rate:TorqueRate": {"max_rate": 20.0, "repeat": 5}}
 
 
 class Constant:
@@ -104,7 +105,7 @@ def test_observation_carries_the_torque_and_errors_are_clear():
 
 
 CATCH = {
-    "pendubot_gym.wrappers.torque_rate:TorqueRate": {
+    "pendubot_gym.realaigym.torque_rate:TorqueRate": {
         "max_rate": 30.0,
         "repeat": 5,
         "catch": True,
@@ -118,7 +119,7 @@ NEAR_TOP = (math.pi / 2 + 0.05, -0.05, 0.3, 0.0)
 
 def test_catch_hands_the_top_to_the_lqr_without_a_torque_jump():
     from pendubot_gym.control.reference import reference_policy
-    from pendubot_gym.wrappers.torque_rate import CATCH_TAU
+    from pendubot_gym.realaigym.torque_rate import CATCH_TAU
 
     spec = {k: dict(v, catch_horizon=None) for k, v in CATCH.items()}
     env = make_agent_env("PendubotSwingUp-v0", ra.ENV_KWARGS, env_wrapper=spec)
@@ -160,7 +161,7 @@ def test_catch_horizon_ends_the_episode_with_the_bonus_and_prices_what_it_scores
 
 
 def test_catch_is_scored_over_the_protocols_whole_episode_and_errors_are_clear(monkeypatch):
-    monkeypatch.setattr(ra, "HANGING", NEAR_TOP)  # caught at the first step
+    monkeypatch.setattr(ra.protocol, "HANGING", NEAR_TOP)  # caught at the first step
     out = ra.score_agent(Constant(iter(lambda: 0.0, 1)), {"env_wrapper": CATCH})
     assert len(out["X"]) == 5001  # catch_horizon is for training only: 10 s, not 1 s
     assert out["criteria"]["success"] == 1.0
@@ -175,7 +176,7 @@ def test_catch_is_scored_over_the_protocols_whole_episode_and_errors_are_clear(m
 def test_residual_catch_leaves_the_balance_to_the_reference(monkeypatch):
     # Started where the reference catches at once, a residual with catch is the
     # reference exactly whatever it asks; without catch, its torque is added.
-    monkeypatch.setattr(ra, "HANGING", NEAR_TOP)
+    monkeypatch.setattr(ra.protocol, "HANGING", NEAR_TOP)
     ref = ra.run_protocol(lambda env: make_policy("reference-fast", env))
     rng = np.random.default_rng(2)
     actions = rng.uniform(-1, 1, 1000)
@@ -347,13 +348,13 @@ def test_zero_residual_on_the_tvlqr_base_scores_as_the_tracked_profile():
     # profile_tvlqr policy's own, through the same catch the residual's training uses.
     import gymnasium as gym
 
-    from pendubot_gym.control.realaigym_profile import profile_tvlqr
+    from pendubot_gym.realaigym.profile import profile_tvlqr
 
     kwargs = {
         "command": "torque", "max_rate": 20.0, "repeat": 5, "catch": True,
         "residual_scale": 0.25, "residual_base": "tvlqr",
     }  # fmt: skip
-    spec = {"pendubot_gym.wrappers.torque_rate:TorqueRate": kwargs}
+    spec = {"pendubot_gym.realaigym.torque_rate:TorqueRate": kwargs}
     zero = ra.score_agent(Constant(iter(lambda: 0.0, 1)), {"residual": True, "env_wrapper": spec})
     base = ra.run_protocol(profile_tvlqr)
     np.testing.assert_array_equal(zero["X"], base["X"])

@@ -15,15 +15,9 @@ import math
 import numpy as np
 import pytest
 
-from pendubot_gym.analysis import realaigym as ra
+from pendubot_gym import realaigym as ra
 from pendubot_gym.control.balance import LQRBalance
 from pendubot_gym.control.lqr import dlqr_gain, zoh_discretize
-from pendubot_gym.control.realaigym_profile import (
-    KNOTS,
-    profile_rollout,
-    profile_scored,
-    profile_tvlqr,
-)
 from pendubot_gym.control.tvlqr import (
     TRACKING_Q,
     TRACKING_R,
@@ -33,6 +27,12 @@ from pendubot_gym.control.tvlqr import (
     tvlqr_gains,
 )
 from pendubot_gym.models import pendubot as pb
+from pendubot_gym.realaigym.profile import (
+    KNOTS,
+    profile_rollout,
+    profile_scored,
+    profile_tvlqr,
+)
 
 P = pb.as_params("realaigym")
 PUBLISHED_BEST = 0.682

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from pendubot_gym.analysis import zero_dynamics as zd
-from pendubot_gym.analysis.reproduce import Row
+from pendubot_gym.analysis import throw as zd
+from pendubot_gym.analysis.published import Row
 from pendubot_gym.models import pendubot as pb
 
 WITH_BALL = pb.PendubotParams.preset("shoji")
@@ -459,7 +459,7 @@ def test_reproduce_rows():
 
 
 def test_phase_portrait_command(tmp_path, capsys):
-    from pendubot_gym.lab.phase_portrait import main, parse_angle
+    from pendubot_gym.lab.throw_portrait import main, parse_angle
 
     assert parse_angle("-pi/2") == -HALF_PI and parse_angle("3pi/4") == 0.75 * math.pi
     assert parse_angle("0.5*pi") == HALF_PI and parse_angle("-1.2") == -1.2

@@ -31,7 +31,7 @@ PendubotSwingUp-v0:
   env_kwargs:
     {params: realaigym, target: top, dt: 0.002, substeps: 1, torque_limit: 6.0, episode_time: 5.0}
   env_wrapper:
-    pendubot_gym.wrappers.torque_rate:TorqueRate:
+    pendubot_gym.realaigym.torque_rate:TorqueRate:
       {command: torque, max_rate: 60.0, repeat: 5, catch: true, catch_rule: basin, catch_horizon: 1.0,
        catch_bonus: 80.0, step_price: 1.0, height_price: 0.0, energy_price: 30.0,
        speed_limit: 20.0, speed_penalty: 150.0}
@@ -53,7 +53,7 @@ residual:
   eval_freq: 10000
   checkpoint_freq: 10000
   env_wrapper:
-    pendubot_gym.wrappers.torque_rate:TorqueRate:
+    pendubot_gym.realaigym.torque_rate:TorqueRate:
       {command: torque, max_rate: 20.0, repeat: 5, catch: true, catch_rule: switch, catch_horizon: 1.0,
        catch_bonus: 20.0, step_price: 1.0, height_price: 0.0, energy_price: 3.0,
        speed_limit: 20.0, speed_penalty: 150.0, residual_scale: 0.25}

@@ -36,7 +36,7 @@ PendubotSwingUp-v0:
   env_kwargs:
     {params: realaigym, target: top, dt: 0.002, substeps: 1, torque_limit: 6.0, episode_time: 5.0}
   env_wrapper:
-    pendubot_gym.wrappers.torque_rate:TorqueRate:
+    pendubot_gym.realaigym.torque_rate:TorqueRate:
       {command: ramp, max_rate: 20.0, repeat: 50, catch: true, catch_rule: basin, catch_horizon: 1.0,
        catch_bonus: 10.0, step_price: 1.5, height_price: 0.0, energy_price: 0.0,
        speed_limit: 20.0, speed_penalty: 150.0}

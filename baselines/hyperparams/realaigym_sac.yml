@@ -1,7 +1,7 @@
 # SAC on the RealAIGym protocol's arm (python -m train --config this file):
 # the protocol's env (realaigym arm, 6 N m, RK4 at 2 ms, 10 s) driven through
 # TorqueRate, one decision per 10 ms, the reward the protocol's score linearised
-# (pendubot_gym.wrappers.torque_rate). Scored by realaigym.score_agent.
+# (pendubot_gym.realaigym.torque_rate). Scored by realaigym.score_agent.
 default:
   policy: MlpPolicy
   n_timesteps: 600000
@@ -17,7 +17,7 @@ PendubotSwingUp-v0:
   env_kwargs:
     {params: realaigym, target: top, dt: 0.002, substeps: 1, torque_limit: 6.0, episode_time: 10.0}
   env_wrapper:
-    pendubot_gym.wrappers.torque_rate:TorqueRate: {max_rate: 20.0, repeat: 5}
+    pendubot_gym.realaigym.torque_rate:TorqueRate: {max_rate: 20.0, repeat: 5}
   # Training starts: 30 % anywhere, 20 % near the top, the rest hanging (the
   # shipped run's first 73 000 steps had 50 % anywhere and none near the top).
   random_starts: 0.3

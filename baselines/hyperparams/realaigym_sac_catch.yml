@@ -20,7 +20,7 @@ PendubotSwingUp-v0:
   env_kwargs:
     {params: realaigym, target: top, dt: 0.002, substeps: 1, torque_limit: 6.0, episode_time: 5.0}
   env_wrapper:
-    pendubot_gym.wrappers.torque_rate:TorqueRate:
+    pendubot_gym.realaigym.torque_rate:TorqueRate:
       {max_rate: 30.0, repeat: 5, catch: true, catch_horizon: 1.0, catch_bonus: 80.0, step_price: 1.0}
   # Balance first: the first 60k steps start within 0.3 rad and 1 rad/s of the
   # top, then 40 % there, 20 % anywhere, 40 % hanging; energy shaping 10.
@@ -46,5 +46,5 @@ residual:
   random_starts: 0.0
   energy_shaping: 0.0
   env_wrapper:
-    pendubot_gym.wrappers.torque_rate:TorqueRate:
+    pendubot_gym.realaigym.torque_rate:TorqueRate:
       {max_rate: 10.0, repeat: 5, catch: true, catch_horizon: 1.0, catch_bonus: 80.0, step_price: 1.0}

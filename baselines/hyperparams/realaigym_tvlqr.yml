@@ -1,7 +1,7 @@
 # Residual SAC on the RealAIGym protocol's arm over a model-based base of our own
 # (python -m train --residual --config this file): the optimised swing-up profile
 # tracked by TVLQR, then the LQR at the top
-# (pendubot_gym.control.realaigym_profile.profile_tvlqr, which scores 0.6905 on
+# (pendubot_gym.realaigym.profile.profile_tvlqr, which scores 0.6905 on
 # the protocol by itself). TorqueRate adds the agent's torque, asked (command
 # "torque"), slewed at 20 N m/s and at most residual_scale of the limit, to the
 # base's at every 2 ms step; from the base's hand-over to the LQR on the residual
@@ -31,7 +31,7 @@ PendubotSwingUp-v0:
 residual:
   select_by: realaigym
   env_wrapper:
-    pendubot_gym.wrappers.torque_rate:TorqueRate:
+    pendubot_gym.realaigym.torque_rate:TorqueRate:
       {command: torque, max_rate: 20.0, repeat: 5, catch: true, catch_rule: switch, catch_horizon: 1.0,
        catch_bonus: 20.0, step_price: 1.0, height_price: 0.0, energy_price: 3.0,
        speed_limit: 20.0, speed_penalty: 150.0, residual_scale: 0.25, residual_base: tvlqr}

@@ -8,10 +8,11 @@ from functools import cache
 import numba
 import numpy as np
 
+from pendubot_gym.checks import positive_quantity
 from pendubot_gym.control.lqr import lqr_gain, lqrd_gain
 from pendubot_gym.control.policy import Controller
-from pendubot_gym.envs.common import positive_quantity
 from pendubot_gym.models import pendubot as pb
+from pendubot_gym.sim import rk4_integrator
 
 __all__ = [
     "BALANCE_Q",
@@ -228,7 +229,6 @@ class StictionBalance(Controller):
 @cache
 def _closed_loop():
     """The compiled saturated-LQR rollout of :class:`LQRBasin` (built once)."""
-    from pendubot_gym.sim import rk4_integrator
 
     integrate = rk4_integrator(pb.state_derivative)
     two_pi = 2.0 * math.pi

@@ -42,7 +42,6 @@ is ``|t - ts| < 0.03`` s, where ``|q1_ref| <~ 0.25`` rad on the paper's D.6.
 
 from __future__ import annotations
 
-import functools
 import logging
 import math
 from dataclasses import dataclass, field
@@ -50,33 +49,27 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.polynomial import polynomial as npoly
 
-from pendubot_gym.control.cyclic import normal_form_torque
+from pendubot_gym.control.pivot import normal_form_torque
 from pendubot_gym.control.policy import Controller, mid_step_hold
 from pendubot_gym.models import chains
+from pendubot_gym.models.flight import (
+    TARGET,
+    check_flip_chain,
+    flight_time,
+    flip_coefficients,
+    flip_state,
+)
 
 __all__ = [
     "DEFAULT_POLES",
     "DEFAULT_SHAPE_POLES",
     "DEFAULT_SINGULAR_MARGIN",
-    "LIFTOFF",
-    "TARGET",
     "FlipPlan",
     "FlipReference",
     "FlipTracker",
-    "flight_time",
-    "liftoff_state",
     "plan_flip",
     "spong_torque",
 ]
-
-#: Lift-off of D.5 and D.6: ``(q0, q1, dq0, dq1)`` (rad, rad/s), ``m_0`` on the ground at rest.
-LIFTOFF: dict[str, tuple[float, float, float, float]] = {
-    "D5": (3 * math.pi / 4, -math.pi / 4, -5.0, 0.0),
-    "D6": (3 * math.pi / 4, math.pi / 4, -5.0, 0.0),
-}
-#: Touchdown ``(q0, q1, dq1)`` (rad, rad/s) of D.5 and D.6, with ``m_2`` on the ground;
-#: ``dq1(T) = 0`` in both cases (ERRATA item 8), ``dq0(T)`` follows from ``sigma``.
-TARGET: tuple[float, float, float] = (-0.5, -math.pi / 4, 0.0)
 
 #: Poles (1/s) of the third-order error dynamics of ``p1`` in :class:`FlipTracker`.
 DEFAULT_POLES: tuple[float, float, float] = (-20.0, -20.0, -20.0)
@@ -98,45 +91,6 @@ _GRID = 4001
 # --------------------------------------------------------------------------
 
 
-def _check_chain(params) -> None:
-    """ValueError unless ``params`` is a free two-link chain under gravity."""
-    if not isinstance(params, chains.ChainParams):
-        raise ValueError(f"params must be a chains.ChainParams, got {type(params).__name__}")
-    if params.base != "free" or params.n_links != 2:
-        raise ValueError(
-            "the flip planner needs a free-flying two-link chain (base='free', n_links=2, "
-            f"as chains.flip_two_link()), got base={params.base!r}, n_links={params.n_links}"
-        )
-    if not params.g > 0:
-        raise ValueError(f"a ballistic flight needs gravity g > 0, got g = {params.g}")
-
-
-def _coefficients(params) -> dict[str, float]:
-    """The ``a_ij`` of (53) (kg m^2) after checking that ``params`` is a free two-link chain."""
-    _check_chain(params)
-    return dict(_cached_coefficients(params))
-
-
-@functools.lru_cache(maxsize=32)
-def _cached_coefficients(params: chains.ChainParams) -> tuple[tuple[str, float], ...]:
-    a = {k: float(v) for k, v in chains.lemma2_coefficients(params, np.zeros(4)).items()}
-    if abs(a["a02"]) > 1e-12 or abs(a["a12"]) > 1e-12 or not a["a01"] > 0:
-        raise ValueError(f"d00, d01 are not of the form (53): {a}")
-    return tuple(a.items())
-
-
-def _state(x, name: str = "x") -> np.ndarray:
-    x = np.asarray(x, dtype=np.float64)
-    if x.shape != (8,):
-        raise ValueError(
-            f"{name} must be a state (q0, q1, xc, yc, dq0, dq1, dxc, dyc) of shape (8,), "
-            f"got shape {x.shape}"
-        )
-    if not np.all(np.isfinite(x)):
-        raise ValueError(f"{name} must be finite, got {x}")
-    return x
-
-
 def _class_sign(q1: float, what: str) -> float:
     """The configuration class (D.4), ``sign(q1)``, of a shape strictly inside one."""
     if not (0.0 < abs(q1) < math.pi) or abs(math.sin(q1)) < 1e-9:
@@ -149,54 +103,6 @@ def _class_sign(q1: float, what: str) -> float:
 
 def _scalar_or_array(a: np.ndarray):
     return float(a) if np.ndim(a) == 0 else a
-
-
-# --------------------------------------------------------------------------
-# Lift-off, flight time.
-# --------------------------------------------------------------------------
-
-
-def liftoff_state(params, q0: float, q1: float, dq0: float, dq1: float) -> np.ndarray:
-    """The state (8,) at lift-off with ``m_0`` at the origin and at rest (D.5, D.6).
-
-    ``(xc, yc)`` puts ``m_0`` at ``(0, 0)``; ``(dxc, dyc) = -J_0[:, :2] (dq0, dq1)``
-    makes its velocity zero (ERRATA, IV-D conventions), so the centre of mass leaves
-    the ground as a rigid rotation about ``m_0``. Angles in rad, rates in rad/s.
-    """
-    _coefficients(params)
-    q = np.array([q0, q1, 0.0, 0.0], dtype=np.float64)
-    dq = np.array([dq0, dq1], dtype=np.float64)
-    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(dq))):
-        raise ValueError(f"lift-off values must be finite, got {(q0, q1, dq0, dq1)}")
-    q[2:] = -chains.positions(params, q)[0]
-    J0 = chains.jacobians(params, q)[0]  # (2, 4)
-    return np.concatenate([q, dq, -J0[:, :2] @ dq])
-
-
-def flight_time(params, x, target_q=TARGET[:2]) -> float:
-    """Duration ``T`` (s) of the flight from state ``x`` (8,) to touchdown in ``target_q``.
-
-    Touchdown is ``m_2`` on the ground (``y = 0``) with the body in the target
-    configuration ``(q0, q1)``: the centre of mass is then at the height
-    ``h = yc - y_2`` of that configuration, and the ballistic ``yc(t) = yc + dyc t -
-    g t^2 / 2`` (52) reaches ``h`` at the later root, which is returned (D.2).
-    Raises ValueError if the centre of mass never reaches ``h`` after ``t = 0``.
-    """
-    _coefficients(params)
-    x = _state(x)
-    q0T, q1T = (float(v) for v in target_q)
-    height = -float(chains.positions(params, np.array([q0T, q1T, 0.0, 0.0]))[2, 1])
-    yc, dyc, g = float(x[3]), float(x[7]), params.g
-    disc = dyc * dyc + 2.0 * g * (yc - height)
-    if disc < 0:
-        raise ValueError(
-            f"no touchdown: the centre of mass peaks at {yc + dyc * dyc / (2 * g):.4f} m, "
-            f"below the {height:.4f} m it must reach in the target configuration"
-        )
-    T = (dyc + math.sqrt(disc)) / g
-    if not T > 0:
-        raise ValueError(f"no touchdown after t = 0 (later root of the flight at t = {T:.4g} s)")
-    return T
 
 
 # --------------------------------------------------------------------------
@@ -257,7 +163,7 @@ class FlipPlan:
     _shape: tuple = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        a = _coefficients(self.params)
+        a = flip_coefficients(self.params)
         c = np.array(self.coefficients, dtype=np.float64)
         c.setflags(write=False)
         object.__setattr__(self, "coefficients", c)
@@ -394,8 +300,8 @@ def plan_flip(
     touchdown, or a plan whose ``dp1`` leaves the band of D.4 on a grid of 4001 points
     (then no shape realises it).
     """
-    a = _coefficients(params)
-    x = _state(x_liftoff, "x_liftoff")
+    a = flip_coefficients(params)
+    x = flip_state(x_liftoff, "x_liftoff")
     try:
         q0T, q1T, dq1T = (float(v) for v in target)
     except (TypeError, ValueError):
@@ -485,12 +391,12 @@ def _check_band(plan: FlipPlan) -> None:
 def spong_torque(params, x, v) -> float:
     """Torque ``u`` (N m) that gives ``ddq1 = v`` (rad/s^2) at state ``x`` (8,): (73)-(75).
 
-    :func:`pendubot_gym.control.cyclic.normal_form_torque` on the body coordinates
+    :func:`pendubot_gym.control.pivot.normal_form_torque` on the body coordinates
     ``(q0, q1)`` (the centre of mass decouples, the mass matrix is block diagonal (3),
     gravity does not act on ``q0, q1``): ``u = Dbar v + Fbar`` (74).
     """
-    _check_chain(params)
-    return float(normal_form_torque(params, _state(x), [float(v)])[0])
+    check_flip_chain(params)
+    return float(normal_form_torque(params, flip_state(x), [float(v)])[0])
 
 
 def _gains_from_poles(poles, order: int) -> np.ndarray:
@@ -589,7 +495,7 @@ class FlipTracker:
 
     def control(self, t: float, x) -> float:
         """``v = ddq1`` (rad/s^2) commanded at time ``t`` (s) and state ``x`` (8,)."""
-        x = _state(x)
+        x = flip_state(x)
         if self.in_singular_window(t) or abs(math.sin(x[1])) < _SIN_FLOOR:
             return self.shape_control(t, x)
         p1, dp1, ddp1, n, m11 = self._output_terms(x)
@@ -656,14 +562,14 @@ class FlipReference(Controller):
         **tracker_kwargs,
     ) -> None:
         super().__init__(dt, torque_limit, _flip_state_from_obs)
-        _check_chain(params)
+        check_flip_chain(params)
         if not replan and nominal_liftoff is None:
             raise ValueError("replan=False needs the nominal_liftoff state (8,)")
         self.params = params
         self.target = tuple(float(v) for v in target)
         self.through_singularity = bool(through_singularity)
         self.start_at_rest = bool(start_at_rest)
-        self.nominal_liftoff = None if nominal_liftoff is None else _state(nominal_liftoff)
+        self.nominal_liftoff = None if nominal_liftoff is None else flip_state(nominal_liftoff)
         self.feedback = bool(feedback)
         self.replan = bool(replan)
         self.hold_compensation = bool(hold_compensation)

@@ -1,4 +1,5 @@
-"""``reference_policy(env)``: the paper's controller for an env, from its nominal model."""
+"""``reference_policy(env)``: the paper's controller for an env, from its nominal model;
+and the builders of :data:`pendubot_gym.registration.REFERENCES`."""
 
 from __future__ import annotations
 
@@ -8,11 +9,20 @@ import gymnasium as gym
 
 from pendubot_gym.control.balance import FIGURE6_K_MID, LQRBalance, ManifoldBalance
 from pendubot_gym.control.energy import FAST_GAINS, MID_GAINS, TOP_GAINS, EnergySwingUp
+from pendubot_gym.control.flip import FlipReference
 from pendubot_gym.control.pfl import MID_TRAJECTORY_END, PFLSwingUp
 from pendubot_gym.control.policy import Controller
 from pendubot_gym.control.supervisor import SwitchingController, TimedHandover
+from pendubot_gym.control.throw import OutputZeroing
+from pendubot_gym.registration import REFERENCES, env_id_of, resolve
 
-__all__ = ["reference_policy", "swingup_reference"]
+__all__ = [
+    "flip_policy",
+    "reference_policy",
+    "swingup_policy",
+    "swingup_reference",
+    "throw_policy",
+]
 
 
 #: Distance (rad) from q1 = 0, +-pi within which no reference target is offered:
@@ -103,74 +113,79 @@ def swingup_reference(
     return SwitchingController(up, balance, exit_windows=exit_windows)
 
 
+def swingup_policy(env, **kwargs) -> SwitchingController:
+    """:func:`swingup_reference` for a ``PendubotSwingUp-v0`` env, from its nominal model."""
+    base = env.unwrapped
+    return swingup_reference(
+        base.nominal_params, base.target_q1, base.dt, base.torque_limit, **kwargs
+    )
+
+
+def throw_policy(env, **kwargs) -> OutputZeroing:
+    """The output-zeroing controller of Shoji et al. for a ``PendubotThrow-v0`` env: the
+    paper's release rule, or the env's objective when the agent releases."""
+    base = env.unwrapped
+    release = None if base.release_mode == "paper" else base.objective
+    return OutputZeroing(
+        base.nominal_params,
+        base.dt,
+        base.torque_limit,
+        theta2d=base.theta2d,
+        release=release,
+        floor_y=base.floor_y,
+        **kwargs,
+    )
+
+
+def flip_policy(env, **kwargs) -> FlipReference:
+    """The flat-output flip of Grizzle et al. IV-D for a ``TwoLinkFlip-v0`` env."""
+    base = env.unwrapped
+    kwargs.setdefault("start_at_rest", base.through_singularity)
+    return FlipReference(
+        base.nominal_params,
+        base.dt,
+        base.torque_limit,
+        target=base.target,
+        through_singularity=base.through_singularity,
+        nominal_liftoff=base.nominal_liftoff,
+        **kwargs,
+    )
+
+
+class _RemoteEnv:
+    """The first env of a VecEnv in other processes, read through ``get_attr``."""
+
+    def __init__(self, venv) -> None:
+        self._venv = venv
+
+    @property
+    def unwrapped(self):
+        return self
+
+    def __getattr__(self, name):
+        return self._venv.get_attr(name, indices=[0])[0]
+
+
 def reference_policy(env, **kwargs) -> Controller:
     """The source paper's controller for ``env``, built from ``env.unwrapped.nominal_params``.
 
     ``env`` is a Gymnasium env (wrapped or not) or a stable-baselines3 VecEnv of
     copies of one env (the controller is built from its first env and serves all).
     The returned object keeps the stable-baselines3 ``predict`` contract.
-    Keyword arguments go to the env's reference builder (for the swing-up:
-    ``swingup=``, ``exit_windows=``, ``balance=``, see :func:`swingup_reference`).
+    The builder is the env's entry in :data:`pendubot_gym.registration.REFERENCES`;
+    keyword arguments go to it (for the swing-up: ``swingup=``, ``exit_windows=``,
+    ``balance=``, see :func:`swingup_reference`).
     """
-    from pendubot_gym.envs.swingup import PendubotSwingUpEnv
-
     if not isinstance(env, gym.Env) and hasattr(env, "envs"):  # an in-process VecEnv
         return reference_policy(env.envs[0], **kwargs)
     if not isinstance(env, gym.Env) and hasattr(env, "get_attr"):  # a VecEnv
-
-        def attr(name):
-            return env.get_attr(name, indices=[0])[0]
-
-        kind = attr("unwrapped").__class__ if hasattr(env, "envs") else None
-        if kind is PendubotSwingUpEnv or (
-            kind is None and attr("spec").id.startswith("PendubotSwingUp")
-        ):
-            return swingup_reference(
-                attr("nominal_params"),
-                attr("target_q1"),
-                attr("dt"),
-                attr("torque_limit"),
-                **kwargs,
-            )
-        raise ValueError(f"no reference policy for the envs of {type(env).__name__}")
-    from pendubot_gym.envs.pivot import PivotBalanceEnv
-    from pendubot_gym.envs.throw import PendubotThrowEnv
-
+        remote = _RemoteEnv(env)
+        env_id = remote.spec.id if remote.spec is not None else None
+        if env_id not in REFERENCES:
+            raise ValueError(f"no reference policy for the envs of {type(env).__name__}")
+        return resolve(REFERENCES[env_id])(remote, **kwargs)
     base = env.unwrapped
-    from pendubot_gym.envs.flip import TwoLinkFlipEnv
-
-    if isinstance(base, TwoLinkFlipEnv):
-        from pendubot_gym.control.flip import FlipReference
-
-        kwargs.setdefault("start_at_rest", base.through_singularity)
-        return FlipReference(
-            base.nominal_params,
-            base.dt,
-            base.torque_limit,
-            target=base.target,
-            through_singularity=base.through_singularity,
-            nominal_liftoff=base.nominal_liftoff,
-            **kwargs,
-        )
-    if isinstance(base, PivotBalanceEnv):
-        from pendubot_gym.control.cyclic import pivot_reference
-
-        return pivot_reference(base, **kwargs)
-    if isinstance(base, PendubotThrowEnv):
-        from pendubot_gym.control.throwing import OutputZeroing
-
-        release = None if base.release_mode == "paper" else base.objective
-        return OutputZeroing(
-            base.nominal_params,
-            base.dt,
-            base.torque_limit,
-            theta2d=base.theta2d,
-            release=release,
-            floor_y=base.floor_y,
-            **kwargs,
-        )
-    if isinstance(base, PendubotSwingUpEnv):
-        return swingup_reference(
-            base.nominal_params, base.target_q1, base.dt, base.torque_limit, **kwargs
-        )
-    raise ValueError(f"no reference policy for {type(base).__name__}")
+    env_id = env_id_of(type(base))
+    if env_id is None:
+        raise ValueError(f"no reference policy for {type(base).__name__}")
+    return resolve(REFERENCES[env_id])(env, **kwargs)

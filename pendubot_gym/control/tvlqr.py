@@ -19,6 +19,7 @@ import scipy.linalg as sla
 from pendubot_gym.control.balance import LQRBalance
 from pendubot_gym.control.policy import Controller
 from pendubot_gym.models import pendubot as pb
+from pendubot_gym.sim import Simulator
 
 __all__ = [
     "TRACKING_Q",
@@ -37,7 +38,6 @@ TRACKING_R = np.array([[10.0]])
 def model_step(params: pb.PendubotParams, dt: float, substeps: int = 1):
     """``step(x (4,), u N m) -> x after dt``: one control period of the nominal model,
     the env's integrator (:class:`~pendubot_gym.sim.Simulator`), the torque held."""
-    from pendubot_gym.sim import Simulator
 
     sim = Simulator(pb.state_derivative, params.vector, dt, substeps, np.zeros(4))
 

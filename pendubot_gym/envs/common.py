@@ -1,62 +1,10 @@
-"""What every env of the package shares: checks of the make kwargs and the reset options."""
+"""What the chain envs share: the perturbed plant of :mod:`pendubot_gym.models.chains`."""
 
 from __future__ import annotations
 
-import math
-import numbers
+from pendubot_gym.models import chains
 
-import numpy as np
-
-__all__ = [
-    "ChainPlant",
-    "action_vector",
-    "check_render_mode",
-    "positive_integer",
-    "positive_quantity",
-    "positive_seconds",
-    "reset_state",
-]
-
-
-def action_vector(action, k: int) -> np.ndarray:
-    """``action`` as a float64 array (k,) (not clipped); ValueError unless k finite numbers."""
-    try:
-        a = np.asarray(action, dtype=np.float64).reshape(k)
-    except (TypeError, ValueError):
-        raise ValueError(f"action must be {k} number(s) (shape ({k},)), got {action!r}") from None
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"action must be finite, got {action!r}")
-    return a
-
-
-def check_render_mode(render_mode, modes) -> None:
-    """ValueError unless ``render_mode`` is None or one of ``modes``."""
-    if render_mode is not None and render_mode not in modes:
-        raise ValueError(f"render_mode must be one of {list(modes)}, got {render_mode!r}")
-
-
-def positive_integer(name: str, value) -> int:
-    """``value`` as an int; ValueError naming ``name`` unless a positive integer."""
-    if not (isinstance(value, numbers.Real) and value == int(value) and value >= 1):
-        raise ValueError(f"{name} must be a positive integer, got {value!r}")
-    return int(value)
-
-
-def positive_quantity(name: str, value, unit: str) -> float:
-    """``value`` as a float; ValueError naming ``name`` unless a positive finite number."""
-    if not (
-        isinstance(value, numbers.Real)
-        and not isinstance(value, bool)
-        and math.isfinite(value)
-        and value > 0
-    ):
-        raise ValueError(f"{name} must be a positive finite number of {unit}, got {value!r}")
-    return float(value)
-
-
-def positive_seconds(name: str, value) -> float:
-    """``value`` as a float; ValueError naming ``name`` unless a positive finite time (s)."""
-    return positive_quantity(name, value, "seconds")
+__all__ = ["ChainPlant"]
 
 
 class ChainPlant:
@@ -68,32 +16,6 @@ class ChainPlant:
         and link length scaled (:func:`~pendubot_gym.models.chains.scaled`).
         ``nominal_params`` does not change. The chains have no joint friction model:
         a non-zero ``friction`` is a ValueError."""
-        from pendubot_gym.models import chains
-
         if any(friction):
             raise ValueError(f"{type(self).__name__} has no joint friction model")
         self.params = chains.scaled(self.nominal_params, mass, length)
-
-
-def reset_state(options: dict | None, n: int) -> np.ndarray | None:
-    """The start state ``options["state"]`` (float64 copy, shape (n,)), or None if not given.
-
-    Raises ValueError on an unknown option or a state that is not n finite numbers.
-    """
-    options = options or {}
-    unknown = set(options) - {"state"}
-    if unknown:
-        raise ValueError(f"unknown reset option(s) {sorted(unknown)}; supported: 'state'")
-    if options.get("state") is None:
-        return None
-    try:
-        x0 = np.array(options["state"], dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(
-            f'options["state"] must be {n} numbers, got {options["state"]!r}'
-        ) from None
-    if x0.shape != (n,):
-        raise ValueError(f'options["state"] must have shape ({n},), got {x0.shape}')
-    if not np.all(np.isfinite(x0)):
-        raise ValueError(f'options["state"] must be finite, got {x0}')
-    return x0

@@ -10,16 +10,17 @@ import numpy as np
 from gymnasium import spaces
 from scipy.optimize import brentq
 
-from pendubot_gym.control.flip import LIFTOFF, TARGET, flight_time, liftoff_state
-from pendubot_gym.envs.common import (
-    ChainPlant,
+from pendubot_gym.checks import (
     action_vector,
     check_render_mode,
     positive_integer,
     positive_quantity,
     positive_seconds,
 )
+from pendubot_gym.envs.common import ChainPlant
+from pendubot_gym.envs.rendering import ChainRenderer
 from pendubot_gym.models import chains
+from pendubot_gym.models.flight import LIFTOFF, TARGET, flight_time, liftoff_state
 from pendubot_gym.sim import rk4
 
 __all__ = ["TwoLinkFlipEnv"]
@@ -327,7 +328,6 @@ class TwoLinkFlipEnv(ChainPlant, gym.Env):
             )
             return None
         if self._renderer is None:
-            from pendubot_gym.envs.rendering import ChainRenderer
 
             self._renderer = ChainRenderer(
                 self.render_mode,

@@ -15,8 +15,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from pendubot_gym.envs.common import (
-    ChainPlant,
+from pendubot_gym.checks import (
     action_vector,
     check_render_mode,
     positive_integer,
@@ -24,6 +23,8 @@ from pendubot_gym.envs.common import (
     positive_seconds,
     reset_state,
 )
+from pendubot_gym.envs.common import ChainPlant
+from pendubot_gym.envs.rendering import ChainRenderer
 from pendubot_gym.models import chains
 from pendubot_gym.sim import rk4
 
@@ -233,7 +234,6 @@ class PivotBalanceEnv(ChainPlant, gym.Env):
             )
             return None
         if self._renderer is None:
-            from pendubot_gym.envs.rendering import ChainRenderer
 
             self._renderer = ChainRenderer(
                 self.render_mode,

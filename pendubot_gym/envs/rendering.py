@@ -6,6 +6,7 @@ import os
 from collections.abc import Sequence
 
 import numpy as np
+from gymnasium.error import DependencyNotInstalled
 
 __all__ = ["ChainRenderer", "import_pygame"]
 
@@ -16,8 +17,6 @@ def import_pygame():
     try:
         import pygame
     except ImportError as e:  # pragma: no cover - depends on the install
-        from gymnasium.error import DependencyNotInstalled
-
         raise DependencyNotInstalled(
             'pygame is not installed: pip install "pendubot_gym[render]"'
         ) from e

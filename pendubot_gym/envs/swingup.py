@@ -9,9 +9,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from pendubot_gym.analysis.metrics import swingup_metrics
-from pendubot_gym.envs.common import positive_seconds, reset_state
+from pendubot_gym.checks import positive_seconds, reset_state
 from pendubot_gym.envs.hardware import IdealSensor, TorqueActuator, make_sensor
+from pendubot_gym.envs.rendering import ChainRenderer
+from pendubot_gym.metrics import swingup_metrics
 from pendubot_gym.models import pendubot as pb
 from pendubot_gym.sim import Simulator
 
@@ -251,11 +252,19 @@ class PendubotSwingUpEnv(gym.Env):
             dtype=np.float32,
         )
 
-    def _errors(self, q1: float, q2: float) -> tuple[float, float]:
+    @property
+    def state(self) -> np.ndarray:
+        """The true state ``(q1, q2, dq1, dq2)`` (4,) now, a float64 copy (rad, rad/s)."""
+        return self._sim.x.copy()
+
+    def angle_errors(self, q1: float, q2: float) -> tuple[float, float]:
+        """The wrapped errors ``(e1, e2)`` (rad, in [-pi, pi)) of the angles to the target."""
         t1, t2 = self.target_state[0], self.target_state[1]
         e1 = (q1 - t1 + math.pi) % (2 * math.pi) - math.pi
         e2 = (q2 - t2 + math.pi) % (2 * math.pi) - math.pi
         return e1, e2
+
+    _errors = angle_errors  # TODO(refactor): train's shaping moves to angle_errors
 
     def _info(self, x: np.ndarray, in_region: bool, diverged: bool = False) -> dict[str, Any]:
         return {
@@ -271,7 +280,7 @@ class PendubotSwingUpEnv(gym.Env):
         }
 
     def _in_region(self, x: np.ndarray) -> bool:
-        e1, e2 = self._errors(x[0], x[1])
+        e1, e2 = self.angle_errors(x[0], x[1])
         return (
             abs(e1) < REGION_Q1
             and abs(e2) < REGION_Q2
@@ -326,7 +335,7 @@ class PendubotSwingUpEnv(gym.Env):
             x[:] = np.nan_to_num(x, nan=0.0, posinf=DIVERGENCE_SPEED, neginf=-DIVERGENCE_SPEED)
             np.clip(x[2:], -DIVERGENCE_SPEED, DIVERGENCE_SPEED, out=x[2:])
             q1, q2, dq1, dq2 = x.tolist()
-        e1, e2 = self._errors(q1, q2)
+        e1, e2 = self.angle_errors(q1, q2)
         in_region = (
             abs(e1) < REGION_Q1
             and abs(e2) < REGION_Q2
@@ -371,7 +380,6 @@ class PendubotSwingUpEnv(gym.Env):
             )
             return None
         if self._renderer is None:
-            from pendubot_gym.envs.rendering import ChainRenderer
 
             p = self.params
             self._renderer = ChainRenderer(

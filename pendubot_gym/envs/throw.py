@@ -10,8 +10,9 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from pendubot_gym.envs.common import positive_seconds, reset_state
+from pendubot_gym.checks import positive_seconds, reset_state
 from pendubot_gym.envs.hardware import TorqueActuator, make_sensor
+from pendubot_gym.envs.rendering import ChainRenderer
 from pendubot_gym.models import pendubot as pb
 from pendubot_gym.sim import Simulator, ballistic_flight
 
@@ -293,7 +294,6 @@ class PendubotThrowEnv(gym.Env):
             gym.logger.warn('render() called without a render_mode; use render_mode="rgb_array"')
             return None
         if self._renderer is None:
-            from pendubot_gym.envs.rendering import ChainRenderer
 
             p = self.params
             self._renderer = ChainRenderer(

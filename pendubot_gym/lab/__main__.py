@@ -17,8 +17,12 @@ EXPERIMENTS = {
     "figure7": ("pendubot_gym.lab.figure7", "balancing along the equilibrium manifold (Figure 7)"),
     "throw-study": ("pendubot_gym.lab.throw_study", "throw distance and apex vs theta2d and start"),
     "phase-portrait": (
-        "pendubot_gym.lab.phase_portrait",
+        "pendubot_gym.lab.throw_portrait",
         "zero-dynamics phase portrait (Figure 2)",
+    ),
+    "randomized-balance": (
+        "pendubot_gym.lab.randomized_balance",
+        "holding the top under the randomized condition: why friction wins",
     ),
 }
 
@@ -27,7 +31,7 @@ def main(argv=None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in ("-h", "--help") or argv[0] not in EXPERIMENTS:
         lines = ["usage: python -m pendubot_gym.lab <experiment> [options]", "", "experiments:"]
-        lines += [f"  {name:<10} {desc}" for name, (_, desc) in EXPERIMENTS.items()]
+        lines += [f"  {name:<18} {desc}" for name, (_, desc) in EXPERIMENTS.items()]
         if argv and argv[0] not in ("-h", "--help"):
             print(f"unknown experiment {argv[0]!r}\n", file=sys.stderr)
             print("\n".join(lines), file=sys.stderr)

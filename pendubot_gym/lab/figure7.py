@@ -16,11 +16,13 @@ import sys
 
 import gymnasium as gym
 import numpy as np
+from tqdm import tqdm
 
 import pendubot_gym  # noqa: F401  (registers the envs)
 from pendubot_gym.analysis.controllability import controllability_profile
 from pendubot_gym.control.balance import SteppedBalance
 from pendubot_gym.control.reference import swingup_reference
+from pendubot_gym.episodes import run_episode
 from pendubot_gym.io import atomic_path, write_json_atomic
 from pendubot_gym.models import pendubot as pb
 
@@ -39,20 +41,16 @@ def run_direction(preset: str, q1_end: float, step: float, period: float) -> dic
     p = base.nominal_params
     balance = SteppedBalance(p, -math.pi / 2, q1_end, base.dt, base.torque_limit, step, period)
     policy = swingup_reference(p, -math.pi / 2, base.dt, base.torque_limit, balance=balance)
-    obs, info = env.reset(seed=0)
-    state, start, done = None, True, False
-    t, X, U, ref, mode = [], [], [], [], []
-    while not done:
-        action, state = policy.predict(obs, state=state, episode_start=np.array([start]))
-        start = False
-        t.append(info["time"])
-        X.append(info["state"])
-        ref.append(balance.reference(state[0]))
-        mode.append(state[0, 1])
-        obs, _, term, trunc, info = env.step(action)
-        U.append(info["torque"])
-        done = term or trunc
-    t, X, U, ref, mode = map(np.asarray, (t, X, U, ref, mode))
+    t, ref, mode = [], [], []
+
+    def record(info_before, memory, info):
+        t.append(info_before["time"])
+        ref.append(balance.reference(memory[0]))
+        mode.append(memory[0, 1])
+
+    episode = run_episode(policy, env, seed=0, on_step=record)
+    X, U = episode["states"], episode["torques"]
+    t, ref, mode = map(np.asarray, (t, ref, mode))
     # A pose is held if, over the last 0.5 s of its window, balancing is on and the
     # arm is within 0.1 rad of it with link 2 within 0.1 rad of vertical.
     held = []
@@ -103,8 +101,6 @@ def main(argv=None) -> int:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from tqdm import tqdm
-
     params = pb.PendubotParams.preset(args.preset)
     step = math.radians(args.step_deg)
     ends = {

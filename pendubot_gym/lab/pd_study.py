@@ -3,7 +3,7 @@
 ``python -m pendubot_gym.lab pd-study [--out DIR] [--preset block_spong] [...]``
 
 The experiment, in simulation on ``PendubotSwingUp-v0`` (the policies run through
-:func:`pendubot_gym.evaluation.run_episode`, the same code as every evaluation):
+:func:`pendubot_gym.episodes.run_episode`, the same code as every evaluation):
 
 * **Step.** The arm starts exactly at the hanging rest position, ``x0 = (-90 deg,
   0, 0, 0)``, and joint 1 is commanded a step of ``+30 deg`` (``--step-deg``):
@@ -78,11 +78,13 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from scipy.optimize import brentq
+from tqdm import tqdm
 
 import pendubot_gym  # noqa: F401  (registers the envs)
 from pendubot_gym.analysis.step_response import step_response_metrics
 from pendubot_gym.control.joint_pd import JointPD, JointPDGravity
-from pendubot_gym.evaluation import run_episode
+from pendubot_gym.episodes import run_episode
 from pendubot_gym.io import atomic_path, write_json_atomic
 from pendubot_gym.models import pendubot as pb
 
@@ -315,7 +317,6 @@ def analytic_error(
     PD with compensation from the model ``comp``. The root between 0 and the step
     ``q1d - q1_start``; NaN if it is not bracketed there.
     """
-    from scipy.optimize import brentq
 
     def residual_gravity(e: float) -> float:
         q1 = q1d - e
@@ -705,8 +706,6 @@ def main(argv=None) -> int:
     except ImportError:
         print("pd-study needs matplotlib: pip install 'pendubot_gym[dev]'", file=sys.stderr)
         return 2
-    from tqdm import tqdm
-
     params = pb.PendubotParams.preset(args.preset)
     cfg = StudyConfig(
         params=params,

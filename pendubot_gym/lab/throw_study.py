@@ -21,10 +21,11 @@ import sys
 
 import gymnasium as gym
 import numpy as np
+from tqdm import tqdm
 
 import pendubot_gym  # noqa: F401  (registers the envs)
 from pendubot_gym.control.reference import reference_policy
-from pendubot_gym.evaluation import run_episode
+from pendubot_gym.episodes import run_episode
 from pendubot_gym.io import atomic_path, write_json_atomic
 from pendubot_gym.models import pendubot as pb
 
@@ -91,8 +92,6 @@ def main(argv=None) -> int:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from tqdm import tqdm
-
     t2 = np.linspace(args.theta2d[0], args.theta2d[1], int(args.theta2d[2]))
     z0 = np.linspace(args.z0[0], args.z0[1], int(args.z0[2]))
     rows = []

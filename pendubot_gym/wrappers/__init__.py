@@ -1,5 +1,6 @@
-"""Wrappers: residual RL on top of the reference controllers, model error, torque-rate
-agents for the RealAIGym protocol, observation history, and the env an agent meets."""
+"""Wrappers: residual RL on top of the reference controllers, model error, observation
+history, and the env an agent meets. (The RealAIGym agents' ``TorqueRate`` is in
+:mod:`pendubot_gym.realaigym`.)"""
 
 from pendubot_gym.wrappers.agent_env import make_agent_env
 from pendubot_gym.wrappers.history import ObservationHistory
@@ -11,7 +12,6 @@ from pendubot_gym.wrappers.model_error import (
     make_condition_env,
 )
 from pendubot_gym.wrappers.residual import ResidualAction, SwitchResidual
-from pendubot_gym.wrappers.torque_rate import TorqueRate
 
 __all__ = [
     "CONDITIONS",
@@ -21,7 +21,6 @@ __all__ = [
     "PlantPerturbation",
     "ResidualAction",
     "SwitchResidual",
-    "TorqueRate",
     "make_agent_env",
     "make_condition_env",
 ]

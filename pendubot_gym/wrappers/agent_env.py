@@ -5,7 +5,7 @@ its kwargs, the model-error condition, whether the agent is a residual on the
 reference (its scale and gate) and, optionally, an ``env_wrapper`` (rl-baselines3-zoo's
 key): ``"module:Class"`` or ``{"module:Class": {kwargs}}``, applied over the
 condition. A wrapper class with ``residual_capable = True`` (e.g.
-:class:`~pendubot_gym.wrappers.torque_rate.TorqueRate`) is built with
+:class:`~pendubot_gym.realaigym.torque_rate.TorqueRate`) is built with
 ``residual=True`` for a residual agent; otherwise a residual agent gets
 :class:`~pendubot_gym.wrappers.ResidualAction` outermost.
 """
@@ -19,11 +19,19 @@ import gymnasium as gym
 from pendubot_gym.wrappers.model_error import make_condition_env
 from pendubot_gym.wrappers.residual import ResidualAction
 
-__all__ = ["make_agent_env", "resolve_wrapper"]
+__all__ = ["MOVED", "make_agent_env", "resolve_wrapper"]
+
+#: Wrappers that earlier releases named by another import path, as shipped agents'
+#: metadata may still name them: the old ``"module:Class"`` and the current one.
+MOVED = {
+    "pendubot_gym.wrappers.torque_rate:TorqueRate": "pendubot_gym.realaigym.torque_rate:TorqueRate",
+    "pendubot_gym.wrappers:TorqueRate": "pendubot_gym.realaigym.torque_rate:TorqueRate",
+}
 
 
 def resolve_wrapper(spec) -> tuple[type, dict]:
-    """The class and kwargs of an ``env_wrapper`` entry (see the module docstring)."""
+    """The class and kwargs of an ``env_wrapper`` entry (see the module docstring); a
+    path of :data:`MOVED` resolves to where the class lives now."""
     if isinstance(spec, dict):
         if len(spec) != 1:
             raise ValueError(f"env_wrapper must name one wrapper, got {spec!r}")
@@ -35,7 +43,7 @@ def resolve_wrapper(spec) -> tuple[type, dict]:
         raise ValueError(
             f'env_wrapper must be "module:Class" or {{"module:Class": {{...}}}}, got {spec!r}'
         )
-    module, sep, name = path.partition(":")
+    module, sep, name = MOVED.get(path, path).partition(":")
     if not sep:
         raise ValueError(f'env_wrapper must read "module:Class", got {path!r}')
     try:

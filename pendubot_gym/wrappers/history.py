@@ -17,7 +17,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from pendubot_gym.envs.common import positive_integer
+from pendubot_gym.checks import positive_integer
 
 __all__ = ["ObservationHistory"]
 

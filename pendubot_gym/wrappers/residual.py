@@ -25,6 +25,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from pendubot_gym.control.reference import reference_policy
 from pendubot_gym.wrappers.history import ObservationHistory
 
 __all__ = ["GATES", "ResidualAction", "SwitchResidual"]
@@ -70,8 +71,6 @@ class ResidualAction(gym.Wrapper):
         if not (isinstance(scale, (int, float)) and 0 < scale <= 2):
             raise ValueError(f"scale must be in (0, 2] (a fraction of the limit), got {scale!r}")
         if reference is None:
-            from pendubot_gym import reference_policy
-
             reference = reference_policy(env)
         if gate not in GATES:
             raise ValueError(f"gate must be one of {GATES}, got {gate!r}")

@@ -1,14 +1,14 @@
 """How high a RealAIGym score the LQR's basin catch allows, how precisely the
 optimised profile must be aimed open loop, and how TVLQR holds it.
 
-A study of :mod:`pendubot_gym.control.realaigym_profile`: the optimised 12-knot
+A study of :mod:`pendubot_gym.realaigym.profile`: the optimised 12-knot
 swing-up profile then the basin catch, scored on the protocol (from exactly
 hanging on the nominal model, ``profile_rollout``), then with its knots perturbed
 by Gaussian noise; then the profile and catch against its TVLQR
 (``profile_tvlqr``, in the protocol's env), from perturbed starts and with
 every mass of the arm scaled::
 
-    python baselines/realaigym_profile.py [--draws 20]
+    python -m pendubot_gym.realaigym profile [--draws 20]
 """
 
 from __future__ import annotations
@@ -17,8 +17,8 @@ import argparse
 
 import numpy as np
 
-from pendubot_gym.analysis import realaigym as ra
-from pendubot_gym.control.realaigym_profile import KNOTS, profile_scored, profile_tvlqr
+from pendubot_gym.realaigym import protocol as ra
+from pendubot_gym.realaigym.profile import KNOTS, profile_scored, profile_tvlqr
 
 
 def score(knots=KNOTS, start=ra.HANGING, plant=None) -> float:
@@ -38,8 +38,10 @@ def summary(scores) -> str:
     return f"success {ok.mean():4.0%}, mean score of the successes {mean}"
 
 
-def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m pendubot_gym.realaigym profile", description=__doc__.splitlines()[0]
+    )
     parser.add_argument("--draws", type=int, default=20, help="random draws per row")
     args = parser.parse_args(argv)
     out = profile_scored()
@@ -65,7 +67,5 @@ def main(argv=None) -> None:
             f"masses x {mass}: score of the profile and catch {score(plant=plant):.3f}, "
             f"TVLQR {tvlqr(plant=plant):.3f}"
         )
+    return 0
 
-
-if __name__ == "__main__":
-    main()

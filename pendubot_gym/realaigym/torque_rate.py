@@ -1,6 +1,6 @@
 """Agents for the RealAIGym protocol: the action is the torque's rate of change.
 
-The protocol (:mod:`pendubot_gym.analysis.realaigym`) steps the arm at 2 ms and
+The protocol (:mod:`pendubot_gym.realaigym.protocol`) steps the arm at 2 ms and
 scores, among others, the *smoothness* of the torque: the standard deviation of
 its 2 ms differences, normalised by only 0.1 N m. A learned policy that sets the
 torque directly jumps at every decision and loses that criterion whatever else it
@@ -68,7 +68,7 @@ LQR still holds; if it loses the arm, the agent's episode goes on. Without
 ``info`` carries the protocol's trajectory: ``protocol_states`` (repeat, 4), the
 true state after each 2 ms step, and ``protocol_torques`` (repeat,), the torques
 applied from the state before it (N m), for scoring with the protocol's criteria
-(:func:`pendubot_gym.analysis.realaigym.score_agent`).
+(:func:`pendubot_gym.realaigym.agents.score_agent`).
 """
 
 from __future__ import annotations
@@ -79,10 +79,16 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from pendubot_gym.analysis.realaigym import NORMALIZATION
+from pendubot_gym.control.balance import BALANCE_Q, BALANCE_R
+from pendubot_gym.control.lqr import lqr_cost_to_go
+from pendubot_gym.control.reference import reference_policy
+from pendubot_gym.control.supervisor import BasinSwitch
+from pendubot_gym.envs.swingup import HANGING_STATE, EnergyGap, require_swingup
 from pendubot_gym.models import pendubot as pb
+from pendubot_gym.realaigym.profile import CATCH_TAU, profile_tvlqr
+from pendubot_gym.realaigym.protocol import NORMALIZATION
 
-__all__ = ["TorqueRate"]
+__all__ = ["CATCH_TAU", "TorqueRate"]
 
 #: The protocol's normalisations of energy, torque cost and velocity cost.
 N_ENERGY, N_TORQUE, N_VELOCITY = (
@@ -94,12 +100,10 @@ K_SECONDS = NORMALIZATION["swingup_time"] / (math.pi / 5.0)
 #: smoothness criterion charges at max_rate = 20 N m/s and an rms rate of half of it.
 W_RATE = 1.0
 #: Residual bases: ``reference_policy(env, swingup="energy_fast")`` or
-#: :func:`~pendubot_gym.control.realaigym_profile.profile_tvlqr`.
+#: :func:`~pendubot_gym.realaigym.profile.profile_tvlqr`.
 BASES = ("energy_fast", "tvlqr")
 #: What the action asks: the torque's rate, a torque slewed to, a torque ramped to.
 COMMANDS = ("rate", "torque", "ramp")
-#: Time constant (s) of the blend from the agent's torque to the LQR's at a catch.
-CATCH_TAU = 0.05
 
 
 class TorqueRate(gym.Wrapper):
@@ -152,7 +156,7 @@ class TorqueRate(gym.Wrapper):
         residual_base: with ``residual``, the reference added to: ``"energy_fast"``
             (``reference_policy(env, swingup="energy_fast")``, its catch by
             ``catch_rule``) or ``"tvlqr"``
-            (:func:`~pendubot_gym.control.realaigym_profile.profile_tvlqr`, the
+            (:func:`~pendubot_gym.realaigym.profile.profile_tvlqr`, the
             optimised profile tracked by TVLQR on the protocol's arm, which
             "catches" where its trajectory hands over to the LQR;
             ``catch_rule="switch"``).
@@ -185,8 +189,6 @@ class TorqueRate(gym.Wrapper):
         residual_base: str = "energy_fast",
     ) -> None:
         super().__init__(env)
-        from pendubot_gym.envs.swingup import require_swingup
-
         base = require_swingup(env, "TorqueRate")
         if not (isinstance(max_rate, (int, float)) and math.isfinite(max_rate) and max_rate > 0):
             raise ValueError(f"max_rate must be a positive number of N m/s, got {max_rate!r}")
@@ -243,14 +245,9 @@ class TorqueRate(gym.Wrapper):
         self.catch_bonus, self.rate_price = float(catch_bonus), float(rate_price)
         self.step_price, self.height_price = float(step_price), float(height_price)
         self.energy_price = float(energy_price)
-        from pendubot_gym.envs.swingup import HANGING_STATE, EnergyGap
-
         self._energy_gap = EnergyGap(base.nominal_params, base.target_state)
         self.basin_price = float(basin_price)
         if self.basin_price:
-            from pendubot_gym.control.balance import BALANCE_Q, BALANCE_R
-            from pendubot_gym.control.lqr import lqr_cost_to_go
-
             x_top = np.asarray(base.target_state, np.float64)
             A, B = pb.linearize(base.nominal_params, *pb.equilibrium(base.nominal_params, x_top[0]))
             self._top, self._P = x_top, lqr_cost_to_go(A, B, BALANCE_Q, BALANCE_R)
@@ -261,16 +258,10 @@ class TorqueRate(gym.Wrapper):
         ref = None
         if self.residual or self.catch:
             if residual_base == "tvlqr":
-                from pendubot_gym.control.realaigym_profile import profile_tvlqr
-
                 ref = profile_tvlqr(env)
             else:
-                from pendubot_gym.control.reference import reference_policy
-
                 ref = reference_policy(env, swingup="energy_fast")
             if catch_rule == "basin":
-                from pendubot_gym.control.supervisor import BasinSwitch
-
                 ref = BasinSwitch(ref.swingup, ref.balance, substeps=base.substeps)
         self.catch_rule = catch_rule
         self.reference = ref if self.residual else None

@@ -61,6 +61,8 @@ import numpy as np
 from scipy.integrate import quad, solve_ivp
 from scipy.optimize import brentq
 
+from pendubot_gym.analysis.published import Row
+from pendubot_gym.control.throw import output_zeroing_torque
 from pendubot_gym.models import pendubot as pb
 
 __all__ = [
@@ -736,14 +738,12 @@ def closed_loop_poles(params="shoji", theta2d: float = -math.pi / 2, x=None) -> 
 
     The Jacobian of ``(y, dy) -> (dy, ddy)`` of the full model
     (:func:`pendubot_gym.models.pendubot.forward_dynamics`) driven by
-    :func:`pendubot_gym.control.throwing.output_zeroing_torque` (the feedback (19) with the
+    :func:`pendubot_gym.control.throw.output_zeroing_torque` (the feedback (19) with the
     PD (28), at the controller's gains, the paper's KP = 200 and KD = 30), by central
     differences at the state ``x`` (4,) on the manifold (default: the paper's start
     ``(-0.59, theta2d, 0, 0)``), and its eigenvalues (1/s), sorted by decreasing real
     part. Eq. (29) says ``s^2 + KD s + KP``: -10 and -20.
     """
-    from pendubot_gym.control.throwing import output_zeroing_torque  # its KP, KD by default
-
     p = _as_params(params)
     theta2d = _real("theta2d", theta2d)
     x = np.array([-0.59, theta2d, 0.0, 0.0]) if x is None else np.asarray(x, dtype=np.float64)
@@ -771,7 +771,7 @@ PAPER_STARTS = {"V-A": (-0.59, 0.0, "explosive"), "V-B": (-0.40, 0.0, "periodic"
 
 
 def zero_dynamics_rows() -> list:
-    """Rows for :func:`pendubot_gym.analysis.reproduce.reproduction_table`.
+    """Rows for :func:`pendubot_gym.reproduce.reproduction_table`.
 
     * eq. (53): the representative point -0.463978 at ``theta2d = -pi/2``, Table I with
       the ball left out (as the paper computed it, see ERRATA), 6 decimals;
@@ -780,7 +780,6 @@ def zero_dynamics_rows() -> list:
     * eqs. (29)-(30): the two poles of ``y`` in closed loop (:func:`closed_loop_poles`),
       -10 and -20, 6 decimals.
     """
-    from pendubot_gym.analysis.reproduce import Row
 
     with_ball = pb.PendubotParams.preset("shoji")
     no_ball = with_ball.physical.without_ball().to_params(name="shoji_no_ball")

@@ -4,14 +4,14 @@ Each policy runs ``--episodes`` episodes per condition of
 :data:`pendubot_gym.wrappers.CONDITIONS` on the protocol's arm (``realaigym``
 preset, 6 N m, RK4 at 2 ms, 10 s), from the env's seeded noisy starts (+-0.05
 rad, +-0.05 rad/s; episode ``i`` uses seed ``--seed + i`` for every policy), and
-is scored by the protocol's criteria (:func:`pendubot_gym.analysis.realaigym.play_episode`):
+is scored by the protocol's criteria (:func:`pendubot_gym.realaigym.protocol.play_episode`):
 success (the tip above 0.9 (l1 + l2) to the end) and the score. Policies:
 ``reference-fast`` (the paper's energy swing-up with faster gains and its LQR),
 ``tvlqr`` (the optimised profile tracked by TVLQR) and the agents shipped in
 ``baselines/models/realaigym/``. Writes a JSON file (atomically) and prints a
 markdown table (default ``baselines/realaigym_conditions.json``)::
 
-    python baselines/realaigym_conditions.py [--episodes 20] [--out PATH]
+    python -m pendubot_gym.realaigym conditions [--episodes 20] [--models DIR] [--out PATH]
 """
 
 from __future__ import annotations
@@ -22,11 +22,12 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from pendubot_gym.analysis import realaigym as ra
-from pendubot_gym.compare import ROOT, load_agent
-from pendubot_gym.evaluate import REALAIGYM_TASK, make_policy
-from pendubot_gym.evaluation import wilson_interval
+from pendubot_gym.agents import baselines_dir, load_agent, models_dir
 from pendubot_gym.io import write_json_atomic
+from pendubot_gym.metrics import wilson_interval
+from pendubot_gym.realaigym import protocol as ra
+from pendubot_gym.realaigym.agents import MODELS_TASK, protocol_agent_env
+from pendubot_gym.realaigym.policies import POLICIES
 from pendubot_gym.wrappers import CONDITIONS, make_condition_env
 
 CONTROLLERS = ("reference-fast", "tvlqr")
@@ -40,17 +41,17 @@ def policies(models: Path) -> list[tuple[str, object, object]]:
             (
                 name,
                 lambda c: make_condition_env("PendubotSwingUp-v0", c, **ra.ENV_KWARGS),
-                lambda env, name=name: make_policy(name, env),
+                lambda env, name=name: POLICIES[name](env),
             )
         )
     for name in ("scratch", "residual"):
-        loaded = load_agent(models, REALAIGYM_TASK, name)
+        loaded = load_agent(models, MODELS_TASK, name)
         if loaded is not None:
             model, meta = loaded
             out.append(
                 (
                     f"{meta['algo'].upper()} {name}",
-                    lambda c, meta=meta: ra.protocol_agent_env(meta, c),
+                    lambda c, meta=meta: protocol_agent_env(meta, c),
                     lambda env, model=model: model,
                 )
             )
@@ -99,24 +100,27 @@ def markdown(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def main(argv=None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="python -m pendubot_gym.realaigym conditions", description=__doc__.splitlines()[0]
+    )
     ap.add_argument("--episodes", type=int, default=20, help="episodes per condition (default 20)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
-    ap.add_argument("--models", default=str(ROOT / "baselines" / "models"), help="agents folder")
-    ap.add_argument("--out", default=str(ROOT / "baselines" / "realaigym_conditions.json"))
+    ap.add_argument("--models", help="the shipped agents' folder (default baselines/models)")
+    ap.add_argument(
+        "--out", help="the JSON file to write (default baselines/realaigym_conditions.json)"
+    )
     args = ap.parse_args(argv)
     if args.episodes < 1:
         ap.error("--episodes must be at least 1")
-    rows = run(args.episodes, args.seed, Path(args.models))
+    rows = run(args.episodes, args.seed, models_dir(args.models))
+    out = args.out or baselines_dir() / "realaigym_conditions.json"
     path = write_json_atomic(
-        args.out, {"episodes": args.episodes, "seed": args.seed, "env_kwargs": ra.ENV_KWARGS,
+        out, {"episodes": args.episodes, "seed": args.seed, "env_kwargs": ra.ENV_KWARGS,
                    "rows": rows}
     )  # fmt: skip
     print("success [95 % interval], mean score (failures score 0):\n")
     print(markdown(rows))
     print(f"\nwrote {path}")
+    return 0
 
-
-if __name__ == "__main__":
-    main()

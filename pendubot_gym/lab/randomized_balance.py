@@ -22,21 +22,22 @@ condition scaled by k on both joints, everything else nominal; then friction on
 one joint alone (``params``). Prints a table and writes
 ``baselines/randomized_balance.json``::
 
-    python baselines/randomized_balance.py [--episodes 50] [--models DIR]
+    python -m pendubot_gym.lab randomized-balance [--episodes 50] [--models DIR] [--out F]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 
-import pendubot_gym  # noqa: F401  (registers the envs)
-from pendubot_gym.compare import AGENTS, ROOT, agent_env, load_agent
+from pendubot_gym.agents import AGENTS, agent_env, baselines_dir, load_agent, models_dir
 from pendubot_gym.control.balance import LQRBalance, StictionBalance
 from pendubot_gym.control.reference import reference_policy
+from pendubot_gym.episodes import run_episode
 from pendubot_gym.io import atomic_path
 from pendubot_gym.wrappers.model_error import FRICTION, PlantPerturbation, make_condition_env
 
@@ -45,7 +46,6 @@ ENV_ID = "PendubotSwingUp-v0"
 #: (the 2 s hold fits twice).
 ENV_KWARGS = {"dt": 0.01, "episode_time": 4.0}
 START_SPREAD = 0.02  # rad, each angle, at rest
-OUT = ROOT / "baselines" / "randomized_balance.json"
 CONTROLLERS = ("reference", "oracle", "stiction")
 
 
@@ -57,33 +57,36 @@ def top_start(seed: int) -> dict:
     return {"state": x}
 
 
+class TrueStateLQR:
+    """The LQR of the episode's true plant acting on the true state (the ``oracle``):
+    what no policy observes, read from the env. Built at each episode's start, once the
+    plant of the episode is drawn."""
+
+    def __init__(self, env: gym.Env) -> None:
+        self.base = env.unwrapped
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        base = self.base
+        if episode_start is not None and episode_start[0]:
+            self.lqr = LQRBalance(base.params, np.pi / 2, base.dt, base.torque_limit)
+        u = np.clip(self.lqr.torque(base.state), -base.torque_limit, base.torque_limit)
+        return np.array([u / base.torque_limit], np.float32), state
+
+
 def held(env: gym.Env, controller, seed: int) -> bool:
     """One episode from the top; True if the env counts it a success. ``controller``:
     ``"reference"``, ``"oracle"``, ``"stiction"`` or a model with ``predict`` (an agent
     in its env)."""
-    obs, info = env.reset(seed=seed, options=top_start(seed))
     base = env.unwrapped
     if controller == "reference":
         policy = reference_policy(env)
     elif controller == "oracle":  # the LQR of the true plant, on the true state
-        lqr = LQRBalance(base.params, np.pi / 2, base.dt, base.torque_limit)
+        policy = TrueStateLQR(env)
     elif controller == "stiction":  # on the nominal model, as the reference
         policy = StictionBalance(base.nominal_params, base.dt, base.torque_limit)
     else:
         policy = controller
-    state, start = None, True
-    while True:
-        if controller == "oracle":
-            u = np.clip(lqr.torque(info["state"]), -base.torque_limit, base.torque_limit)
-            a = np.array([u / base.torque_limit], np.float32)
-        else:
-            a, state = policy.predict(
-                obs, state=state, episode_start=np.array([start]), deterministic=True
-            )
-            start = False
-        obs, _, terminated, truncated, info = env.step(a)
-        if terminated or truncated:
-            return bool(info["is_success"])
+    return run_episode(policy, env, seed=seed, options=top_start(seed))["is_success"]
 
 
 def hold_rate(make_env, episodes: int) -> dict:
@@ -158,11 +161,16 @@ def agents(episodes: int, models) -> dict:
     return out
 
 
-def main(argv=None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(
+        prog="python -m pendubot_gym.lab randomized-balance",
+        description=__doc__,
+        formatter_class=argparse.RawTextHelpFormatter,
+    )
     ap.add_argument("--episodes", type=int, default=50, help="episodes per row (default 50)")
+    ap.add_argument("--models", help="the shipped agents' folder (default baselines/models)")
     ap.add_argument(
-        "--models", default=str(ROOT / "baselines" / "models"), help="the shipped agents' folder"
+        "--out", help="the JSON file to write (default baselines/randomized_balance.json)"
     )
     args = ap.parse_args(argv)
     if args.episodes < 1:
@@ -174,7 +182,7 @@ def main(argv=None) -> None:
         "parts": parts(n),
         "friction_sweep": friction_sweep(n),
         "one_joint": one_joint(n),
-        "agents_randomized": agents(n, args.models),
+        "agents_randomized": agents(n, models_dir(args.models)),
     }
     limit = gym.make(ENV_ID).unwrapped.torque_limit
     print(f"From rest within {START_SPREAD} rad of the top, {n} episodes per row: held by")
@@ -184,10 +192,9 @@ def main(argv=None) -> None:
     for name, k in result["agents_randomized"].items():
         print(f"randomized, the shipped agent {name}: {k} of {n}")
     print(f"(k = 1: viscous {FRICTION[0] * limit:g} V s/rad and Coulomb {FRICTION[1] * limit:g} V)")
-    with atomic_path(OUT) as tmp:
+    out = Path(args.out) if args.out else baselines_dir() / "randomized_balance.json"
+    with atomic_path(out) as tmp:
         tmp.write_text(json.dumps(result, indent=2) + "\n")
-    print(f"wrote {OUT}")
+    print(f"wrote {out}")
+    return 0
 
-
-if __name__ == "__main__":
-    main()

@@ -21,6 +21,7 @@ import numpy as np
 from pendubot_gym.control.policy import Controller
 from pendubot_gym.models import pendubot as pb
 from pendubot_gym.models.pendubot import _mass_terms, accelerations
+from pendubot_gym.sim import ballistic_flight
 
 __all__ = ["KD", "KP", "OutputZeroing", "output_zeroing_torque"]
 
@@ -91,7 +92,6 @@ class OutputZeroing(Controller):
 
     def predicted_objective(self, x) -> float:
         """Landing x (or apex height) of a ball released now from the tip."""
-        from pendubot_gym.sim import ballistic_flight
 
         q = np.asarray(x[:2], dtype=np.float64)
         pos = pb.tip_position(self.params, q)

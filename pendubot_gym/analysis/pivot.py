@@ -6,9 +6,9 @@ reproduce, and the two printed values that do not, are in ``docs/ERRATA.md``.
 
 from __future__ import annotations
 
-from pendubot_gym.analysis.reproduce import Row
-from pendubot_gym.control.flip import LIFTOFF, flight_time, liftoff_state
+from pendubot_gym.analysis.published import Row
 from pendubot_gym.models import chains
+from pendubot_gym.models.flight import LIFTOFF, flight_time, liftoff_state
 
 __all__ = ["GRIZZLE", "decoupling_coefficient", "cyclic_variable_rows"]
 

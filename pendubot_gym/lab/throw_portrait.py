@@ -20,7 +20,7 @@ import sys
 
 import numpy as np
 
-from pendubot_gym.analysis import zero_dynamics as zd
+from pendubot_gym.analysis import throw as zd
 from pendubot_gym.io import atomic_path
 from pendubot_gym.models import pendubot as pb
 

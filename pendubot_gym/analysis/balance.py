@@ -1,19 +1,15 @@
-"""The published numbers the package reproduces, recomputed from the models.
-
-Each row: paper, where (equation, table, figure), quantity, published value,
-ours, difference, and whether it agrees to the printed precision.
-"""
+"""The numbers of Block & Spong's balancing control, recomputed from the model: the
+linear models A, B of the top and mid positions and their LQRD gains K."""
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
-
 import numpy as np
 
+from pendubot_gym.analysis.published import Row
 from pendubot_gym.control.balance import balance_gain
 from pendubot_gym.models import pendubot as pb
 
-__all__ = ["BLOCK_SPONG", "Row", "block_spong_rows", "reproduction_table"]
+__all__ = ["BLOCK_SPONG", "PUBLISHED", "block_spong_rows"]
 
 BLOCK_SPONG = "Block & Spong 1995"
 
@@ -31,43 +27,6 @@ PUBLISHED = {
         "K": [10.96, 1.44, 19.28, 2.81],
     },
 }
-
-
-@dataclass
-class Row:
-    """One published number. ``known_wrong``: why the print is known not to
-    reproduce (ERRATA.md); such a row passes when ours indeed differs."""
-
-    paper: str
-    where: str
-    quantity: str
-    published: float
-    ours: float
-    decimals: int
-    known_wrong: str = ""
-
-    @property
-    def difference(self) -> float:
-        return self.ours - self.published
-
-    @property
-    def ok(self) -> bool:
-        # Agreement to the printed precision: ours rounds to the printed value
-        # (a half-unit of the last digit, with a little slack for float rounding).
-        return abs(self.difference) <= 0.5 * 10.0**-self.decimals * (1 + 1e-9) + 1e-12
-
-    @property
-    def as_expected(self) -> bool:
-        """Reproduced, or (for a known misprint) not reproduced."""
-        return self.ok != bool(self.known_wrong)
-
-    def as_dict(self) -> dict:
-        return {
-            **asdict(self),
-            "difference": self.difference,
-            "ok": self.ok,
-            "as_expected": self.as_expected,
-        }
 
 
 def block_spong_rows() -> list[Row]:
@@ -118,11 +77,3 @@ def block_spong_rows() -> list[Row]:
                 )
             )
     return rows
-
-
-def reproduction_table() -> list[Row]:
-    """Every reproduced number of every paper."""
-    from pendubot_gym.analysis.cyclic import cyclic_variable_rows
-    from pendubot_gym.analysis.zero_dynamics import zero_dynamics_rows
-
-    return block_spong_rows() + zero_dynamics_rows() + cyclic_variable_rows()

@@ -23,11 +23,12 @@ from functools import cache
 
 import numpy as np
 
-from pendubot_gym.analysis import realaigym as ra
 from pendubot_gym.control.balance import LQRBalance, LQRBasin
 from pendubot_gym.control.supervisor import BASIN_EXIT_WINDOWS, BASIN_HORIZON
 from pendubot_gym.control.tvlqr import TRACKING_Q, TRACKING_R, TrajectoryLQR
 from pendubot_gym.models import pendubot as pb
+from pendubot_gym.realaigym import protocol as ra
+from pendubot_gym.sim import Simulator
 
 __all__ = [
     "EXIT_WINDOWS",
@@ -49,6 +50,9 @@ KNOT_TIMES = np.linspace(0.0, 1.1, len(KNOTS))
 EXIT_WINDOWS = BASIN_EXIT_WINDOWS
 #: s of the profile's nominal trajectory that :func:`profile_tvlqr` tracks.
 TRACK_TIME = 2.0
+#: Time constant (s) of the blend from the swing-up's torque to the LQR's at a catch
+#: (the profile's and :class:`~pendubot_gym.realaigym.torque_rate.TorqueRate`'s).
+CATCH_TAU = 0.05
 
 
 def _protocol_arm() -> tuple[pb.PendubotParams, LQRBalance]:
@@ -73,8 +77,6 @@ def profile_rollout(
     from ``T[k]`` to ``T[k + 1]``), and ``catch_index``, the first period of the
     LQR (None if it never catches).
     """
-    from pendubot_gym.sim import Simulator
-    from pendubot_gym.wrappers.torque_rate import CATCH_TAU
 
     knots = np.asarray(knots, dtype=np.float64)
     if knots.shape != KNOT_TIMES.shape or not np.all(np.isfinite(knots)):
@@ -107,10 +109,10 @@ def profile_rollout(
 
 def profile_scored(knots=KNOTS, x0=ra.HANGING, plant: dict | None = None) -> dict:
     """:func:`profile_rollout` over the protocol's 10 s, scored by its criteria
-    (what :func:`~pendubot_gym.analysis.realaigym.run_protocol` returns; ``U[-1]``
+    (what :func:`~pendubot_gym.realaigym.protocol.run_protocol` returns; ``U[-1]``
     repeats the last torque)."""
     out = profile_rollout(knots, x0, plant=plant)
-    return ra._scored(out["T"], out["X"], np.r_[out["U"], out["U"][-1]])
+    return ra.scored(out["T"], out["X"], np.r_[out["U"], out["U"][-1]])
 
 
 @cache

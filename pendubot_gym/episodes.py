@@ -1,28 +1,19 @@
-"""Run a policy on an env for many seeded episodes and collect the task's metrics."""
+"""The episode runner: one episode of a policy on an env, and many seeded ones with the task's metrics."""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from tqdm import tqdm
 
-from pendubot_gym.analysis.metrics import summarize
+from pendubot_gym.metrics import summarize, wilson_interval
 
-__all__ = ["EvaluationResult", "evaluate_policy", "run_episode", "wilson_interval"]
-
-
-def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
-    """95 % Wilson score interval of a success rate."""
-    if n <= 0:
-        return (math.nan, math.nan)
-    p = successes / n
-    den = 1.0 + z * z / n
-    centre = (p + z * z / (2 * n)) / den
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return (max(0.0, centre - half), min(1.0, centre + half))
+__all__ = ["EvaluationResult", "evaluate_policy", "run_episode"]
 
 
 @dataclass
@@ -73,9 +64,20 @@ class EvaluationResult:
 
 
 def run_episode(
-    policy, env: gym.Env, seed: int | None = None, options: dict | None = None, render: bool = False
+    policy,
+    env: gym.Env,
+    seed: int | None = None,
+    options: dict | None = None,
+    render: bool = False,
+    on_step: Callable[[dict, Any, dict], None] | None = None,
 ) -> dict[str, Any]:
-    """One episode of ``policy`` (the ``predict`` contract) on ``env``.
+    """One episode of ``policy`` (the ``predict`` contract, its memory passed back) on ``env``.
+
+    The package's one episode loop: every evaluation, protocol and study plays its
+    episodes through it. ``on_step(info_before, memory, info)``, if given, is called
+    after every step with the ``info`` the step started from, the policy's memory
+    (the ``state`` its ``predict`` returned) and the step's ``info``: for a caller
+    that needs more of the trajectory than the states and torques recorded here.
 
     Returns a dict with ``is_success``, ``return``, ``length``, ``diverged``,
     ``states`` (N, n) at the start of each step, ``torques`` (N,), the last
@@ -93,7 +95,10 @@ def run_episode(
         )
         start = False
         states.append(info["state"])
+        info_before = info
         obs, reward, terminated, truncated, info = env.step(action)
+        if on_step is not None:
+            on_step(info_before, state, info)
         torques.append(info["torque"])
         total += float(reward)
         done = terminated or truncated
@@ -147,8 +152,6 @@ def evaluate_policy(
         metrics_fn = getattr(env_obj.unwrapped, "episode_metrics", None)
         episodes = range(n_episodes)
         if progress:
-            from tqdm import tqdm
-
             episodes = tqdm(episodes, desc=f"{env_id} {result.policy}", unit="ep", leave=False)
         for i in episodes:
             ep = run_episode(policy, env_obj, seed=seed + i)
