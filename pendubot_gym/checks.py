@@ -8,6 +8,8 @@ import numbers
 import numpy as np
 
 __all__ = [
+    "known_fields",
+    "named",
     "action_vector",
     "check_render_mode",
     "positive_integer",
@@ -80,3 +82,18 @@ def reset_state(options: dict | None, n: int) -> np.ndarray | None:
     if not np.all(np.isfinite(x0)):
         raise ValueError(f'options["state"] must be finite, got {x0}')
     return x0
+
+
+def named(table: dict, name, what: str):
+    """``table[name]``; ValueError naming ``what`` and the choices if there is no such entry."""
+    try:
+        return table[name]
+    except (KeyError, TypeError):
+        raise ValueError(f"unknown {what} {name!r}; choose one of {sorted(table)}") from None
+
+
+def known_fields(changes, fields, what: str) -> None:
+    """ValueError naming the keys of ``changes`` that are not in ``fields``."""
+    unknown = set(changes) - set(fields)
+    if unknown:
+        raise ValueError(f"unknown {what}(s): {sorted(unknown)}")

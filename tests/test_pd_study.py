@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from pendubot_gym.analysis.step_response import STEP_METRICS, step_response_metrics
 from pendubot_gym.control.joint_pd import JointPD, JointPDGravity
 from pendubot_gym.lab import pd_study
+from pendubot_gym.metrics import STEP_METRICS, step_response_metrics
 from pendubot_gym.models import pendubot as pb
 from pendubot_gym.sim import Simulator
 

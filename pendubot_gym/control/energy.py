@@ -21,9 +21,9 @@ from below, ``psi(s) = max(lam s, -beta / theta1)`` with ``beta < 1``: the
 denominator then stays above ``(1 - beta) / theta1`` for every state (no
 condition on kD / kE is needed), far below the target energy the law is an
 amplified collocated PD on q1 that pumps energy at full torque, and near the
-target energy it is the original law with a high energy weight. Without the
-saturation the law converged too slowly: 10 % of 100 noisy starts balanced
-within 10 s on the Block & Spong model, against 100 % with it.
+target energy it is the original law with a high energy weight (without the
+saturation the law converges too slowly for a 10 s episode; the rates are in the
+documentation's controllers page).
 
 Gains scale with the model: ``w0 = sqrt(E_top / theta1)`` with
 ``E_top = (theta4 + theta5) g`` (the energy of the top position above
@@ -41,13 +41,12 @@ from pendubot_gym.models.pendubot import _bias_terms, _gravity_terms, _mass_term
 
 __all__ = ["FAST_GAINS", "MID_GAINS", "TOP_GAINS", "EnergySwingUp"]
 
-#: (wd_ratio, wp_ratio, lam_ratio, beta) tuned for the top on the Block & Spong
-#: model (100 of 100 noisy starts; also 100 % on the RealAIGym arm at 6 N m).
+#: (wd_ratio, wp_ratio, lam_ratio, beta) tuned for the top on the Block & Spong model.
 TOP_GAINS = (0.75, 0.309, 41.35, 0.70)
 #: The same for the mid position, used after the paper's PFL trajectory.
 MID_GAINS = (2.485, 1.235, 41.35, 0.85)
-#: A faster, stiffer set for the top; with the swing-up torque capped at half the
-#: limit it scores best on the RealAIGym protocol (``swingup="energy_fast"``).
+#: A faster, stiffer set for the top, used with the swing-up torque capped at half
+#: the limit for the RealAIGym protocol (``swingup="energy_fast"``).
 FAST_GAINS = (1.25, 2.0, 40.0, 0.85)
 
 

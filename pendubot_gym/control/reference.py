@@ -25,8 +25,8 @@ __all__ = [
 ]
 
 
-#: Distance (rad) from q1 = 0, +-pi within which no reference target is offered:
-#: at 0.2 rad the reference still balances in >= 95 % of noisy episodes.
+#: Distance (rad) from q1 = 0, +-pi within which no reference target is offered (the
+#: linearisation loses controllability at q1 = 0 and +-pi).
 SINGULAR_MARGIN = 0.2
 
 SWINGUPS = ("pfl_mid", "pfl_mid_energy", "energy", "energy_fast")
@@ -49,13 +49,13 @@ def swingup_reference(
       trajectory q1d = 1.4 sin 5t - pi/2, then q1d = -pi/2; Kp = 32, Kd = 4.85;
       the balancing gains of Figure 6 for the Block & Spong presets). From the
       exact hanging state it catches; with the start noise of the env it is
-      fragile (see the README for the measured rates).
+      fragile (the documentation's controllers page gives the rates).
     * ``"pfl_mid_energy"``: the paper's trajectory for its first 2 pi / 5 s, then
       the energy law towards the mid position, which corrects the energy.
     * ``"energy"``: the energy law from the start (:class:`EnergySwingUp`).
     * ``"energy_fast"``: the energy law with the stiffer ``FAST_GAINS`` and the
-      swing-up torque capped at half the limit (gentler on torque; it scores
-      best on the RealAIGym protocol).
+      swing-up torque capped at half the limit (gentler on torque; the
+      RealAIGym protocol's ``reference-fast``).
     * None (default): ``"pfl_mid_energy"`` for the mid target, ``"energy"`` otherwise.
 
     ``balance`` replaces the balancing controller (it must catch at the top or

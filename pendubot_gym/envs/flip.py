@@ -18,7 +18,7 @@ from pendubot_gym.checks import (
     positive_seconds,
 )
 from pendubot_gym.envs.common import ChainPlant
-from pendubot_gym.envs.rendering import ChainRenderer
+from pendubot_gym.envs.rendering import RenderedChain
 from pendubot_gym.models import chains
 from pendubot_gym.models.flight import LIFTOFF, TARGET, flight_time, liftoff_state
 from pendubot_gym.sim import rk4
@@ -40,7 +40,7 @@ def _phi(x: np.ndarray) -> float:
     return -(abs(x[0] - q0T) + abs(x[1] - q1T) + 0.1 * abs(x[5] - dq1T))
 
 
-class TwoLinkFlipEnv(ChainPlant, gym.Env):
+class TwoLinkFlipEnv(ChainPlant, RenderedChain, gym.Env):
     """Land a two-link body on its far end after a flip through the air (IV-D).
 
     ## Description
@@ -320,29 +320,11 @@ class TwoLinkFlipEnv(ChainPlant, gym.Env):
         }
 
     # ------------------------------------------------------------------
-    def render(self):
-        if self.render_mode is None:
-            gym.logger.warn(
-                'render() called without a render_mode; use gym.make("TwoLinkFlip-v0", '
-                'render_mode="rgb_array")'
-            )
-            return None
-        if self._renderer is None:
+    def _view(self) -> dict:
+        return {"extent": 1.9, "center": (0.1, 1.15)}
 
-            self._renderer = ChainRenderer(
-                self.render_mode,
-                extent=1.9,
-                size=self.render_size,
-                fps=self.metadata["render_fps"],
-                title="TwoLinkFlip-v0",
-                center=(0.1, 1.15),
-            )
+    def _frame(self) -> tuple:
         joints = chains.positions(self.params, self._x)
         text = [f"t = {self._t:5.3f} s", f"u = {self._torque:+6.1f} N m"]
         trail = [tr[2] for tr in self._trail[:: max(1, len(self._trail) // 40)]]
-        return self._renderer.draw(joints, self._ghost, text, extra_points=trail)
-
-    def close(self):
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        return joints, self._ghost, text, trail

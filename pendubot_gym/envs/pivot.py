@@ -24,7 +24,7 @@ from pendubot_gym.checks import (
     reset_state,
 )
 from pendubot_gym.envs.common import ChainPlant
-from pendubot_gym.envs.rendering import ChainRenderer
+from pendubot_gym.envs.rendering import RenderedChain
 from pendubot_gym.models import chains
 from pendubot_gym.sim import rk4
 
@@ -69,7 +69,7 @@ def knee_bend_reference(
     return R
 
 
-class PivotBalanceEnv(ChainPlant, gym.Env):
+class PivotBalanceEnv(ChainPlant, RenderedChain, gym.Env):
     """Common shell of the pivot-balancing envs (see the subclasses for the docs).
 
     Subclasses set ``env_id``, ``default_params``, ``start``, the equilibrium and
@@ -226,33 +226,16 @@ class PivotBalanceEnv(ChainPlant, gym.Env):
         }
 
     # ---------------------------------------------------------------------
-    def render(self):
-        if self.render_mode is None:
-            gym.logger.warn(
-                f'render() called without a render_mode; use gym.make("{self.env_id}", '
-                'render_mode="rgb_array")'
-            )
-            return None
-        if self._renderer is None:
+    def _view(self) -> dict:
+        return {"extent": 1.1 * sum(self.params.lengths)}
 
-            self._renderer = ChainRenderer(
-                self.render_mode,
-                extent=1.1 * sum(self.params.lengths),
-                size=self.render_size,
-                fps=self.metadata["render_fps"],
-                title=self.env_id,
-            )
+    def _frame(self) -> tuple:
         p = self.params
         joints = np.vstack([[0.0, 0.0], chains.positions(p, self._x)])
         target = np.vstack([[0.0, 0.0], chains.positions(p, self.q_e)])
         torques = " ".join(f"{u:+6.1f}" for u in self._torque)
         text = [f"t = {self._steps * self.dt:5.2f} s", f"u = {torques} N m"]
-        return self._renderer.draw(joints, target, text)
-
-    def close(self):
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        return joints, target, text, ()
 
 
 class SpringAcrobotBalanceEnv(PivotBalanceEnv):

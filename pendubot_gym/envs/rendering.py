@@ -5,10 +5,11 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 
+import gymnasium as gym
 import numpy as np
 from gymnasium.error import DependencyNotInstalled
 
-__all__ = ["ChainRenderer", "import_pygame"]
+__all__ = ["ChainRenderer", "RenderedChain", "import_pygame"]
 
 
 def import_pygame():
@@ -125,3 +126,46 @@ class ChainRenderer:
         if self.window is not None:
             self.pygame.display.quit()
             self.window = None
+
+
+class RenderedChain:
+    """``render()`` and ``close()`` of an env drawn as a link chain (a mixin).
+
+    The env sets ``render_mode``, ``render_size``, ``metadata["render_fps"]`` and
+    ``_renderer = None``, and gives :meth:`_view` (the :class:`ChainRenderer` kwargs
+    of its view, built at the first frame) and :meth:`_frame` (what to draw now).
+    """
+
+    def _view(self) -> dict:
+        """``extent`` (and optionally ``center``) of the view, in the model's length unit."""
+        raise NotImplementedError
+
+    def _frame(self) -> tuple:
+        """``(joints, target, text, extra_points)`` for :meth:`ChainRenderer.draw`."""
+        raise NotImplementedError
+
+    def render(self):
+        """The current frame: an RGB array (H, W, 3) in ``"rgb_array"`` mode, a window
+        update in ``"human"`` mode, None (with a warning) without a render mode."""
+        env_id = self.spec.id if self.spec is not None else type(self).__name__
+        if self.render_mode is None:
+            gym.logger.warn(
+                f'render() called without a render_mode; use gym.make("{env_id}", '
+                'render_mode="rgb_array")'
+            )
+            return None
+        if self._renderer is None:
+            self._renderer = ChainRenderer(
+                self.render_mode,
+                size=self.render_size,
+                fps=self.metadata["render_fps"],
+                title=env_id,
+                **self._view(),
+            )
+        joints, target, text, extra = self._frame()
+        return self._renderer.draw(joints, target, text, extra_points=extra)
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

@@ -11,7 +11,7 @@ from gymnasium import spaces
 
 from pendubot_gym.checks import positive_seconds, reset_state
 from pendubot_gym.envs.hardware import IdealSensor, TorqueActuator, make_sensor
-from pendubot_gym.envs.rendering import ChainRenderer
+from pendubot_gym.envs.rendering import RenderedChain
 from pendubot_gym.metrics import swingup_metrics
 from pendubot_gym.models import pendubot as pb
 from pendubot_gym.sim import Simulator
@@ -77,7 +77,7 @@ def require_swingup(env: gym.Env, what: str) -> PendubotSwingUpEnv:
     return base
 
 
-class PendubotSwingUpEnv(gym.Env):
+class PendubotSwingUpEnv(RenderedChain, gym.Env):
     """Swing the Pendubot up from hanging to an equilibrium with link 2 up and balance it there.
 
     ## Description
@@ -372,23 +372,10 @@ class PendubotSwingUpEnv(gym.Env):
         return out
 
     # ------------------------------------------------------------------
-    def render(self):
-        if self.render_mode is None:
-            gym.logger.warn(
-                "render() called without a render_mode; "
-                'use gym.make("PendubotSwingUp-v0", render_mode="rgb_array")'
-            )
-            return None
-        if self._renderer is None:
+    def _view(self) -> dict:
+        return {"extent": 1.15 * (self.params.l1 + self.params.l2)}
 
-            p = self.params
-            self._renderer = ChainRenderer(
-                self.render_mode,
-                extent=1.15 * (p.l1 + p.l2),
-                size=self.render_size,
-                fps=self.metadata["render_fps"],
-                title="PendubotSwingUp-v0",
-            )
+    def _frame(self) -> tuple:
         p, x = self.params, self._sim.x
         joints = [(0.0, 0.0), pb.elbow_position(p, x[:2]), pb.tip_position(p, x[:2])]
         xt = self.target_state
@@ -396,9 +383,4 @@ class PendubotSwingUpEnv(gym.Env):
         unit = p.units.split(",")[0].strip()
         unit = "N m" if unit == "SI" else unit
         text = [f"t = {self._steps * self.dt:5.2f} s", f"u = {self._torque:+6.2f} {unit}"]
-        return self._renderer.draw(joints, target, text)
-
-    def close(self):
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        return joints, target, text, ()

@@ -12,7 +12,7 @@ from gymnasium import spaces
 
 from pendubot_gym.checks import positive_seconds, reset_state
 from pendubot_gym.envs.hardware import TorqueActuator, make_sensor
-from pendubot_gym.envs.rendering import ChainRenderer
+from pendubot_gym.envs.rendering import RenderedChain
 from pendubot_gym.models import pendubot as pb
 from pendubot_gym.sim import Simulator, ballistic_flight
 
@@ -28,7 +28,7 @@ VELOCITY_BOUND = ESCAPE_SPEED
 SUCCESS_REACH = 1.0
 
 
-class PendubotThrowEnv(gym.Env):
+class PendubotThrowEnv(RenderedChain, gym.Env):
     """Throw a ball as far (or as high) as possible by the unstable zero dynamics of the Pendubot.
 
     ## Description
@@ -289,20 +289,10 @@ class PendubotThrowEnv(gym.Env):
         }
 
     # ------------------------------------------------------------------
-    def render(self):
-        if self.render_mode is None:
-            gym.logger.warn('render() called without a render_mode; use render_mode="rgb_array"')
-            return None
-        if self._renderer is None:
+    def _view(self) -> dict:
+        return {"extent": 4.0 * (self.params.l1 + self.params.l2)}
 
-            p = self.params
-            self._renderer = ChainRenderer(
-                self.render_mode,
-                extent=4.0 * (p.l1 + p.l2),
-                size=self.render_size,
-                fps=self.metadata["render_fps"],
-                title="PendubotThrow-v0",
-            )
+    def _frame(self) -> tuple:
         p, x = self.params, self._sim.x
         joints = [(0.0, 0.0), pb.elbow_position(p, x[:2]), pb.tip_position(p, x[:2])]
         balls = [joints[-1]] if self._held else []
@@ -311,9 +301,4 @@ class PendubotThrowEnv(gym.Env):
             ts = np.linspace(0.0, flight["flight_time"], 30)
             balls = [(pos[0] + vel[0] * t, pos[1] + vel[1] * t - 0.5 * p.g * t * t) for t in ts]
         text = [f"t = {self._steps * self.dt:5.3f} s", f"u = {self._torque:+6.2f} N m"]
-        return self._renderer.draw(joints, None, text, extra_points=balls)
-
-    def close(self):
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        return joints, None, text, balls

@@ -17,7 +17,7 @@ The experiment, in simulation on ``PendubotSwingUp-v0`` (the policies run throug
   are 0 and ``--kv-points`` log-spaced values from ``--kv-min`` to ``--kv-max``,
   then ``--refine`` log-spaced values between the grid neighbours of the first
   choice. The optimal ``Kv`` minimises the overshoot (the textbook one, past the
-  final value: :func:`~pendubot_gym.analysis.step_response.step_response_metrics`)
+  final value: :func:`~pendubot_gym.metrics.step_response_metrics`)
   over the candidates *without sustained oscillation*. Ties: every candidate
   within ``--tol`` percentage points (2, the width of the settling band) of the
   minimum counts as minimal, and of those the one with the shortest 2 %
@@ -82,10 +82,10 @@ from scipy.optimize import brentq
 from tqdm import tqdm
 
 import pendubot_gym  # noqa: F401  (registers the envs)
-from pendubot_gym.analysis.step_response import step_response_metrics
 from pendubot_gym.control.joint_pd import JointPD, JointPDGravity
 from pendubot_gym.episodes import run_episode
 from pendubot_gym.io import atomic_path, write_json_atomic
+from pendubot_gym.metrics import step_response_metrics
 from pendubot_gym.models import pendubot as pb
 
 __all__ = [

@@ -43,6 +43,8 @@ from typing import Any
 
 import numpy as np
 
+from pendubot_gym.checks import known_fields, named
+
 __all__ = [
     "PRESETS",
     "ChainParams",
@@ -195,19 +197,11 @@ class ChainParams:
     @classmethod
     def preset(cls, name: str) -> ChainParams:
         """One of :data:`PRESETS` by name."""
-        try:
-            return PRESETS[name]
-        except KeyError:
-            raise ValueError(
-                f"unknown chain preset {name!r}; choose one of {sorted(PRESETS)}"
-            ) from None
+        return named(PRESETS, name, "chain preset")
 
     def replace(self, **changes: Any) -> ChainParams:
         """A copy with some fields changed (validated again)."""
-        own = {f.name for f in dataclasses.fields(self)}
-        unknown = set(changes) - own
-        if unknown:
-            raise ValueError(f"unknown chain parameter(s): {sorted(unknown)}")
+        known_fields(changes, {f.name for f in dataclasses.fields(self)}, "chain parameter")
         return dataclasses.replace(self, **changes)
 
 

@@ -37,6 +37,8 @@ from typing import Any
 import numpy as np
 from numba.extending import register_jitable
 
+from pendubot_gym.checks import known_fields, named
+
 __all__ = [
     "PAPER_ORDER",
     "PRESETS",
@@ -262,12 +264,7 @@ class PendubotParams:
     @classmethod
     def preset(cls, name: str) -> PendubotParams:
         """One of :data:`PRESETS` by name."""
-        try:
-            return PRESETS[name]
-        except KeyError:
-            raise ValueError(
-                f"unknown Pendubot preset {name!r}; choose one of {sorted(PRESETS)}"
-            ) from None
+        return named(PRESETS, name, "Pendubot preset")
 
     def replace(self, **changes: Any) -> PendubotParams:
         """A copy with some fields changed (validated again).
@@ -277,9 +274,7 @@ class PendubotParams:
         """
         own = {f.name for f in dataclasses.fields(self)} - {"physical"}
         phys = {f.name for f in dataclasses.fields(PhysicalParams)}
-        unknown = set(changes) - own - phys
-        if unknown:
-            raise ValueError(f"unknown Pendubot parameter(s): {sorted(unknown)}")
+        known_fields(changes, own | phys, "Pendubot parameter")
         if self.physical is not None and set(changes) <= phys:
             return dataclasses.replace(self.physical, **changes).to_params(
                 name=self.name, units=self.units
