@@ -1,4 +1,7 @@
-"""Validators shared by every layer: make kwargs, actions, reset options (ValueErrors naming what is wrong)."""
+"""Validators shared by every layer: make kwargs, actions, reset options, presets.
+
+Each raises a ValueError that names what is wrong.
+"""
 
 from __future__ import annotations
 

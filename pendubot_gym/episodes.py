@@ -1,4 +1,5 @@
-"""The episode runner: one episode of a policy on an env, and many seeded ones with the task's metrics."""
+"""The episode runner: one episode of a policy on an env, and many seeded ones with the
+task's metrics."""
 
 from __future__ import annotations
 

@@ -5,12 +5,12 @@ Two families share words but not formulas, so they have distinct names:
 * :func:`swingup_metrics`, the package's swing-up costs per episode (the ``energy``
   key is the shoulder's work ``sum |dq1 u| dt``, one joint, from the velocities);
 * :func:`realaigym_criteria` and :func:`realaigym_score`, the RealAIGym
-  leaderboard's criteria (its ``energy`` sums ``|dq_i u_i|`` over both joints from
-  the position increments) and score.
+  leaderboard's criteria (its ``energy`` sums ``|dq_i u_i|`` over both joints,
+  from the position increments) and score.
 
 And :func:`step_response_metrics`, the lab's step-response criteria (overshoot,
-settling and rise time). Also the summaries of many episodes: :func:`summarize`, :func:`wilson_interval`,
-and :func:`format_value` for tables.
+settling and rise time). Also the summaries of many episodes, :func:`summarize` and
+:func:`wilson_interval`, and :func:`format_value` for tables.
 """
 
 from __future__ import annotations

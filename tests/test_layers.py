@@ -111,7 +111,7 @@ def test_imports_are_at_the_top_of_modules():
         f"{name}:{line} imports {imp} inside a function"
         for name, e in GRAPH.items()
         for imp, line, at_top in e
-        if not at_top and not imp.split(".")[0] in LAZY
+        if not at_top and imp.split(".")[0] not in LAZY
     ]
     assert not inner, "\n".join(sorted(inner))
 

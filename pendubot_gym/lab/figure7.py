@@ -101,6 +101,7 @@ def main(argv=None) -> int:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     params = pb.PendubotParams.preset(args.preset)
     step = math.radians(args.step_deg)
     ends = {

@@ -197,4 +197,3 @@ def main(argv=None) -> int:
         tmp.write_text(json.dumps(result, indent=2) + "\n")
     print(f"wrote {out}")
     return 0
-

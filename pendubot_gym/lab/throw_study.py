@@ -92,6 +92,7 @@ def main(argv=None) -> int:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     t2 = np.linspace(args.theta2d[0], args.theta2d[1], int(args.theta2d[2]))
     z0 = np.linspace(args.z0[0], args.z0[1], int(args.z0[2]))
     rows = []

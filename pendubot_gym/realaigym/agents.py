@@ -19,7 +19,13 @@ from pendubot_gym.realaigym.protocol import PUBLISHED_SCORES, play_episode, run_
 from pendubot_gym.realaigym.torque_rate import TorqueRate
 from pendubot_gym.wrappers.agent_env import make_agent_env, resolve_wrapper
 
-__all__ = ["MODELS_TASK", "agent_scores", "protocol_agent_env", "score_agent", "torque_rate_wrapper"]
+__all__ = [
+    "MODELS_TASK",
+    "agent_scores",
+    "protocol_agent_env",
+    "score_agent",
+    "torque_rate_wrapper",
+]
 
 #: The folder of the shipped RealAIGym agents in the models folder.
 MODELS_TASK = "realaigym"

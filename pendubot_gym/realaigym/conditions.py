@@ -123,4 +123,3 @@ def main(argv=None) -> int:
     print(markdown(rows))
     print(f"\nwrote {path}")
     return 0
-

@@ -68,4 +68,3 @@ def main(argv=None) -> int:
             f"TVLQR {tvlqr(plant=plant):.3f}"
         )
     return 0
-
