@@ -31,7 +31,7 @@ from pendubot_gym.metrics import format_value
 from pendubot_gym.wrappers import CONDITIONS, make_condition_env
 from pendubot_gym.wrappers.agent_env import resolve_wrapper
 
-__all__ = ["compare", "markdown_table", "write_results"]
+__all__ = ["compare", "markdown_table", "results_markdown", "write_results"]
 
 log = logging.getLogger(__name__)
 
@@ -159,31 +159,33 @@ def markdown_table(result: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_results(result: dict, out_dir: str | Path | None = None) -> list[Path]:
-    """Merge ``result`` into ``results.json`` and ``RESULTS.md`` under ``out_dir``
-    (default ``baselines/``), and plot it; every file written atomically. ``NOTES.md``
-    in ``out_dir`` (the targets and the training runs) goes before the tables."""
-    out = Path(out_dir) if out_dir is not None else baselines_dir()
-    json_path = out / "results.json"
-    data = json.loads(json_path.read_text()) if json_path.exists() else {}
-    data[result["env_id"]] = result
-    written = [write_json_atomic(json_path, data)]
+def results_markdown(data: dict) -> str:
+    """``RESULTS.md``: a heading, the conventions and one table per env of ``data``
+    (env id -> :func:`compare` result)."""
     md = [
         "# Results: the papers' controllers against learned agents",
         "",
         "Written by `python -m pendubot_gym.evaluate --suite compare --env ID`. Success",
         "rates with 95 % Wilson intervals; conditions as in",
         "`pendubot_gym.wrappers.model_error` (the plant changes, the reference keeps",
-        "the nominal model).",
+        "the nominal model). The targets, the shipped agents and what was tried are in",
+        "the documentation (`docs/learning.md`, `docs/lessons.md`).",
         "",
     ]
-    notes = out / "NOTES.md"
-    if notes.exists():  # the targets and the training runs, written by hand
-        md.append(notes.read_text().rstrip() + "\n")
-    for env_id in sorted(data):
-        md.append(markdown_table(data[env_id]))
+    md += [markdown_table(data[env_id]) for env_id in sorted(data)]
+    return "\n".join(md)
+
+
+def write_results(result: dict, out_dir: str | Path | None = None) -> list[Path]:
+    """Merge ``result`` into ``results.json`` and ``RESULTS.md`` under ``out_dir``
+    (default ``baselines/``), and plot it; every file written atomically."""
+    out = Path(out_dir) if out_dir is not None else baselines_dir()
+    json_path = out / "results.json"
+    data = json.loads(json_path.read_text()) if json_path.exists() else {}
+    data[result["env_id"]] = result
+    written = [write_json_atomic(json_path, data)]
     with atomic_path(out / "RESULTS.md") as tmp:
-        Path(tmp).write_text("\n".join(md))
+        Path(tmp).write_text(results_markdown(data))
     written.append(out / "RESULTS.md")
     try:
         written.append(_plot(result, out / f"{result['env_id']}.png"))

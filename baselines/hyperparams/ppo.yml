@@ -56,7 +56,7 @@ PendubotSwingUp-v0 residual:
   # (the best model: the best mean return over them). On randomized the reference
   # ends most episodes stalled (the elbow's friction stops link 2 below the top
   # while the shoulder holds link 1 up), and even from the top it holds in only
-  # 2 of 50: the elbow's friction topples its LQR (baselines/NOTES.md).
+  # 2 of 50: the elbow's friction topples its LQR (docs/lessons.md).
   condition: [nominal, randomized]
   eval_conditions: [nominal, randomized]
   residual_scale: 0.5

@@ -3,7 +3,7 @@
 # reference's LQR holds the top once Block & Spong's switch catches (the division
 # of the leaderboard's SAC + LQR entries). Training episodes of 5 s, ended 1 s
 # after a catch the LQR holds, with catch_bonus. Neither recipe swung up within
-# its budget (baselines/NOTES.md); kept so the attempt can be rerun and extended.
+# its budget (docs/lessons.md); kept so the attempt can be rerun and extended.
 default:
   policy: MlpPolicy
   n_timesteps: 800000
