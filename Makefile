@@ -32,7 +32,7 @@ demo: $(VENV)/.demo
 # in each): the suite is many independent minutes-long tests.
 test: $(VENV)/.test
 	$(BIN)/ruff check .
-	$(BIN)/python -m mkdocs build --strict --quiet --site-dir .site
+	NO_MKDOCS_2_WARNING=1 $(BIN)/python -m mkdocs build --strict --quiet --site-dir .site
 	SDL_VIDEODRIVER=dummy OMP_NUM_THREADS=1 $(BIN)/python -m pytest -q -ra -n auto --dist worksteal
 
 reproduce: $(VENV)/.demo
