@@ -46,32 +46,56 @@ class TwoLinkFlipEnv(ChainPlant, RenderedChain, gym.Env):
     ## Description
 
     Grizzle, Moog & Chevallereau's IV-D: three point masses ``m0 = 1``,
-    ``m1 = 2``, ``m2 = 1`` kg joined by two massless bars of 1 m, one motor at
-    the joint ``m1``, in a vertical plane under gravity. The episode is the
-    flight: it starts at lift-off, with ``m0`` on the ground and at rest and the
-    body rotating about it, and ends at touchdown, when ``m2`` reaches the
-    ground. The goal is to touch down in the configuration ``q0 = -0.5``,
-    ``q1 = -pi/4`` with ``dq1 = 0``. In flight the centre of mass is ballistic
-    and the angular momentum about it is conserved: the body can only turn by
-    changing its shape. ``q0`` is the angle of the bar m0-m1 from the horizontal,
-    ``q1`` the joint angle; the state is ``(q0, q1, xc, yc, dq0, dq1, dxc, dyc)``.
+    ``m1 = 2``, ``m2 = 1`` kg joined by two massless bars of 1 m (D.5; preset
+    ``"flip_two_link"``), one motor at the joint ``m1``, in a vertical plane under
+    gravity; the model is their (52)-(53). The episode is the flight: it starts at
+    lift-off, with ``m0`` on the ground and at rest and the body rotating about it,
+    and ends at touchdown, when ``m2`` reaches the ground. The goal is to touch down
+    in the configuration ``q0 = -0.5``, ``q1 = -pi/4`` with ``dq1 = 0`` (D.5, D.6;
+    D.6's final velocity "proportional to dq0 = 0, dq1 = 1" is read as D.5's, as
+    docs/ERRATA.md explains).
+    In flight the centre of mass is ballistic and the angular momentum about it is
+    conserved: the body can only turn by changing its shape. ``q0`` is the angle of
+    the bar m0-m1 from the horizontal, ``q1`` the joint angle; the state is
+    ``(q0, q1, xc, yc, dq0, dq1, dxc, dyc)``.
 
     ``case="D5"``: lift-off at ``q = (3 pi/4, -pi/4)``, ``dq = (-5, 0)``; the
     target is in the same configuration class (flight 0.5173 s).
     ``case="D6"``: lift-off at ``q1 = +pi/4``; the body must pass through the
-    aligned, singular shape ``q1 = 0`` (flight 0.7062 s).
+    aligned, singular shape ``q1 = 0`` (flight 0.7062 s). The flight time follows
+    from the ballistic centre of mass and the touchdown configuration (D.2).
+    ``pendubot_gym.reference_policy(env)`` is the paper's plan in the flat output
+    ``p1`` of (41), (55)-(59): a quintic in t for D.5, a seventh-order polynomial
+    through the singularity for D.6.
 
     ## Action Space
 
-    ``Box(-1, 1, (1,), float32)``: the joint torque as a fraction of
-    ``torque_limit`` (default 200 N m; the reference peaks at 40 N m (D.5) and
-    170 N m (D.6), at touchdown). ``info["torque"]`` is the applied torque.
+    A float32 ``ndarray`` of shape ``(1,)``, clipped to [-1, 1]; a non-finite action
+    is a ValueError.
+
+    | Num | Action                                        | Min | Max |
+    |-----|-----------------------------------------------|-----|-----|
+    | 0   | joint torque u / torque_limit (dimensionless) | -1  | 1   |
+
+    ``torque_limit`` defaults to 200 N m; ``info["torque"]`` is the applied torque
+    (N m).
 
     ## Observation Space
 
-    ``Box(float32, (7,))``: ``(q0, q1, dq0, dq1, yc, dyc, t)`` (rad, rad/s, m,
-    m/s, s): the body, the height and vertical speed of the centre of mass, and
-    the time since lift-off.
+    A float32 ``ndarray`` of shape ``(7,)``: the body, the height and vertical speed
+    of the centre of mass, and the time since lift-off, clipped to the bounds:
+
+    | Num | Observation                                       | Min   | Max  |
+    |-----|---------------------------------------------------|-------|------|
+    | 0   | q0, the bar m0-m1 from the horizontal (rad)       | -4 pi | 4 pi |
+    | 1   | q1, the bar m1-m2 relative to the bar m0-m1 (rad) | -2 pi | 2 pi |
+    | 2   | dq0 (rad/s)                                       | -100  | 100  |
+    | 3   | dq1 (rad/s)                                       | -100  | 100  |
+    | 4   | yc, height of the centre of mass (m)              | -20   | 20   |
+    | 5   | dyc (m/s)                                         | -50   | 50   |
+    | 6   | t, time since lift-off (s)                        | 0     | 3    |
+
+    The Max of ``t`` is ``episode_time`` (3 s by default).
 
     ## Rewards
 
@@ -88,29 +112,59 @@ class TwoLinkFlipEnv(ChainPlant, RenderedChain, gym.Env):
     uniform perturbations of +-a on ``q0, q1`` and +-b on ``dq0, dq1`` from the
     env's ``np_random``, ``m0`` still on the ground and at rest.
     ``reset(options={"liftoff": (q0, q1, dq0, dq1)})`` starts from that lift-off,
-    ``reset(options={"state": x0})`` from exactly ``x0`` (8,).
+    ``reset(options={"state": x0})`` from exactly ``x0`` (8,); any other option is
+    a ValueError.
 
     ## Episode End
 
-    Termination at touchdown of ``m2`` (the last step is cut at the crossing,
-    found by root finding, so the touchdown state is exact to the integrator),
-    or when ``m0`` or ``m1`` reaches the ground first (failure), or on
-    divergence. Truncation after ``episode_time`` (3 s) without touchdown.
+    The episode ends if one of the following occurs:
+
+    1. Termination at touchdown of ``m2`` (the last step is cut at the crossing,
+       found by root finding, so the touchdown state is exact to the integrator).
+    2. Termination (failure) when ``m0`` or ``m1`` reaches the ground first
+       (``info["contact"]`` says which).
+    3. Termination (failure) on divergence: a non-finite state or a joint speed
+       above 100 rad/s (``info["diverged"] = True``; the state stays at the start
+       of that step).
+    4. Truncation (failure) after ``episode_time`` (default 3 s) without touchdown.
+
+    A further ``step`` after a termination is a RuntimeError (call ``reset()``).
     ``info["is_success"]``: touchdown of ``m2`` with ``|e_q0|, |e_q1| <= 0.05``
-    rad and ``|e_dq1| <= 0.5`` rad/s. ``info`` also has ``state``, ``time``,
+    rad and ``|e_dq1| <= 0.5`` rad/s. ``info`` also has ``state``, ``time`` (s),
     ``torque``, ``touchdown`` (bool), ``contact`` (which mass touched, or None),
     ``touchdown_error`` (``(e_q0, e_q1, e_dq1)`` at touchdown), ``momentum``
-    (about the centre of mass, kg m^2/s).
+    (about the centre of mass, kg m^2/s) and ``diverged``.
 
     ## Arguments
 
-    ``gym.make("TwoLinkFlip-v0", case="D5", params="flip_two_link", dt=0.001,
-    substeps=1, torque_limit=200.0, liftoff_noise=(0.0, 0.0), episode_time=3.0,
-    render_mode=None)``.
+    ```python
+    gym.make("TwoLinkFlip-v0", case="D5", params="flip_two_link", dt=0.001,
+             substeps=1, torque_limit=200.0, liftoff_noise=(0.0, 0.0),
+             episode_time=3.0, render_mode=None)
+    ```
+
+    - ``case``: ``"D5"`` or ``"D6"``.
+    - ``params``: a preset name, a :class:`~pendubot_gym.models.chains.ChainParams`
+      or a dict of overrides on ``"flip_two_link"``; a free two-link chain, else
+      ValueError.
+    - ``dt``: control period (s), the torque held over it; ``substeps``: RK4 steps
+      per period (a positive integer).
+    - ``torque_limit``: N m, positive and finite; the default leaves room for the
+      reference's peak torque, at touchdown in D.6 (docs/cyclic.md gives its
+      torques).
+    - ``liftoff_noise``: ``(angle rad, rate rad/s)``, both >= 0.
+    - ``episode_time``: the longest flight (s).
+    - ``render_mode``: None, ``"rgb_array"`` or ``"human"``.
 
     ## Version History
 
-    * v0: initial release.
+    * v0: first release
+
+    ## References
+
+    - Grizzle, J. W., Moog, C. H., and Chevallereau, C. (2005). Nonlinear Control of
+      Mechanical Systems with an Unactuated Cyclic Variable. IEEE Transactions on
+      Automatic Control, 50(5), 559-576. Section IV-D.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}

@@ -70,7 +70,8 @@ def knee_bend_reference(
 
 
 class PivotBalanceEnv(ChainPlant, RenderedChain, gym.Env):
-    """Common shell of the pivot-balancing envs (see the subclasses for the docs).
+    """Common shell of SpringAcrobotBalance-v0 and ThreeLinkBalance-v0 (Grizzle, Moog &
+    Chevallereau IV-B and IV-C); the subclasses' docstrings have the full sections.
 
     Subclasses set ``env_id``, ``default_params``, ``start``, the equilibrium and
     the reward/observation details.
@@ -246,53 +247,97 @@ class SpringAcrobotBalanceEnv(PivotBalanceEnv):
     Grizzle, Moog & Chevallereau's IV-B: two point masses on massless links in a
     *horizontal* plane (no gravity), the pivot free and unactuated, a linear
     torsional spring ``Ks`` (rest angle 0) between link 1 and the world, a motor
-    at the elbow. Without the spring the angular momentum about the pivot would
-    be conserved and no smooth feedback could stabilise an equilibrium. The task
-    is to bring the arm to rest at ``q^e = (0, -pi/4)``. ``q_0`` is link 1's
-    angle from the spring's rest direction, ``q_1`` the elbow angle.
+    at the elbow. The model is their modified Spong normal form (38)-(39), with
+    the parameters of B.3 (preset ``"spring_two_link"``: ``Ks = 5`` N m/rad,
+    ``L = (0.5, 0.75)`` m, ``m = (7, 7)`` kg). Without the spring the angular
+    momentum ``sigma`` (9) about the pivot would be conserved and no smooth
+    feedback could stabilise an equilibrium. The task is to bring the arm to rest
+    at the equilibrium of B.3, ``q^e = (0, -pi/4)``. ``q_0`` is link 1's angle from
+    the spring's rest direction, ``q_1`` the elbow angle.
+    ``pendubot_gym.reference_policy(env)`` is the paper's controller: the output
+    (40)-(41) linearised and stabilised by (44), with the Lie derivatives (42)-(43)
+    derived again (the printed ones are wrong: docs/ERRATA.md).
 
     ## Action Space
 
-    ``Box(-1, 1, (1,), float32)``: the elbow torque as a fraction of
-    ``torque_limit`` (default 10 N m; the paper's controller needs about 3.1 N m
-    from the default start). ``info["torque"]`` is the applied torque (N m).
+    A float32 ``ndarray`` of shape ``(1,)``, clipped to [-1, 1]; a non-finite action
+    is a ValueError.
+
+    | Num | Action                                        | Min | Max |
+    |-----|-----------------------------------------------|-----|-----|
+    | 0   | elbow torque u / torque_limit (dimensionless) | -1  | 1   |
+
+    ``torque_limit`` defaults to 10 N m; ``info["torque"]`` is the applied torque
+    (N m).
 
     ## Observation Space
 
-    ``Box(float32, (4,))``: ``(q_0, q_1, dq_0, dq_1)`` (rad, rad/s), angles not
-    wrapped (the spring is not periodic), clipped to +-2 pi and +-30 rad/s.
+    A float32 ``ndarray`` of shape ``(4,)``, the state, angles not wrapped (the
+    spring is not periodic), clipped to the bounds:
+
+    | Num | Observation                                    | Min   | Max  |
+    |-----|------------------------------------------------|-------|------|
+    | 0   | q_0, link 1 from the spring's rest angle (rad) | -2 pi | 2 pi |
+    | 1   | q_1, elbow: link 2 relative to link 1 (rad)    | -2 pi | 2 pi |
+    | 2   | dq_0 (rad/s)                                   | -30   | 30   |
+    | 3   | dq_1 (rad/s)                                   | -30   | 30   |
 
     ## Rewards
 
-    ``r = exp(-(|q - q^e|^2 + 0.01 |dq|^2)) - 0.01 |a|^2`` per step, in (-0.01, 1];
-    -10 more on a failure (below).
+    ``r = exp(-(|q - q^e|^2 + 0.01 |dq|^2)) - 0.01 |a|^2`` per step, of the true
+    state and the clipped action ``a``, in (-0.01, 1]; -10 more on a failure
+    (below).
 
     ## Starting State
 
-    The paper's ``(pi/4, pi/4, 0, 0)`` plus uniform noise of +-``start_noise``
-    (default 0.05, rad and rad/s) from the env's ``np_random``;
-    ``reset(options={"state": x0})`` starts from exactly ``x0``.
+    The paper's ``(pi/4, pi/4, 0, 0)`` (B.3) plus uniform noise of +-``start_noise``
+    (default 0.05, rad and rad/s) on every entry from the env's ``np_random``;
+    ``reset(options={"state": x0})`` starts from exactly ``x0`` (4,).
 
     ## Episode End
 
-    Truncation after ``episode_time`` (default 40 s; the zero dynamics
-    ``dp_1 = -K p_1 / d_00`` of the reference converges at about 0.36 /s).
-    Termination (failure) if an angle leaves ``q^e +- pi`` or a speed exceeds
-    30 rad/s (``info["diverged"]``). ``info["is_success"]``: not failed and, at
-    that step, every angle within 0.01 rad of ``q^e`` and every speed below
-    0.05 rad/s. ``info`` also holds ``state``, ``time``, ``torque``, ``error``
-    (max angle error, rad), ``momentum`` (sigma about the pivot, kg m^2/s).
+    The episode ends if one of the following occurs:
+
+    1. Termination (failure, ``info["fallen"] = True``): an angle leaves
+       ``q^e +- pi``, or a speed exceeds 30 rad/s or the state is no longer finite
+       (then also ``info["diverged"] = True``; the state is clamped to a finite
+       one).
+    2. Truncation after ``episode_time`` (default 40 s, at any ``dt``; the zero
+       dynamics (23) of the paper's controller, ``dp_1 = -K p_1 / d_00``, converges
+       at about K / d_00(q^e) = 0.36 /s with K = 4).
+
+    ``info["is_success"]``: not failed and, at that step, every angle within
+    0.01 rad of ``q^e`` and every speed below 0.05 rad/s. ``info`` also holds
+    ``state``, ``time`` (s), ``torque``, ``error`` (max angle error, rad),
+    ``momentum`` (sigma about the pivot, kg m^2/s), ``fallen`` and ``diverged``.
 
     ## Arguments
 
-    ``gym.make("SpringAcrobotBalance-v0", params="spring_two_link", dt=0.01,
-    substeps=2, torque_limit=10.0, start_noise=0.05, episode_time=40.0,
-    render_mode=None)``; ``params`` a preset name, a
-    :class:`~pendubot_gym.models.chains.ChainParams` or a dict of overrides.
+    ```python
+    gym.make("SpringAcrobotBalance-v0", params="spring_two_link", dt=0.01, substeps=2,
+             torque_limit=10.0, start_noise=0.05, episode_time=40.0, render_mode=None)
+    ```
+
+    - ``params``: a preset name, a :class:`~pendubot_gym.models.chains.ChainParams`
+      or a dict of overrides on ``"spring_two_link"``; a chain on a pivot, else
+      ValueError.
+    - ``dt``: control period (s), the torque held over it; ``substeps``: RK4 steps
+      per period (a positive integer).
+    - ``torque_limit``: N m, positive and finite; the default leaves headroom above
+      what the paper's controller needs (docs/cyclic.md gives its torques).
+    - ``start_noise``: half-width of the start noise (>= 0).
+    - ``episode_time``: the episode's length (s) at any ``dt``.
+    - ``render_mode``: None, ``"rgb_array"`` or ``"human"``.
 
     ## Version History
 
-    * v0: initial release.
+    * v0: first release
+
+    ## References
+
+    - Grizzle, J. W., Moog, C. H., and Chevallereau, C. (2005). Nonlinear Control of
+      Mechanical Systems with an Unactuated Cyclic Variable. IEEE Transactions on
+      Automatic Control, 50(5), 559-576. Section IV-B.
     """
 
     env_id = "SpringAcrobotBalance-v0"
@@ -328,61 +373,114 @@ class ThreeLinkBalanceEnv(PivotBalanceEnv):
 
     Grizzle, Moog & Chevallereau's IV-C: three point masses on massless links
     (Table I, roughly the biped RABBIT with its legs together: shank, thigh,
-    torso), standing on a frictionless pivot in a vertical plane; knee
-    (``q_1``) and hip (``q_2``) are driven, the pivot (``q_0``, link 1 from the
-    horizontal) is not. The upright equilibrium ``q^e = (pi/3, 1.4522, -1.4522)``
-    has the centre of mass over the pivot and the torso at pi/3.
+    torso; preset ``"three_link"``: ``L = (0.4, 0.4, 0.3)`` m,
+    ``m = (6.4, 13.6, 12.0)`` kg), standing on a frictionless pivot in a vertical
+    plane (g = 9.81 m/s^2); knee (``q_1``) and hip (``q_2``) are driven, the pivot
+    (``q_0``, link 1 from the horizontal) is not. The model is their modified Spong
+    normal form (45)-(46). The upright equilibrium of C.2,
+    ``q^e = (pi/3, 1.4522, -1.4522)`` (computed from the parameters), has the
+    centre of mass over the pivot (dV/dq_0 = 0) and the torso at pi/3.
 
     ``task="balance"``: bring the body to rest at ``q^e``.
     ``task="knee_bends"``: for the first 40 s follow the hip reference
     ``q_2 = q_2^e + 0.3 sin(2 pi t / 5)`` while balancing (the knee follows),
-    as the paper's first forty seconds do, then hold ``q^e`` (the references
+    as the paper's first forty seconds do (C.3), then hold ``q^e`` (the references
     switch abruptly at 40 s); see :func:`knee_bend_reference`.
+    ``pendubot_gym.reference_policy(env)`` is the paper's controller: the outputs
+    (47) with the dynamic extension (48), tracked by (51).
 
     ## Action Space
 
-    ``Box(-1, 1, (2,), float32)``: knee and hip torques as fractions of
-    ``torque_limit`` (default 250 N m per joint; the paper's controller peaks at
-    106 N m at the knee from the paper's start, and at up to 209 N m from the noisy
-    starts).
+    A float32 ``ndarray`` of shape ``(2,)``, clipped to [-1, 1]; a non-finite action
+    is a ValueError.
+
+    | Num | Action                                         | Min | Max |
+    |-----|------------------------------------------------|-----|-----|
+    | 0   | knee torque u_1 / torque_limit (dimensionless) | -1  | 1   |
+    | 1   | hip torque u_2 / torque_limit (dimensionless)  | -1  | 1   |
+
+    ``torque_limit`` defaults to 250 N m per joint; ``info["torque"]`` is the
+    applied torque (2,) (N m).
 
     ## Observation Space
 
-    ``Box(float32, (8,))``: ``(q_0, q_1, q_2, dq_0, dq_1, dq_2, r, dr)``: the state
-    (rad, rad/s; clipped to +-2 pi and +-30 rad/s) and the hip reference offset
-    ``r = q_2r - q_2^e`` with its rate (both 0 in ``"balance"`` and after 40 s).
+    A float32 ``ndarray`` of shape ``(8,)``, the same for both tasks: the state
+    (angles not wrapped) and the hip reference, clipped to the bounds:
+
+    | Num | Observation                                   | Min      | Max     |
+    |-----|-----------------------------------------------|----------|---------|
+    | 0   | q_0, link 1 (shank) from the horizontal (rad) | -2 pi    | 2 pi    |
+    | 1   | q_1, knee: link 2 relative to link 1 (rad)    | -2 pi    | 2 pi    |
+    | 2   | q_2, hip: link 3 relative to link 2 (rad)     | -2 pi    | 2 pi    |
+    | 3   | dq_0 (rad/s)                                  | -30      | 30      |
+    | 4   | dq_1 (rad/s)                                  | -30      | 30      |
+    | 5   | dq_2 (rad/s)                                  | -30      | 30      |
+    | 6   | r = q_2r - q_2^e, the hip reference (rad)     | -0.3     | 0.3     |
+    | 7   | dr, its rate (rad/s)                          | -0.12 pi | 0.12 pi |
+
+    ``r`` and ``dr`` are 0 in ``"balance"`` and after 40 s of ``"knee_bends"``.
 
     ## Rewards
 
-    ``r = exp(-c) - 0.01 |a|^2`` per step, -10 more on a failure, with
-    ``c = |q - q^e|^2 + 0.01 |dq|^2`` (balance and the hold phase) or, during
+    ``reward = exp(-c) - 0.01 |a|^2`` per step (in (-0.02, 1]), -10 more on a failure,
+    with ``c = |q - q^e|^2 + 0.01 |dq|^2`` (balance and the hold phase) or, during
     the bends, ``c = (q_2 - q_2^e - r)^2 + (x_c / 0.1 m)^2 + 0.01 |dq|^2`` with
-    ``x_c`` the horizontal offset of the centre of mass from the pivot.
+    ``x_c`` the horizontal offset of the centre of mass from the pivot (m); of the
+    true state and the clipped action ``a``.
 
     ## Starting State
 
-    The paper's ``(1.1, 1.42, -1.80, 0, 0, 0)`` plus uniform noise of
-    +-``start_noise`` (default 0.02, rad and rad/s); ``reset(options={"state":
-    x0})`` starts from exactly ``x0``.
+    The paper's ``(1.1, 1.42, -1.80, 0, 0, 0)`` (C.3) plus uniform noise of
+    +-``start_noise`` (default 0.02, rad and rad/s) on every entry from the env's
+    ``np_random``; ``reset(options={"state": x0})`` starts from exactly ``x0`` (6,).
 
     ## Episode End
 
-    Truncation after ``episode_time`` (default 40 s for ``"balance"``, 80 s for
-    ``"knee_bends"``). Termination (failure) if the body falls (its centre of
-    mass below the pivot, or link 1 below the horizontal) or a speed exceeds
-    30 rad/s. ``info["is_success"]`` as in SpringAcrobotBalance-v0
-    (within 0.01 rad of ``q^e``, speeds below 0.05 rad/s, not failed); ``info``
-    also has ``reference`` (the hip reference offset, rad).
+    The episode ends if one of the following occurs:
+
+    1. Termination (failure, ``info["fallen"] = True``): the body falls (its centre
+       of mass below the pivot, or link 1 below the horizontal: q_0 outside
+       (0, pi)), or a speed exceeds 30 rad/s or the state is no longer finite (then
+       also ``info["diverged"] = True``).
+    2. Truncation after ``episode_time`` (default 40 s for ``"balance"``, 80 s for
+       ``"knee_bends"``), at any ``dt``.
+
+    ``info["is_success"]`` as in SpringAcrobotBalance-v0: not failed and, at that
+    step, every angle within 0.01 rad of ``q^e`` and every speed below 0.05 rad/s.
+    ``info`` has the same keys as there plus ``reference`` (``r``, rad).
 
     ## Arguments
 
-    ``gym.make("ThreeLinkBalance-v0", task="balance", params="three_link",
-    dt=0.01, substeps=2, torque_limit=250.0, start_noise=0.02,
-    episode_time=None, render_mode=None)``.
+    ```python
+    gym.make("ThreeLinkBalance-v0", task="balance", params="three_link", dt=0.01,
+             substeps=2, torque_limit=250.0, start_noise=0.02, episode_time=None,
+             render_mode=None)
+    ```
+
+    - ``task``: ``"balance"`` or ``"knee_bends"``.
+    - ``params``: a preset name, a :class:`~pendubot_gym.models.chains.ChainParams`
+      or a dict of overrides on ``"three_link"``; a three-link chain on a pivot,
+      else ValueError.
+    - ``torque_limit``: N m per joint, positive and finite; the default leaves room
+      for the large transients of the paper's controller from the noisy starts
+      (docs/cyclic.md gives its torques).
+    - ``episode_time``: None for the task's default.
+    - ``dt``, ``substeps``, ``start_noise``, ``render_mode``: as in
+      SpringAcrobotBalance-v0.
 
     ## Version History
 
-    * v0: initial release.
+    * v0: first release
+
+    ## References
+
+    - Grizzle, J. W., Moog, C. H., and Chevallereau, C. (2005). Nonlinear Control of
+      Mechanical Systems with an Unactuated Cyclic Variable. IEEE Transactions on
+      Automatic Control, 50(5), 559-576. Section IV-C.
+    - Chevallereau, C., Abba, G., Aoustin, Y., Plestan, F., Westervelt, E. R.,
+      Canudas-de-Wit, C., and Grizzle, J. W. (2003). RABBIT: A Testbed for Advanced
+      Control Theory. IEEE Control Systems Magazine, 23(5), 57-79 (the robot Table I
+      approximates).
     """
 
     env_id = "ThreeLinkBalance-v0"

@@ -87,74 +87,138 @@ class PendubotSwingUpEnv(RenderedChain, gym.Env):
     bring the arm from the hanging position to an unstable equilibrium, the
     *top* (q1 = pi/2, q2 = 0), the *mid* (q1 = -pi/2, q2 = pi, link 1 down and
     link 2 up) or any point of the equilibrium manifold (link 2 vertical up,
-    link 1 at q1, held by the torque theta4 g cos q1), and balance it there.
-    Angles: q1 from the horizontal, counter-clockwise; q2 relative to link 1.
+    q1 + q2 = pi/2, link 1 at q1, held by the torque u_r = theta4 g cos q1 of their
+    "Balancing control" section), and balance it there. Angles: q1 from the
+    horizontal, counter-clockwise; q2 relative to link 1; hanging is (-pi/2, 0).
+
+    The plant is their model, eq. (1) with D, C and g of eq. (3) in the identified
+    parameters theta1..theta5 of eq. (2), integrated by RK4 with the torque held over
+    each control period. The balancing region of the reward and of the success
+    criterion is the catch region of their switching rule ("Combining and
+    implementing the controllers"). ``pendubot_gym.reference_policy(env)`` is their
+    swing-up and LQR balancing behind that rule (with an energy-based swing-up after
+    Fantoni, Lozano & Spong where the printed recipe falls short), built from the
+    env's ``nominal_params``.
 
     ## Action Space
 
-    ``Box(-1, 1, (1,), float32)``: the shoulder torque as a fraction of the
-    torque limit (clipped to [-1, 1]). The applied torque is ``info["torque"]``
-    (in the preset's unit: volts for ``"block_spong"``).
+    A float32 ``ndarray`` of shape ``(1,)``: the shoulder torque as a fraction of the
+    torque limit. It is clipped to [-1, 1]; a non-finite action is a ValueError.
+
+    | Num | Action                                           | Min | Max |
+    |-----|--------------------------------------------------|-----|-----|
+    | 0   | shoulder torque u / torque_limit (dimensionless) | -1  | 1   |
+
+    The applied torque ``u`` is ``info["torque"]``, in the preset's unit (amplifier
+    volts for ``"block_spong"``, N m for the SI presets such as ``"realaigym"``);
+    ``info["torque_command"]`` is the command (they differ only with
+    ``torque_delay`` or ``torque_noise``, see Arguments).
 
     ## Observation Space
 
-    ``Box(float32, (6,))``: ``(cos q1, sin q1, cos q2, sin q2, dq1, dq2)``. The
-    velocities are clipped to +-8 pi and +-16 pi rad/s in the observation only.
+    A float32 ``ndarray`` of shape ``(6,)``:
+
+    | Num | Observation | Min    | Max   |
+    |-----|-------------|--------|-------|
+    | 0   | cos q1      | -1     | 1     |
+    | 1   | sin q1      | -1     | 1     |
+    | 2   | cos q2      | -1     | 1     |
+    | 3   | sin q2      | -1     | 1     |
+    | 4   | dq1 (rad/s) | -8 pi  | 8 pi  |
+    | 5   | dq2 (rad/s) | -16 pi | 16 pi |
+
+    The velocities are clipped to these bounds in the observation only: the true
+    state ``(q1, q2, dq1, dq2)`` (rad, rad/s) is ``info["state"]``, never clipped.
+    With ``sensor="encoder"`` the observation is of the measured state (Arguments).
 
     ## Rewards
 
-    Per step, with wrapped errors ``e1 = q1 - q1*``, ``e2 = q2 - q2*`` (rad),
-    the normalised action ``a`` and joint speeds (rad/s)::
+    Per step, with the wrapped errors ``e1 = q1 - q1*``, ``e2 = q2 - q2*`` (rad, in
+    [-pi, pi)) of the true state to the target, the normalised (clipped) action ``a``
+    and the joint speeds (rad/s)::
 
         r = -(e1^2 + e2^2) / (2 pi^2) - 0.001 (dq1^2 + dq2^2) - 0.01 a^2 + 1[in region]
 
-    The first term lies in [-1, 0]; balancing earns about +1 per step, a
-    hanging arm about -0.5 (top target). Region: |e1| < 0.1, |e2| < 0.2,
-    |dq1|, |dq2| < 1.
+    The first term lies in [-1, 0]; balancing earns about +1 per step, a hanging
+    arm about -0.5 (top target). Region: Block & Spong's catch region plus a speed
+    bound, |e1| < 0.1, |e2| < 0.2 (rad), |dq1|, |dq2| < 1 (rad/s).
 
     ## Starting State
 
-    Hanging at rest, ``(-pi/2, 0, 0, 0)``, plus uniform noise of +-0.05 rad on
-    the angles and +-0.05 rad/s on the velocities from the env's ``np_random``.
-    ``reset(options={"state": x0})`` starts from exactly ``x0``.
+    Hanging at rest, ``(q1, q2, dq1, dq2) = (-pi/2, 0, 0, 0)``, plus uniform noise of
+    +-0.05 rad on the angles and +-0.05 rad/s on the velocities from the env's
+    ``np_random``. ``reset(options={"state": x0})`` starts from exactly ``x0`` (4,);
+    any other reset option is a ValueError.
 
     ## Episode End
 
-    Truncation after ``episode_time`` = 10 s (2000 steps at the default period,
-    at any ``dt``); ``gym.make(..., max_episode_steps=N)`` adds Gymnasium's
-    TimeLimit, which can end episodes earlier (use ``episode_time`` for longer
-    ones). The episode terminates only if a joint speed exceeds 200 rad/s (or
-    the state is no longer finite): ``info["diverged"] = True``.
+    The episode ends if one of the following occurs:
+
+    1. Termination: a joint speed exceeds 200 rad/s or the state is no longer
+       finite (``info["diverged"] = True``; the state is clamped so that the
+       observation stays finite). Reaching or leaving the target does not end it.
+    2. Truncation: ``episode_time`` (default 10 s, 2000 steps at the default
+       period) has passed, at any ``dt``. ``gym.make(..., max_episode_steps=N)``
+       adds Gymnasium's TimeLimit, which can end episodes earlier (use
+       ``episode_time`` for longer ones).
 
     ``info`` after every reset and step: ``state`` (float64 copy of the true
-    state), ``time`` (s), ``torque`` (applied), ``in_region``, ``is_success``
-    (in the region for the last 2 s; meaningful on the last step),
+    state), ``time`` (s), ``torque`` (applied), ``torque_command``, ``in_region``,
+    ``is_success`` (in the region for the last 2 s; meaningful on the last step),
     ``swingup_time`` (s, when the state entered the region for good; None while
     outside), ``diverged``.
 
     ## Arguments
 
-    ``gym.make("PendubotSwingUp-v0", params="block_spong", target="top",
-    dt=0.005, substeps=None, torque_limit=None, render_mode=None,
-    sensor="ideal", torque_delay=0, torque_noise=0.0, episode_time=10.0,
-    max_episode_steps=None)``. ``params``: a preset name, a
-    :class:`~pendubot_gym.models.PendubotParams` or a dict of overrides on
-    ``"block_spong"``. ``dt``: control period (s), the torque held over it;
-    ``substeps``: RK4 steps per period (default: steps of at most 1 ms);
-    ``torque_limit``: overrides the preset's.
+    ```python
+    gym.make("PendubotSwingUp-v0", params="block_spong", target="top", dt=0.005,
+             substeps=None, torque_limit=None, render_mode=None, sensor="ideal",
+             torque_delay=0, torque_noise=0.0, episode_time=10.0)
+    ```
+
+    - ``params``: a preset name, a :class:`~pendubot_gym.models.PendubotParams` or
+      a dict of overrides on ``"block_spong"`` (Block & Spong's identified set, per
+      metre with g = 9.81 m/s^2, torque in volts, limit 10 V; ``"realaigym"`` is the
+      RealAIGym pendubot, design C.1, model 1.0, 6 N m, no friction). Joint friction
+      comes with the parameters (``params={"b1": ..., "fc1": ...}``).
+    - ``target``: ``"top"`` (q1* = pi/2), ``"mid"`` (q1* = -pi/2) or a finite q1* (rad)
+      of the manifold; a target whose holding torque exceeds the torque limit is a
+      ValueError.
+    - ``dt``: control period (s), the torque held over it (the render rate is
+      1 / dt); ``substeps``: RK4 steps per period (default: steps of at most 1 ms).
+    - ``torque_limit``: overrides the preset's (in its unit); it must be finite.
+    - ``episode_time``: the episode's length (s) at any ``dt``.
+    - ``render_mode``: None, ``"rgb_array"`` or ``"human"``.
 
     What a real rig adds (all off by default; see :mod:`pendubot_gym.envs.hardware`):
-    ``sensor="encoder"`` observes angles quantised by 1024 counts/rev encoders
-    and velocities as the mean of the last three finite differences (the true
-    state stays in ``info["state"]``); ``torque_delay=k`` applies each command
-    k control steps late; ``torque_noise=sigma`` adds N(0, sigma^2) (torque
-    unit) to the applied torque, drawn from the env's ``np_random``; joint
-    friction comes with the parameters (``params={"b1": ..., "fc1": ...}``).
-    ``info["torque"]`` is the applied torque, ``info["torque_command"]`` the command.
+    ``sensor="encoder"`` observes angles quantised by 1024 counts/rev encoders and
+    velocities as the mean of the last three finite differences (Block & Spong's
+    estimate; the true state stays in ``info["state"]``); ``torque_delay=k`` applies
+    each command k control steps late (zero torque for the first k steps);
+    ``torque_noise=sigma`` adds N(0, sigma^2) (torque unit) to the applied torque,
+    drawn from the env's ``np_random``, and clips the sum to the limit.
 
     ## Version History
 
-    * v0: initial release.
+    * v0: first release
+
+    ## References
+
+    - Block, D. J., and Spong, M. W. (1995). Mechanical Design and Control of the
+      Pendubot. SAE Earthmoving Industry Conference, Peoria, IL, April 4-5, 1995.
+    - Spong, M. W., and Block, D. J. (1995). The Pendubot: A Mechatronic System for
+      Control Research and Education. 34th IEEE Conference on Decision and Control
+      (CDC'95), New Orleans, December 1995, pp. 555-556.
+    - National Technical University of Athens, Robotics Laboratory (K. Tzafestas).
+      Exercise 2: Pendubot control (the course text that reprints both papers).
+    - Fantoni, I., Lozano, R., and Spong, M. W. (2000). Energy Based Control of the
+      Pendubot. IEEE Transactions on Automatic Control, 45(4) (the energy-based
+      swing-up of the reference policy).
+    - Wiebe, F., Kumar, S., Shala, L. J., Vyas, S., Javadi, M., and Kirchner, F.
+      (2024). Open Source Dual-Purpose Acrobot and Pendubot Platform: Benchmarking
+      Control Algorithms for Underactuated Robotics. IEEE Robotics & Automation
+      Magazine, 31(2), 113-124 (RealAIGym: the ``"realaigym"`` preset and the
+      leaderboard protocol of :mod:`pendubot_gym.realaigym`).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}

@@ -34,62 +34,125 @@ class PendubotThrowEnv(RenderedChain, gym.Env):
     ## Description
 
     The Pendubot of Shoji, Sekiguchi & Sampei (Table I: preset ``"shoji"``) holds a
-    0.05 kg ball at the tip of link 2. Their controller holds the elbow at
-    ``theta2d`` by output zeroing and lets the unstable zero dynamics of joint 1
-    accelerate the arm; the ball is released when the tip first enters the first
-    quadrant while turning counter-clockwise about joint 1. At release the arm
-    loses the ball's mass (the model switches to the parameters without it) and
-    the ball flies ballistically from the tip's position and velocity until it
-    lands on the floor at ``floor_y`` (default ``-(l1 + l2)``, the lowest point
-    the hanging arm reaches; coordinates relative to joint 1, y up). The landing
-    is computed in closed form, so the episode ends at the release.
+    0.05 kg ball at the tip of link 2; the model is their eqs. (1)-(15), with the
+    ball's mass in the parameters p1..p5 of (7)-(11). Their controller holds the elbow
+    at ``theta2d`` by output zeroing of ``y = theta2 - theta2d`` (16) and lets the
+    zero dynamics of joint 1, (31)-(32), explosively unstable (Theorem 1), accelerate
+    the arm; the ball is released when the tip first enters the first quadrant while
+    turning counter-clockwise about joint 1 (Section II). At release the arm loses
+    the ball's mass (the model switches to the parameters without it) and the ball
+    flies ballistically from the tip's position and velocity until it lands on the
+    floor at ``floor_y`` (default ``-(l1 + l2)``, the lowest point the hanging arm
+    reaches; coordinates relative to joint 1, y up). The landing is computed in
+    closed form, so the episode ends at the release. Angles as in Block & Spong:
+    q1 = theta1 from the horizontal, q2 = theta2 relative to link 1.
+    ``pendubot_gym.reference_policy(env)`` is the paper's output-zeroing controller,
+    the preliminary feedback (19) with the PD (28).
 
     ## Action Space
 
-    ``Box(-1, 1, (1,))`` (``release="paper"``): the shoulder torque as a fraction
-    of ``torque_limit``. ``Box(-1, 1, (2,))`` (``release="agent"``): the torque and
-    a release command; the ball is let go at the first step where it is > 0.
+    A float32 ``ndarray`` of shape ``(1,)`` with ``release="paper"`` (row 0 only),
+    of shape ``(2,)`` with ``release="agent"``:
+
+    | Num | Action                                                  | Min | Max |
+    |-----|---------------------------------------------------------|-----|-----|
+    | 0   | shoulder torque u / torque_limit (dimensionless)        | -1  | 1   |
+    | 1   | release command (``release="agent"`` only; > 0 lets go) | -1  | 1   |
+
+    The torque entry is clipped to [-1, 1]; a non-finite action is a ValueError.
+    With ``release="agent"`` the ball is let go at the first step whose release
+    command is > 0, from the state at the start of that step (that step does not
+    integrate the arm). ``info["torque"]`` is the applied torque (N m),
+    ``info["torque_command"]`` the command.
 
     ## Observation Space
 
-    ``Box(float32, (7,))``: ``(cos q1, sin q1, cos q2, sin q2, dq1, dq2, held)``, the
-    velocities clipped to +-100 rad/s, ``held`` 1 while the ball is in the hand.
+    A float32 ``ndarray`` of shape ``(7,)``:
+
+    | Num | Observation                                    | Min  | Max |
+    |-----|------------------------------------------------|------|-----|
+    | 0   | cos q1                                         | -1   | 1   |
+    | 1   | sin q1                                         | -1   | 1   |
+    | 2   | cos q2                                         | -1   | 1   |
+    | 3   | sin q2                                         | -1   | 1   |
+    | 4   | dq1 (rad/s)                                    | -100 | 100 |
+    | 5   | dq2 (rad/s)                                    | -100 | 100 |
+    | 6   | held: 1 while the ball is in the hand, 0 after | 0    | 1   |
+
+    The velocities are clipped to +-100 rad/s, the speed at which the episode ends
+    (below). The true state ``(q1, q2, dq1, dq2)`` is ``info["state"]``.
 
     ## Rewards
 
     0 per step; at the release the objective: ``objective="distance"`` the signed
     horizontal landing distance from joint 1 along +x (m), ``"height"`` the apex
-    height of the ball above joint 1 (m). No shaping term.
+    height of the ball above joint 1 (m; the release height if the ball leaves
+    downwards). No shaping term; 0 on divergence.
 
     ## Starting State
 
-    The paper's ``x0 = (-0.59, -1.57, 0, 0)`` plus uniform noise of +-0.01 rad and
-    +-0.01 rad/s from ``np_random``; ``options={"state": x0}`` starts exactly there.
+    The paper's explosive case, ``x0 = (theta1, theta2, dtheta1, dtheta2) =
+    (-0.59, -1.57, 0, 0)`` (Section V-A), plus uniform noise of +-0.01 rad and
+    +-0.01 rad/s from the env's ``np_random``; ``reset(options={"state": x0})``
+    starts exactly there (any other reset option is a ValueError).
 
     ## Episode End
 
-    Terminated at the release (``info`` then holds ``release_time``,
-    ``release_position``, ``release_velocity``, ``landing_point``, ``flight_time``,
-    ``apex_height``), or when a joint speed passes 100 rad/s with the ball still
-    held (the finite escape of the zero dynamics: ``info["diverged"] = True``,
-    reward 0, finite observation). Truncated after ``episode_time`` = 3 s at any
-    ``dt`` (``max_episode_steps`` of ``gym.make`` can only shorten it).
-    ``info["is_success"]``: released and the objective beyond ``l1 + l2``.
+    The episode ends if one of the following occurs:
+
+    1. Termination at the release; ``info`` then holds ``release_time``,
+       ``release_position``, ``release_velocity``, ``landing_point``,
+       ``flight_time``, ``apex_height`` and ``objective``. A further ``step`` is a
+       RuntimeError (call ``reset()``).
+    2. Termination when a joint speed passes 100 rad/s (or the state is no longer
+       finite) with the ball still held: the finite escape of the zero dynamics,
+       ``info["diverged"] = True``, reward 0, finite observation. Under the torque
+       limit the saturated arm can also spin up past the speed bound, which ends
+       the episode the same way.
+    3. Truncation after ``episode_time`` (default 3 s) at any ``dt``
+       (``max_episode_steps`` of ``gym.make`` can only shorten it).
+
+    ``info["is_success"]``: released, and the objective beyond ``l1 + l2`` (0.5 m for
+    ``"shoji"``). ``info`` after every reset and step also holds ``state``,
+    ``time`` (s), ``torque``, ``torque_command``, ``held`` and ``diverged``.
 
     ## Arguments
 
-    ``gym.make("PendubotThrow-v0", params="shoji", release="paper",
-    objective="distance", theta2d=-pi/2, torque_limit=20.0, dt=0.001,
-    floor_y=None, episode_time=3.0, sensor="ideal", torque_delay=0,
-    torque_noise=0.0)``; the last three as in PendubotSwingUp-v0 (encoders,
-    dead time, torque noise; friction through ``params``). ``torque_limit=None``
-    keeps the preset's (20 N m). Under the limit the saturated arm can also spin
-    up past the speed bound, which ends the episode the same way; ``theta2d`` is used by the paper's
-    release rule only through the reference policy (``reference_policy(env)``).
+    ```python
+    gym.make("PendubotThrow-v0", params="shoji", release="paper", objective="distance",
+             theta2d=-pi/2, torque_limit=20.0, dt=0.001, substeps=1, floor_y=None,
+             render_mode=None, episode_time=3.0, sensor="ideal", torque_delay=0,
+             torque_noise=0.0)
+    ```
+
+    - ``params``: a preset name, a :class:`~pendubot_gym.models.PendubotParams` or
+      a dict of overrides on ``"shoji"``; it needs physical parameters with a ball
+      (``mb > 0``), else ValueError.
+    - ``release``: ``"paper"`` (the rule of Section II) or ``"agent"`` (action 1).
+    - ``objective``: ``"distance"`` or ``"height"``.
+    - ``theta2d``: a finite elbow angle (rad), the paper's -pi/2 (Section V). The
+      env does not use it, and the release rule does not depend on it: it is the
+      set-point of the output (16) that ``reference_policy(env)`` holds.
+    - ``torque_limit``: N m; ``None`` keeps the preset's (20 N m for ``"shoji"``).
+      The paper gives none.
+    - ``dt``: control period (s), the torque held over it; ``substeps``: RK4 steps
+      per period.
+    - ``floor_y``: height of the floor (m, relative to joint 1).
+    - ``episode_time``: the episode's length (s) at any ``dt``.
+    - ``sensor``, ``torque_delay``, ``torque_noise``: as in PendubotSwingUp-v0
+      (encoders, dead time, torque noise); joint friction through ``params``.
+    - ``render_mode``: None, ``"rgb_array"`` or ``"human"``.
 
     ## Version History
 
-    * v0: initial release.
+    * v0: first release
+
+    ## References
+
+    - Shoji, T., Sekiguchi, K., and Sampei, M. Throwing Motion Control of the
+      Pendubot and Instability Analysis of the Zero Dynamics. Department of
+      Mechanical and Control Engineering, Tokyo Institute of Technology (the
+      project's copy of the paper names no venue or year; it cites work up to 2010).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
