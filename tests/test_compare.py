@@ -10,7 +10,8 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 from pendubot_gym.compare import compare, write_results  # noqa: E402
-from train.core import Run, load_config  # noqa: E402
+from train.config import load_config  # noqa: E402
+from train.run import Run  # noqa: E402
 from train.ship import ship  # noqa: E402
 
 KW = {"dt": 0.01, "episode_time": 2.0}

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import pendubot_gym
-from pendubot_gym.evaluation import run_episode
+from pendubot_gym.episodes import run_episode
 from pendubot_gym.wrappers import ResidualAction, SwitchResidual
 
 CASES = [
@@ -177,13 +177,8 @@ def test_experiment_residuals_switch_and_friction():
     whatever the residual asks, an open one applies it, a latched one stays closed;
     baselines/residual_experiments.py's privileged observation is the plant's elbow
     Coulomb friction over the condition's."""
-    import sys
-    from pathlib import Path
-
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "baselines"))
-    from residual_experiments import PrivilegedResidual
-
     from pendubot_gym.wrappers.model_error import FRICTION, make_condition_env
+    from train.shaping import PrivilegedResidual
 
     ref_states, ref_total = _residual_episode("PendubotSwingUp-v0", {}, lambda o: np.zeros(1))
     rng = np.random.default_rng(0)

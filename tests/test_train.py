@@ -18,7 +18,8 @@ import yaml
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("yaml")
 
-from train.core import Run, load_config  # noqa: E402
+from train.config import load_config  # noqa: E402
+from train.run import Run  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SHORT = {
@@ -45,7 +46,7 @@ def tiny_config(env_id, algo, **extra):
 @pytest.mark.parametrize("algo", ["sac", "td3", "ppo"])
 @pytest.mark.parametrize("env_id", list(SHORT))
 def test_smoke_run_saves_loads_and_evaluates(tmp_path, env_id, algo):
-    from train.core import algorithm_class
+    from train.config import algorithm_class
 
     run = Run(tmp_path, env_id, algo, config=tiny_config(env_id, algo))
     summary = run.train(progress=False)
@@ -84,8 +85,8 @@ def test_residual_run_starts_as_the_reference(tmp_path, algo):
     import gymnasium as gym
 
     import pendubot_gym
-    from pendubot_gym.evaluation import evaluate_policy
-    from train.core import EVAL_SEED
+    from pendubot_gym.episodes import evaluate_policy
+    from train.evaluations import EVAL_SEED
 
     env = gym.make("TwoLinkFlip-v0", **SHORT["TwoLinkFlip-v0"])
     ref = evaluate_policy(pendubot_gym.reference_policy(env), env, n_episodes=1, seed=EVAL_SEED)
@@ -111,9 +112,9 @@ def test_eval_conditions_evaluate_each_condition_on_the_same_seeds(tmp_path):
     """eval_conditions: the step-0 evaluation of a residual run is the reference's on
     each condition (computed apart), and the row's figures are their means."""
     import pendubot_gym
-    from pendubot_gym.evaluation import evaluate_policy
+    from pendubot_gym.episodes import evaluate_policy
     from pendubot_gym.wrappers.model_error import make_condition_env
-    from train.core import EVAL_SEED
+    from train.evaluations import EVAL_SEED
 
     config = tiny_config("PendubotSwingUp-v0", "ppo", eval_episodes=2)
     config["eval_conditions"] = ["nominal", "delay"]
@@ -136,7 +137,7 @@ def test_residual_warmup_keeps_the_agent_the_reference_while_the_critic_learns(t
     """residual_warmup: the actor's output stays zero for the first steps, so the
     evaluations within it (and a model saved within it) are the reference's exactly;
     without it, the actor moves off the reference at once."""
-    from train.core import algorithm_class
+    from train.config import algorithm_class
 
     def run(out, warmup):
         config = tiny_config("TwoLinkFlip-v0", "sac", n_timesteps=256, eval_freq=64)
@@ -202,7 +203,7 @@ def test_a_command_that_fails_in_its_setup_leaves_no_run(tmp_path, caplog):
     assert record["config"]["learning_starts"] == 64 and record["effective"] == {
         "learning_starts": 0
     }
-    with caplog.at_level("WARNING", logger="train.core"):
+    with caplog.at_level("WARNING", logger="train.run"):
         Run(tmp_path / "short", "TwoLinkFlip-v0", "sac", config=good).train(progress=False)
     assert "learning_starts 64 >= n_timesteps 32: the run makes no gradient step" in caplog.text
     assert "effective" not in yaml.safe_load((tmp_path / "short" / "config.yml").read_text())
@@ -210,12 +211,12 @@ def test_a_command_that_fails_in_its_setup_leaves_no_run(tmp_path, caplog):
 
 def test_ppo_says_it_rounds_n_timesteps_up_to_whole_rollouts(tmp_path, caplog):
     config = tiny_config("PendubotSwingUp-v0", "ppo", n_timesteps=192)  # rollouts of 2 x 64
-    with caplog.at_level("WARNING", logger="train.core"):
+    with caplog.at_level("WARNING", logger="train.run"):
         summary = Run(tmp_path, "PendubotSwingUp-v0", "ppo", config=config).train(progress=False)
     assert "n_steps 64 x n_envs 2 = 128 steps: n_timesteps 192 runs to 256" in caplog.text
     assert summary["num_timesteps"] == 256  # stable-baselines3's own count
     caplog.clear()
-    with caplog.at_level("WARNING", logger="train.core"):
+    with caplog.at_level("WARNING", logger="train.run"):
         config = tiny_config("PendubotSwingUp-v0", "ppo", n_timesteps=256)
         Run(tmp_path / "whole", "PendubotSwingUp-v0", "ppo", config=config).train(progress=False)
     assert "rollouts" not in caplog.text
@@ -521,7 +522,7 @@ def test_residual_runs_take_the_residual_section(tmp_path):
 def test_random_starts_cover_the_circle_and_are_seeded():
     import gymnasium as gym
 
-    from train.core import RandomStarts
+    from train.shaping import RandomStarts
 
     def starts(seed, n=400):
         env = RandomStarts(gym.make("PendubotSwingUp-v0", dt=0.01), p=0.5)
@@ -546,7 +547,7 @@ def test_random_starts_cover_the_circle_and_are_seeded():
 def test_random_starts_errors():
     import gymnasium as gym
 
-    from train.core import RandomStarts
+    from train.shaping import RandomStarts
 
     with pytest.raises(ValueError, match="PendubotSwingUp-v0"):
         RandomStarts(gym.make("PendubotThrow-v0"), p=0.5)
@@ -555,7 +556,7 @@ def test_random_starts_errors():
 
 
 def test_fixed_start_starts_every_training_episode_there():
-    from train.core import make_env
+    from train.envs import make_env
 
     hanging = [-np.pi / 2, 0.0, 0.0, 0.0]
     config = tiny_config(
@@ -583,7 +584,7 @@ def test_fixed_start_starts_every_training_episode_there():
 def test_target_starts_are_near_the_target():
     import gymnasium as gym
 
-    from train.core import RandomStarts
+    from train.shaping import RandomStarts
 
     env = RandomStarts(gym.make("PendubotSwingUp-v0"), p=0.0, p_target=1.0, spread=(0.2, 0.5))
     x = np.array([env.reset(seed=s)[1]["state"] for s in range(50)])
@@ -597,7 +598,7 @@ def test_target_starts_are_near_the_target():
 def test_balance_first_starts_every_episode_near_the_target_then_the_mixture():
     """balance_first = N: the run's first N steps (over all its envs) start near the
     target; a resumed env counts from the run's step count."""
-    from train.core import make_env
+    from train.envs import make_env
 
     def starts(start_step, n_steps=400):
         config = tiny_config(
@@ -639,7 +640,7 @@ def test_success_bonus_pays_exactly_the_successful_steps():
     import gymnasium as gym
 
     from pendubot_gym.models.chains import SPRING_TWO_LINK_EQUILIBRIUM as QE
-    from train.core import SuccessBonus
+    from train.shaping import SuccessBonus
 
     x0 = np.concatenate([QE, [0.0, 0.0]])
     plain, wrapped = (gym.make("SpringAcrobotBalance-v0") for _ in range(2))
@@ -660,7 +661,7 @@ def test_success_bonus_pays_exactly_the_successful_steps():
 
 def test_a_list_of_conditions_is_a_mixture_over_the_training_envs(tmp_path):
     from pendubot_gym.envs.hardware import IdealSensor
-    from train.core import make_env
+    from train.envs import make_env
 
     config = tiny_config("PendubotSwingUp-v0", "ppo", condition=["nominal", "randomized"])
     sensors = [
@@ -676,7 +677,7 @@ def test_a_list_of_conditions_is_a_mixture_over_the_training_envs(tmp_path):
 def test_top_bonus_peaks_at_rest_on_the_target():
     import gymnasium as gym
 
-    from train.core import TopBonus
+    from train.shaping import TopBonus
 
     def reward(wrapped, x0):
         env = (
@@ -702,7 +703,7 @@ def test_energy_shaping_is_potential_based():
     the model's parametrisation is ``2 (theta4 + theta5) g``."""
     import gymnasium as gym
 
-    from train.core import EnergyShaping
+    from train.shaping import EnergyShaping
 
     gamma, weight = 0.9, 3.0
     plain = gym.make("PendubotSwingUp-v0")
@@ -745,7 +746,7 @@ def test_every_hp_override_applies_when_the_flag_repeats():
 def test_action_rate_penalty_prices_exactly_the_change_of_action():
     import gymnasium as gym
 
-    from train.core import ActionRatePenalty
+    from train.shaping import ActionRatePenalty
 
     plain = gym.make("PendubotSwingUp-v0")
     wrapped = ActionRatePenalty(gym.make("PendubotSwingUp-v0"), 0.25)
@@ -770,7 +771,7 @@ def test_action_rate_penalty_prices_exactly_the_change_of_action():
 def test_every_shipped_hyperparameter_file_builds_its_envs(residual):
     # Every key of every file is one the runs take, and its env (with its wrapper's
     # kwargs) builds and steps: a typo in a recipe fails here, not an hour into a run.
-    from train.core import make_env
+    from train.envs import make_env
 
     for path in sorted((ROOT / "baselines" / "hyperparams").glob("*.yml")):
         algo = path.stem if path.stem in ("sac", "td3", "ppo") else "sac"  # realaigym_sac*
@@ -802,10 +803,10 @@ def test_select_by_realaigym_keeps_the_best_protocol_score(tmp_path):
     # and best_model.zip is the model of the best score, as scoring it again shows.
     from stable_baselines3 import SAC
 
-    from pendubot_gym.analysis.realaigym import score_agent
+    from pendubot_gym.realaigym.agents import score_agent
 
     wrapper = {
-        "pendubot_gym.wrappers.torque_rate:TorqueRate": {
+        "pendubot_gym.realaigym.torque_rate:TorqueRate": {
             "command": "torque",
             "max_rate": 60.0,
             "catch": True,

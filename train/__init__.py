@@ -1,1 +1,23 @@
-"""Training entry points on stable-baselines3: ``python -m train --env ID --algo sac``."""
+"""Training entry points on stable-baselines3: ``python -m train --env ID --algo sac``.
+
+Modules, in the order a run uses them:
+
+* :mod:`train.config`: the run keys (:class:`~train.config.RunConfig`, a typed,
+  checked dataclass), the algorithm's keys, and :func:`~train.config.load_config`,
+  which reads ``baselines/hyperparams/<algo>.yml`` into one configuration;
+  :mod:`train.checks`: the value checks it shares with the wrappers;
+* :mod:`train.shaping`: the training-only wrappers (starts, reward shaping, the
+  privileged teacher's observation);
+* :mod:`train.envs`: a run's training and evaluation envs, and its VecEnv;
+* :mod:`train.monitor`: the Monitor logs of the training envs across resumes;
+* :mod:`train.actor`: surgery on the actor (a zero residual, a held actor);
+* :mod:`train.evaluations`: ``evaluations.json`` and the row that picks the best model;
+* :mod:`train.callbacks`: the callback that keeps a run's schedule;
+* :mod:`train.run`: :class:`~train.run.Run`, a run in its folder (record, build,
+  callbacks, learn, finish; checkpoints and resume).
+
+Commands (``python -m train <command> --help``): the training run itself
+(:mod:`train.__main__`), ``ship`` (:mod:`train.ship`: a run's model into the models
+folder) and ``distill`` (:mod:`train.distill`: a privileged residual teacher
+distilled into a student by DAgger).
+"""

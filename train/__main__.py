@@ -3,27 +3,43 @@
     python -m train --env PendubotSwingUp-v0 --algo sac [--residual] [--timesteps N]
         [--seed S] [--n-envs K] [--condition C] [--config PATH] [--hp key=value ...] [--out DIR]
         [--resume] [--no-progress]
+    python -m train ship RUN_DIR --name scratch|residual ...     (train.ship)
+    python -m train distill TEACHER_RUN [--switch] ...            (train.distill)
 
 Hyperparameters come from ``baselines/hyperparams/<algo>.yml`` (or ``--config``):
 the section of the env over the ``default`` section; ``--timesteps``,
-``--n-envs`` and ``--hp key=value`` override them. The run folder (default
+``--n-envs`` and ``--hp key=value`` override them (the run keys:
+:class:`train.config.RunConfig`). The run folder (default
 ``runs/train/<env>-<algo>[-residual]-s<seed>``) is described in
-:mod:`train.core`. Ctrl-C (or SIGTERM) writes a checkpoint and stops;
+:mod:`train.run`. Ctrl-C (or SIGTERM) writes a checkpoint and stops;
 ``--resume`` continues from it.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 
-from train.core import ALGOS, Run, load_config, parse_overrides, run_contents
+from train.config import ALGOS, load_config, parse_overrides
+from train.run import Run, run_contents
+
+#: ``python -m train <command> ...``: the module whose ``main(argv)`` runs it.
+COMMANDS = {
+    "ship": "train.ship",  # ship a run's model into the models folder
+    "distill": "train.distill",  # distil a privileged residual teacher (DAgger)
+}
 
 
 def parse(argv: list[str]) -> tuple[argparse.ArgumentParser, argparse.Namespace, dict]:
     """The parser, the arguments and the run's configuration of a command line
     (``--hp`` may be given several times; every override applies, the last of a key wins)."""
-    ap = argparse.ArgumentParser(prog="python -m train", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(
+        prog="python -m train",
+        description=__doc__.splitlines()[0],
+        epilog="commands: python -m train ship --help (ship a run's model), "
+        "python -m train distill --help (distil a privileged residual teacher)",
+    )
     ap.add_argument("--env", required=True, help="env id, e.g. PendubotSwingUp-v0")
     ap.add_argument("--algo", required=True, help=f"one of {', '.join(ALGOS)}")
     ap.add_argument("--residual", action="store_true", help="learn a residual on the reference")
@@ -58,6 +74,8 @@ def parse(argv: list[str]) -> tuple[argparse.ArgumentParser, argparse.Namespace,
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] in COMMANDS:
+        return importlib.import_module(COMMANDS[argv[0]]).main(argv[1:])
     ap, args, config = parse(argv)
     name = f"{args.env}-{args.algo}{'-residual' if args.residual else ''}-s{args.seed}"
     out = args.out or f"runs/train/{name}"

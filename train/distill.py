@@ -1,8 +1,8 @@
 """Distil a privileged residual teacher into a student that sees only observations (DAgger).
 
-An experiment for the ``randomized`` residual target (NOTES.md, "A teacher that
-sees the friction, and a student that does not"). The teacher is a PPO run
-trained with ``residual_experiments.PrivilegedResidual`` (its observation ends
+An experiment for the ``randomized`` residual target (docs/lessons.md, "A teacher
+that sees the friction, and a student that does not"). The teacher is a PPO run
+trained with :class:`train.shaping.PrivilegedResidual` (its observation ends
 with the episode's elbow Coulomb friction) and, with ``--switch``, a latched
 ``SwitchResidual`` inside. The student is an MLP (two layers of 128, tanh) on
 the last ``--history`` observations (``pendubot_gym.wrappers.ObservationHistory``,
@@ -17,18 +17,20 @@ per condition and iteration; reset seeds from 20000) and, with
 plant, so none of these is a plant of the scored seeds.
 
 Figures, teacher and student: episodes held of 20 from the study's starts at the
-top (``randomized_balance.top_start``, seeds 1000-1019) and, with ``--hanging``,
-successes of 50 from hanging on the comparison's seeds (0-49, 10 ms step).
+top (:func:`pendubot_gym.lab.randomized_balance.top_start`, seeds 1000-1019) and,
+with ``--hanging``, successes of 50 from hanging on the comparison's seeds (0-49,
+10 ms step).
 Writes ``<RUN>-student<h>.pt`` (weights and input statistics) and
 ``<RUN>-student<h>.json`` (the figures)::
 
-    PYTHONPATH=baselines python baselines/distill_residual.py runs/train/tl2q --switch --hanging
+    python -m train distill runs/train/tl2q --switch --hanging
 """
 
 from __future__ import annotations
 
 import argparse
 import io
+import json
 import pickle
 import sys
 import time
@@ -38,14 +40,15 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-sys.path[:0] = [str(Path(__file__).resolve().parent), str(Path(__file__).resolve().parents[1])]
-from randomized_balance import ENV_ID, ENV_KWARGS, held  # noqa: E402
-from residual_experiments import PrivilegedResidual  # noqa: E402
-
-from pendubot_gym.evaluation import run_episode  # noqa: E402
-from pendubot_gym.io import atomic_path, write_json_atomic  # noqa: E402
-from pendubot_gym.wrappers import ObservationHistory  # noqa: E402
-from pendubot_gym.wrappers.model_error import make_condition_env  # noqa: E402
+from pendubot_gym.agents import NormalizedAgent, normalization_stats
+from pendubot_gym.episodes import run_episode
+from pendubot_gym.io import atomic_path, write_json_atomic
+from pendubot_gym.lab.randomized_balance import ENV_ID, ENV_KWARGS, held
+from pendubot_gym.wrappers import ObservationHistory
+from pendubot_gym.wrappers.agent_env import make_agent_env
+from pendubot_gym.wrappers.model_error import make_condition_env
+from train.run import versions
+from train.shaping import PrivilegedResidual
 
 TOP = np.array([np.pi / 2, 0.0, 0.0, 0.0])
 SPREAD = (0.05, 0.2)  # rad, rad/s: the teacher's training starts
@@ -97,8 +100,6 @@ class Teacher:
     def __init__(self, run: Path, history: int) -> None:
         import stable_baselines3 as sb3
 
-        from pendubot_gym.compare import NormalizedAgent, normalization_stats
-
         model = sb3.PPO.load(str(run / "checkpoint" / "model.zip"), device="cpu")
         with open(run / "checkpoint" / "vecnormalize.pkl", "rb") as f:
             stats = normalization_stats(pickle.load(f))
@@ -119,7 +120,11 @@ class AsPolicy:
         return self.f(obs), None
 
 
-def make_env(condition: str, history: int, switch, env_kwargs=None):
+def teacher_env(condition: str, history: int, switch, env_kwargs=None):
+    """The teacher's env under ``condition``: the last ``history`` observations and the
+    friction (:class:`~train.shaping.PrivilegedResidual`, the residual of scale 1 while
+    balancing, ``switch``: a SwitchResidual's keyword arguments); default env kwargs:
+    a 10 ms step and the study's 4 s episodes."""
     env = make_condition_env(ENV_ID, condition, **(env_kwargs or {"dt": 0.01, **ENV_KWARGS}))
     return PrivilegedResidual(
         ObservationHistory(env, history), scale=1.0, gate="balance", switch=switch
@@ -148,30 +153,35 @@ def dagger_episode(env, teacher, student, beta: float, seed: int, rng, top: bool
 def figures(f, history: int, switch, hanging: bool) -> dict:
     out = {}
     for cond in ("nominal", "randomized"):
-        env = make_env(cond, history, switch)
+        env = teacher_env(cond, history, switch)
         out[f"top_{cond}_of_20"] = sum(held(env, AsPolicy(f), 1000 + s) for s in range(20))
     if hanging:
         for cond in ("nominal", "randomized"):
-            env = make_env(cond, history, switch, COMPARISON_KWARGS)
+            env = teacher_env(cond, history, switch, COMPARISON_KWARGS)
             ok = sum(run_episode(AsPolicy(f), env, seed=s)["is_success"] for s in range(50))
             out[f"hanging_{cond}_of_50"] = ok
     return out
 
 
-def write_run(out: Path, student: Student, teacher_run: Path, history: int, switch, steps, wall_s):
+def write_run(
+    out: Path,
+    student: Student,
+    teacher_run: Path,
+    history: int,
+    switch,
+    steps,
+    wall_s,
+    argv: list[str] | None = None,
+):
     """The student as a stable-baselines3 PPO (MlpPolicy 128x128, tanh; its input
     statistics folded into the first layer) in a run folder that ``python -m
-    train.ship`` ships: ``final_model.zip``, ``config.yml`` (the teacher's, with the
+    train ship`` ships: ``final_model.zip``, ``config.yml`` (the teacher's, with the
     student's ``env_wrapper``: a latched :class:`~pendubot_gym.wrappers.SwitchResidual`
     with ``history`` frames, no observation normalisation) and ``summary.json``
-    (steps and wall time: the teacher's training and the DAgger episodes)."""
-    import json
-
+    (steps and wall time: the teacher's training and the DAgger episodes); ``argv``:
+    the command line it records."""
     import stable_baselines3 as sb3
     import yaml
-
-    from pendubot_gym.wrappers.agent_env import make_agent_env
-    from train.core import versions
 
     cfg = yaml.safe_load((teacher_run / "config.yml").read_text())
     teacher_summary = json.loads((teacher_run / "summary.json").read_text())
@@ -217,7 +227,7 @@ def write_run(out: Path, student: Student, teacher_run: Path, history: int, swit
     run_cfg = dict(
         cfg,
         config=c,
-        argv=sys.argv[1:],
+        argv=sys.argv[1:] if argv is None else list(argv),
         versions=versions(),
         teacher=str(teacher_run),
         history=cfg.get("history", [])
@@ -233,7 +243,10 @@ def write_run(out: Path, student: Student, teacher_run: Path, history: int, swit
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    argv = sys.argv[1:] if argv is None else list(argv)
+    ap = argparse.ArgumentParser(
+        prog="python -m train distill", description=__doc__.splitlines()[0]
+    )
     ap.add_argument("run", type=Path, help="the teacher's run folder (runs/train/...)")
     ap.add_argument("--history", type=int, default=8)
     ap.add_argument("--iterations", type=int, default=3)
@@ -258,8 +271,8 @@ def main(argv=None) -> int:
     teacher, rng, t0 = Teacher(args.run, args.history), np.random.default_rng(0), time.time()
     result = {"teacher": figures(teacher, args.history, switch, args.hanging), "iterations": []}
     X, Y, student, seed = [], [], None, 0
-    envs = {c: make_env(c, args.history, switch) for c in ("nominal", "randomized")}
-    hanging = {c: make_env(c, args.history, switch, COMPARISON_KWARGS) for c in envs}
+    envs = {c: teacher_env(c, args.history, switch) for c in ("nominal", "randomized")}
+    hanging = {c: teacher_env(c, args.history, switch, COMPARISON_KWARGS) for c in envs}
     for it in range(args.iterations):
         beta = 0.5**it
         for _ in tqdm(range(2 * args.episodes), desc=f"DAgger iteration {it}, from the top"):
@@ -287,9 +300,10 @@ def main(argv=None) -> int:
     print(f"teacher {result['teacher']}\nstudent {result['iterations'][-1]}")
     print(f"wrote {stem}.pt and {stem}.json")
     if args.out:
-        write_run(args.out, student, args.run, args.history, switch, len(X), result["wall_time_s"])
+        wall_s = result["wall_time_s"]
+        write_run(args.out, student, args.run, args.history, switch, len(X), wall_s, argv)
         print(f"wrote {args.out}/ (final_model.zip, config.yml, summary.json); ship it with")
-        print(f"python -m train.ship {args.out} --name residual --model final")
+        print(f"python -m train ship {args.out} --name residual --model final")
     return 0
 
 

@@ -1,11 +1,12 @@
-"""``python -m train.ship RUN_DIR --name scratch|residual [--model best|final|ZIP --steps N]
-[--task T] [--replace]``: copy a trained run's model (or a copy of one of its checkpoints, ``ZIP``,
-taken at step ``N``) into ``baselines/models/<task>/<name>.zip`` (``<task>``: the
-env id unless given, e.g. ``realaigym``) with its metadata (``<name>.json``: env id,
-algorithm, residual scale, env kwargs and wrapper, training condition, steps,
-wall-clock time, versions, evaluations, the observation statistics of a run
-trained behind VecNormalize, and for a run started from a trained agent
-(``init_model``) that agent's lineage, ``init_from``), for the comparison suite.
+"""``python -m train ship RUN_DIR --name scratch|residual [--model best|final|ZIP --steps N]
+[--models DIR] [--task T] [--replace]`` (also ``python -m train.ship``): copy a trained run's
+model (or a copy of one of its checkpoints, ``ZIP``, taken at step ``N``) into
+``<models>/<task>/<name>.zip`` (``<models>``: :func:`pendubot_gym.agents.models_dir`,
+``baselines/models``; ``<task>``: the env id unless given, e.g. ``realaigym``) with its
+metadata (``<name>.json``: env id, algorithm, residual scale, env kwargs and wrapper,
+training condition, steps, wall-clock time, versions, evaluations, the observation
+statistics of a run trained behind VecNormalize, and for a run started from a trained
+agent (``init_model``) that agent's lineage, ``init_from``), for the comparison suite.
 An agent shipped already is replaced only with ``--replace``."""
 
 from __future__ import annotations
@@ -19,10 +20,14 @@ from pathlib import Path
 
 import yaml
 
+from pendubot_gym.agents import models_dir as default_models_dir
+from pendubot_gym.agents import normalization_stats
 from pendubot_gym.io import atomic_path, write_json_atomic
-from train.core import best_row, read_evaluations
+from train.evaluations import best_row, read_evaluations
 
-ROOT = Path(__file__).resolve().parents[1]
+#: The source tree ``train/`` lives in: where a relative ``init_model`` is looked for
+#: when it is not found from the working directory (:func:`_lineage`).
+SOURCE_ROOT = Path(__file__).resolve().parents[1]
 MAX_BYTES = 5 * 1024 * 1024
 
 
@@ -37,8 +42,9 @@ def ship(
 ) -> list[Path]:
     """Copy ``<run_dir>/<model>_model.zip`` (``model`` best or final) or the checkpoint
     copy ``model`` (a .zip path, taken at step ``steps``) and write its metadata;
-    returns the paths. An agent shipped already under that name is a ValueError
-    unless ``replace``."""
+    returns the paths. ``models_dir``: the models folder (default
+    :func:`pendubot_gym.agents.models_dir`). An agent shipped already under that
+    name is a ValueError unless ``replace``."""
     run_dir = Path(run_dir)
     cfg = yaml.safe_load((run_dir / "config.yml").read_text())
     summary = json.loads((run_dir / "summary.json").read_text())
@@ -56,7 +62,7 @@ def ship(
         raise ValueError(
             f"{src} is {src.stat().st_size / 1e6:.1f} MB, over the 5 MB a model may take"
         )
-    out = Path(models_dir) if models_dir else ROOT / "baselines" / "models"
+    out = default_models_dir(models_dir or None)
     folder = out / (task or cfg["env_id"])
     c = cfg["config"]
     evaluations = read_evaluations(run_dir)
@@ -107,7 +113,7 @@ def _lineage(config: dict) -> dict | None:
     init = config.get("init_model")
     if not init:
         return None
-    path = Path(init) if Path(init).exists() else ROOT / init
+    path = Path(init) if Path(init).exists() else SOURCE_ROOT / init
     run_dir = path.parent
     if not (run_dir / "config.yml").exists():  # an agent from outside a run folder
         return {"model": str(path)}
@@ -141,21 +147,19 @@ def _lineage(config: dict) -> dict | None:
 
 def _normalization(run_dir: Path, model: str, config: dict) -> dict | None:
     """The observation statistics of a run trained behind VecNormalize (``normalize:
-    true``), as :func:`pendubot_gym.compare.load_agent` applies them: ``mean``,
+    true``), as :func:`pendubot_gym.agents.load_agent` applies them: ``mean``,
     ``var`` (lists, the observation's shape), ``epsilon``, ``clip``; None otherwise."""
     if not config.get("normalize"):
         return None
     path = run_dir / f"{model}_vecnormalize.pkl"
     if not path.exists():
         raise ValueError(f"{run_dir} normalises observations but has no {path.name}")
-    from pendubot_gym.compare import normalization_stats
-
     with open(path, "rb") as f:
         return normalization_stats(pickle.load(f))
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m train.ship", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m train ship", description=__doc__.splitlines()[0])
     ap.add_argument("run_dir")
     ap.add_argument("--name", required=True, choices=["scratch", "residual"])
     ap.add_argument("--model", default="best", help="best, final, or a checkpoint's .zip")

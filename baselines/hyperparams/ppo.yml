@@ -34,7 +34,7 @@ PendubotSwingUp-v0:
   target_starts: 0.4
   random_starts: 0.3
   target_spread: [0.3, 1.0]
-  # A smooth bonus for holding still at the top (train.core.TopBonus).
+  # A smooth bonus for holding still at the top (train.shaping.TopBonus).
   top_bonus: 1.0
   eval_freq: 200000
   checkpoint_freq: 200000

@@ -328,8 +328,6 @@ class PendubotSwingUpEnv(RenderedChain, gym.Env):
         e2 = (q2 - t2 + math.pi) % (2 * math.pi) - math.pi
         return e1, e2
 
-    _errors = angle_errors  # TODO(refactor): train's shaping moves to angle_errors
-
     def _info(self, x: np.ndarray, in_region: bool, diverged: bool = False) -> dict[str, Any]:
         return {
             "state": x.copy(),

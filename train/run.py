@@ -1,0 +1,442 @@
+"""A training run on stable-baselines3 in a folder: record, build, callbacks, learn,
+finish (:meth:`Run.train`), with checkpoints and resume.
+
+A run folder holds::
+
+    config.yml          the exact configuration, the command line and package versions
+                        (``effective``: values the run used in place of the
+                        configuration's, e.g. ``learning_starts`` 0 for a residual);
+                        written once the run is built, so a command that fails in
+                        its setup leaves no run behind
+    monitor/            Monitor logs of the training envs (episode returns, lengths and
+                        the run's step count at each episode's end, ``run_step``);
+                        ``*.superseded.csv``: the episodes a resume past a lost
+                        checkpoint collected again (:mod:`train.monitor`)
+    tb/                 TensorBoard logs
+    evaluations.json    periodic evaluations on a separate, seeded env
+                        (:mod:`train.evaluations`)
+    checkpoint/         model.zip, replay_buffer.pkl (off-policy: the whole buffer as
+                        allocated, about 64 MB for buffer_size 1M of the swing-up),
+                        vecnormalize.pkl,
+                        state.json (the step count; written last, so a checkpoint is
+                        complete when state.json names it)
+    best_model.zip      the best evaluated model (``select_by``);  final_model.zip  the last one
+    best_vecnormalize.pkl, final_vecnormalize.pkl   their observation statistics
+                        (runs with ``normalize: true``)
+    summary.json        steps, training wall-clock time (s), the final evaluation
+
+Every file is written atomically (a temporary file, then a rename). SIGINT and
+SIGTERM make the run write a checkpoint at the current step and stop, so
+``--resume`` continues without losing a completed step. stable-baselines3, torch
+and YAML are imported only by the methods that need them.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import logging
+import platform
+import signal
+import sys
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+import pendubot_gym
+from pendubot_gym.io import atomic_path, write_json_atomic
+from train.actor import zero_output_layer
+from train.config import RunConfig, algorithm_class, algorithm_kwargs, load_config
+from train.envs import make_env, make_vec_env
+from train.evaluations import (
+    best_row,
+    evaluation_row,
+    mark_superseded,
+    read_evaluations,
+    selection_key,
+)
+from train.monitor import supersede_episodes
+
+__all__ = ["Run", "run_contents", "save_model", "versions"]
+
+logger = logging.getLogger(__name__)
+
+
+class Run:
+    """A training run of ``algo`` on ``env_id`` in the folder ``out`` (see the module
+    docstring for its files), with the configuration ``config`` (a dict of run keys and
+    the algorithm's keys, :func:`train.config.load_config`; default: the shipped
+    hyperparameters) and ``argv``, the command line it records."""
+
+    def __init__(
+        self,
+        out: str | Path,
+        env_id: str,
+        algo: str,
+        residual: bool = False,
+        seed: int = 0,
+        config: dict | None = None,
+        argv: list[str] | None = None,
+    ) -> None:
+        self.out = Path(out)
+        self.env_id, self.algo, self.residual, self.seed = env_id, algo, residual, seed
+        self.config = dict(config or load_config(env_id, algo, residual=residual))
+        self.argv = argv or []
+        #: Set by SIGINT or SIGTERM during training: checkpoint and stop.
+        self.stop_requested = False
+        # Training wall-clock time (s): before this process, and when this one started.
+        self._wall_prior, self._wall_start = 0.0, time.perf_counter()
+
+    def settings(self) -> RunConfig:
+        """The run keys of the configuration, checked, for this run's algorithm too
+        (a ValueError names the key)."""
+        settings = RunConfig.from_dict(self.config)
+        settings.check_algorithm(self.algo)
+        return settings
+
+    # --- the run -------------------------------------------------------------------
+    def train(self, resume: bool = False, progress: bool = True) -> dict:
+        """Train to ``n_timesteps`` (continuing the checkpoint with ``resume``); returns
+        the summary, also written to ``summary.json``."""
+        from train.callbacks import Periodic  # stable-baselines3's BaseCallback
+
+        settings = self.settings()  # a bad key is named before the folder is touched
+        if not resume and (self.out / "config.yml").exists():
+            raise ValueError(
+                f"{self.out} holds a run already: continue it with --resume or give another --out"
+            )
+        self.out.mkdir(parents=True, exist_ok=True)
+        # 1. Record: what config.yml holds, written once the run is built.
+        record = self._record(resume)
+        # 2. Build: the model on its training envs, and the evaluation envs.
+        model = self.build(resume)
+        eval_envs = {
+            name: make_env(
+                self.env_id, dict(self.config, condition=name), self.residual, training=False
+            )
+            for name in settings.evaluation_conditions
+        }
+        if record is not None:
+            # Written once the run is built: a command that fails in its setup (a bad
+            # hyperparameter's value, an unknown condition) leaves no run to block
+            # the corrected command, nor a configuration change on a resumed one.
+            _write_yaml(self.out / "config.yml", record)
+        self._warn_about_length(model, settings.n_timesteps)
+        # 3. Callbacks: warm-ups, checkpoints, evaluations, a stop request.
+        evals_path = self.out / "evaluations.json"
+        evaluations = read_evaluations(self.out) if resume else []
+        if resume:
+            mark_superseded(evaluations, model.num_timesteps, evals_path)
+        self._wall_start = time.perf_counter()
+        self._wall_prior = (self.checkpoint_state() or {}).get("wall_time", 0.0) if resume else 0.0
+
+        def evaluate(m, n):
+            self._evaluate(m, eval_envs, n, evaluations, evals_path)
+
+        callback = Periodic(self, model, evaluate)
+        if not resume:
+            # The untrained agent is evaluated too: for a residual run it is the
+            # reference, so the best model is never worse than the reference there.
+            evaluate(model, 0)
+        # 4. Learn, until n_timesteps or a stop request.
+        self._learn(model, callback, settings.n_timesteps, progress)
+        # 5. Finish: the last checkpoint, the final model and its evaluation, the summary.
+        return self._finish(model, evaluate, evaluations)
+
+    def _record(self, resume: bool) -> dict | None:
+        """The content of ``config.yml``: env, algorithm, seed, configuration, command
+        line, versions and ``effective``; on a resume that changes the configuration
+        (a curriculum), the earlier configurations in ``history`` with the step at which
+        each ended; None for a resume that leaves it as it is."""
+        import yaml
+
+        c = self.config
+        record = {
+            "env_id": self.env_id,
+            "algo": self.algo,
+            "residual": self.residual,
+            "seed": self.seed,
+            "config": c,
+            "argv": self.argv,
+            "versions": versions(),
+        }
+        if resume:
+            old = yaml.safe_load((self.out / "config.yml").read_text())
+            history = old.pop("history", [])
+            if old["config"] == c:
+                return None
+            # The configuration is this command's (the YAML and its --hp), not the
+            # earlier one plus changes: say what a resume changes, so that an
+            # override left out of the command is seen.
+            changed = ", ".join(
+                f"{k} {old['config'].get(k)!r} -> {c.get(k)!r}"
+                for k in sorted(set(old["config"]) | set(c))
+                if old["config"].get(k) != c.get(k)
+            )
+            logger.warning("--resume changes the configuration: %s", changed)
+            steps = (self.checkpoint_state() or {}).get("num_timesteps")
+            history.append({"until_timestep": steps, "config": old["config"], "argv": old["argv"]})
+            record["history"] = history
+        effective = self.effective()
+        if effective:
+            record["effective"] = effective
+        return record
+
+    def _warn_about_length(self, model, total: int) -> None:
+        """Warn of a run that makes no gradient step (``learning_starts`` >= ``total``,
+        its ``n_timesteps``) and of a PPO run that rounds ``total`` up to whole rollouts."""
+        if getattr(model, "learning_starts", 0) >= total > model.num_timesteps:
+            logger.warning(
+                "learning_starts %d >= n_timesteps %d: the run makes no gradient step",
+                model.learning_starts,
+                total,
+            )
+        rollout = model.n_steps * model.n_envs if self.algo == "ppo" else 0
+        if rollout and total % rollout:  # PPO collects whole rollouts
+            logger.warning(
+                "PPO collects whole rollouts of n_steps %d x n_envs %d = %d steps: "
+                "n_timesteps %d runs to %d",
+                model.n_steps,
+                model.n_envs,
+                rollout,
+                total,
+                -(-total // rollout) * rollout,
+            )
+
+    def _learn(self, model, callback, total: int, progress: bool) -> None:
+        """``model.learn`` up to step ``total``, SIGINT and SIGTERM requesting a stop."""
+
+        def request_stop(signum, frame):
+            self.stop_requested = True
+
+        old = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            remaining = total - model.num_timesteps
+            if remaining > 0:
+                model.learn(
+                    total_timesteps=remaining,
+                    callback=callback,
+                    reset_num_timesteps=False,
+                    progress_bar=progress,
+                    tb_log_name="run",
+                )
+        finally:
+            for s, h in old.items():
+                signal.signal(s, h)
+
+    def _finish(self, model, evaluate, evaluations: list[dict]) -> dict:
+        """The last checkpoint and, unless stopped, ``final_model.zip`` and its
+        evaluation; writes and returns ``summary.json``."""
+        # A stop has written its checkpoint already (unless it came before the first
+        # rollout ended); a finished run writes its last one now.
+        if not self.stop_requested or self.checkpoint_state() is None:
+            self.save_checkpoint(model)
+        state = self.checkpoint_state()
+        summary = {"num_timesteps": state["num_timesteps"], "wall_time_s": state["wall_time"]}
+        if not self.stop_requested:
+            save_model(model, self.out, "final_")
+            if not evaluations or evaluations[-1]["num_timesteps"] != model.num_timesteps:
+                evaluate(model, model.num_timesteps)
+            summary["final_evaluation"] = evaluations[-1]
+        summary["stopped"] = self.stop_requested
+        write_json_atomic(self.out / "summary.json", summary)
+        return summary
+
+    # --- building ------------------------------------------------------------------
+    def effective(self) -> dict:
+        """Values the run uses in place of its configuration's: no uniform random
+        warm-up (``learning_starts`` 0) around the reference of a residual or the
+        trained agent of an ``init_model`` run (which acts with its own policy before
+        its first update), for the off-policy algorithms."""
+        if (self.residual or self.config["init_model"]) and self.algo in ("sac", "td3"):
+            return {"learning_starts": 0}
+        return {}
+
+    def build(self, resume: bool):
+        """The run's model on its training envs (behind VecNormalize with
+        ``normalize``): the checkpoint's with ``resume`` (the run's hyperparameters
+        from here on, the checkpoint's network and buffer), else one started from
+        ``init_model``, else a new one (a residual's with its actor's output zeroed)."""
+        settings = self.settings()
+        cls = algorithm_class(self.algo)
+        state = self.checkpoint_state() if resume else None
+        if resume and state is None:
+            raise ValueError(f"--resume: no checkpoint in {self.checkpoint_dir}")
+        # A resumed run seeds its envs past the original seeds, not replaying its first episodes.
+        offset = state["num_timesteps"] if state else 0
+        if state is not None:
+            supersede_episodes(self.out / "monitor", offset)
+        env = make_vec_env(
+            self.env_id,
+            self.config,
+            self.residual,
+            self.seed + offset,
+            monitor_dir=self.out / "monitor",
+            resume=resume,
+            start_step=offset,
+        )
+        if settings.normalize:
+            from stable_baselines3.common.vec_env import VecNormalize
+
+            if state is not None:
+                env = VecNormalize.load(str(self.checkpoint_dir / "vecnormalize.pkl"), env)
+            else:
+                env = VecNormalize(env, norm_obs=True, norm_reward=True)
+        # A copy: stable-baselines3 writes into policy_kwargs (use_sde), the run's config stays.
+        kwargs = copy.deepcopy(algorithm_kwargs(self.config))
+        kwargs.update(self.effective())
+        init = None if state is not None else settings.init_model
+        if settings.action_noise:
+            # Gaussian exploration noise on the actions (std in action units):
+            # stable-baselines3's TD3 explores with none unless it is given.
+            from stable_baselines3.common.noise import NormalActionNoise
+
+            n, sigma = env.action_space.shape[0], float(settings.action_noise)
+            kwargs["action_noise"] = NormalActionNoise(np.zeros(n), np.full(n, sigma))
+        if state is not None:
+            # The run's (possibly changed) hyperparameters apply from the resume on;
+            # the network and the buffer's size are those of the checkpoint.
+            fixed = {"policy", "policy_kwargs", "buffer_size"}
+            model = cls.load(
+                str(self.checkpoint_dir / "model.zip"),
+                env=env,
+                tensorboard_log=str(self.out / "tb"),
+                **{k: v for k, v in kwargs.items() if k not in fixed},
+            )
+            if (self.checkpoint_dir / "replay_buffer.pkl").exists():
+                model.load_replay_buffer(str(self.checkpoint_dir / "replay_buffer.pkl"))
+        elif init:
+            model = self._init_from(cls, Path(init), env, kwargs)
+        else:
+            try:
+                model = cls(env=env, seed=self.seed, tensorboard_log=str(self.out / "tb"), **kwargs)
+            except (AssertionError, TypeError, ValueError) as e:
+                raise ValueError(f"{self.algo} does not take these hyperparameters: {e}") from None
+            if self.residual:
+                zero_output_layer(model)
+        return model
+
+    def _init_from(self, cls, path: Path, env, kwargs: dict):
+        """A new run that starts from a trained agent's weights (run key ``init_model``,
+        rl-baselines3-zoo's ``--trained-agent``): its actor, critics and entropy
+        coefficient from the ``.zip`` of the same algorithm, the run's hyperparameters
+        from here on, an empty replay buffer and a step count from 0 (its first
+        ``learning_starts`` steps act with the trained agent's policy, before any
+        update: no uniform random warm-up). The network must be the file's
+        (``policy_kwargs`` equal or unset); a ValueError names the file otherwise, or
+        if it is missing or of another algorithm or env."""
+        if self.residual:
+            raise ValueError(
+                "init_model: a residual run starts as its reference, not a trained agent"
+            )
+        if not path.is_file():
+            raise ValueError(f"init_model: no model file {path}")
+        asked = kwargs.get("policy_kwargs") or {}
+        kwargs = {k: v for k, v in kwargs.items() if k not in ("policy", "policy_kwargs")}
+        try:
+            model = cls.load(
+                str(path), env=env, seed=self.seed, tensorboard_log=str(self.out / "tb"), **kwargs
+            )
+        except (ValueError, KeyError) as e:
+            raise ValueError(
+                f"init_model {path}: not a {self.algo} model of this env ({e})"
+            ) from None
+        differ = {k: v for k, v in asked.items() if model.policy_kwargs.get(k) != v}
+        if differ:
+            raise ValueError(
+                f"init_model {path}: its network is {model.policy_kwargs}, "
+                f"the run's policy_kwargs ask {differ}"
+            )
+        model.num_timesteps, model._episode_num, model._n_updates = 0, 0, 0
+        return model
+
+    # --- files ---------------------------------------------------------------------
+    @property
+    def checkpoint_dir(self) -> Path:
+        return self.out / "checkpoint"
+
+    def checkpoint_state(self) -> dict | None:
+        """The checkpoint's ``state.json`` (``num_timesteps``, ``time``, ``wall_time``
+        in s), None if the run has no checkpoint."""
+        path = self.checkpoint_dir / "state.json"
+        return json.loads(path.read_text()) if path.exists() else None
+
+    def save_checkpoint(self, model) -> None:
+        """Write the checkpoint: the model (and its statistics), the replay buffer,
+        then ``state.json``."""
+        d = self.checkpoint_dir
+        d.mkdir(parents=True, exist_ok=True)
+        save_model(model, d)
+        if hasattr(model, "replay_buffer") and model.replay_buffer is not None:
+            with atomic_path(d / "replay_buffer.pkl") as tmp:
+                model.save_replay_buffer(tmp)
+        write_json_atomic(
+            d / "state.json",
+            {
+                "num_timesteps": int(model.num_timesteps),
+                "time": time.time(),
+                "wall_time": self._wall_prior + time.perf_counter() - self._wall_start,
+            },
+        )
+
+    def _evaluate(self, model, eval_envs: dict, n, evaluations: list[dict], path: Path) -> None:
+        """Append the evaluation row of step ``n`` (:func:`train.evaluations.evaluation_row`)
+        to ``evaluations`` and its file ``path``; the model becomes ``best_model.zip``
+        if the row beats the best one before it (``select_by``)."""
+        row = evaluation_row(
+            model,
+            eval_envs,
+            self.config["eval_episodes"],
+            n,
+            lambda: self._wall_prior + time.perf_counter() - self._wall_start,
+            self.config,
+            self.residual,
+        )
+        best = best_row(evaluations, self.config)
+        evaluations.append(row)
+        write_json_atomic(path, evaluations)
+        key = selection_key(self.config)
+        if best is None or row[key] > best[key]:
+            save_model(model, self.out, "best_")
+
+
+def save_model(model, out: Path, prefix: str = "") -> None:
+    """Write ``<prefix>model.zip`` and, if the model learns behind VecNormalize, the
+    observation statistics it acts with, ``<prefix>vecnormalize.pkl`` (both
+    atomically; the statistics first, so a model file always has its own)."""
+    venv = model.get_vec_normalize_env()
+    if venv is not None:
+        with atomic_path(out / f"{prefix}vecnormalize.pkl") as tmp:
+            venv.save(tmp)
+    with atomic_path(out / f"{prefix}model.zip") as tmp:
+        model.save(tmp)
+
+
+def run_contents(run_dir) -> list[str]:
+    """The names in a run folder, sorted, a folder's with a trailing ``/``."""
+    return sorted(p.name + ("/" if p.is_dir() else "") for p in Path(run_dir).iterdir())
+
+
+def versions() -> dict[str, str]:
+    """The versions of Python, the platform and the packages a run used."""
+    import stable_baselines3
+    import torch
+
+    return {
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+        "pendubot_gym": pendubot_gym.__version__,
+        "stable_baselines3": stable_baselines3.__version__,
+        "torch": str(torch.__version__),
+        "gymnasium": gym.__version__,
+        "numpy": np.__version__,
+    }
+
+
+def _write_yaml(path: Path, data: dict) -> None:
+    import yaml
+
+    with atomic_path(path) as tmp:
+        Path(tmp).write_text(yaml.safe_dump(data, sort_keys=False))
