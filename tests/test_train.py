@@ -803,7 +803,7 @@ def test_select_by_realaigym_keeps_the_best_protocol_score(tmp_path):
     # and best_model.zip is the model of the best score, as scoring it again shows.
     from stable_baselines3 import SAC
 
-    from pendubot_gym.realaigym.agents import score_agent
+    from pendubot_gym.realaigym.scoring import score_agent
 
     wrapper = {
         "pendubot_gym.realaigym.torque_rate:TorqueRate": {

@@ -26,7 +26,7 @@ import gymnasium as gym
 
 import pendubot_gym
 from pendubot_gym.agents import baselines_dir
-from pendubot_gym.realaigym.agents import torque_rate_wrapper
+from pendubot_gym.realaigym.scoring import torque_rate_wrapper
 from train.checks import finite_state, is_count, is_number, is_weight
 
 __all__ = [
@@ -46,7 +46,7 @@ __all__ = [
 ALGOS = ("sac", "td3", "ppo")
 #: What picks ``best_model.zip`` among the evaluations (``select_by``): the mean
 #: return of the training reward, or the RealAIGym protocol's score of one episode
-#: (:func:`pendubot_gym.realaigym.agents.score_agent`; runs with a TorqueRate ``env_wrapper``).
+#: (:func:`pendubot_gym.realaigym.scoring.score_agent`; runs with a TorqueRate ``env_wrapper``).
 SELECT_BY = ("return", "realaigym")
 
 

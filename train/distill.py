@@ -131,6 +131,24 @@ def teacher_env(condition: str, history: int, switch, env_kwargs=None):
     )
 
 
+class DaggerMix:
+    """The policy of a DAgger episode: the teacher's action with probability ``beta``
+    (always without a student), else the student's; it records the visited inputs
+    (the observation without its last entry, the friction only the teacher sees)
+    and the teacher's labels in ``X`` and ``Y``."""
+
+    def __init__(self, teacher, student, beta: float, rng) -> None:
+        self.teacher, self.student, self.beta, self.rng = teacher, student, beta, rng
+        self.X, self.Y = [], []
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        label = self.teacher(obs)
+        self.X.append(obs[:-1])
+        self.Y.append(label)
+        use_teacher = self.student is None or self.rng.random() < self.beta
+        return (label if use_teacher else self.student(obs)), state
+
+
 def dagger_episode(env, teacher, student, beta: float, seed: int, rng, top: bool = True):
     """One episode from near the top (else from the env's own start, hanging); the
     visited inputs and the teacher's labels."""
@@ -138,16 +156,9 @@ def dagger_episode(env, teacher, student, beta: float, seed: int, rng, top: bool
     x0 = TOP + np.concatenate(
         [g.uniform(-SPREAD[0], SPREAD[0], 2), g.uniform(-SPREAD[1], SPREAD[1], 2)]
     )
-    obs, _ = env.reset(seed=seed, options={"state": x0} if top else None)
-    X, Y = [], []
-    while True:
-        label = teacher(obs)
-        X.append(obs[:-1])
-        Y.append(label)
-        act = label if student is None or rng.random() < beta else student(obs)
-        obs, _, terminated, truncated, _ = env.step(act)
-        if terminated or truncated:
-            return X, Y
+    mix = DaggerMix(teacher, student, beta, rng)
+    run_episode(mix, env, seed=seed, options={"state": x0} if top else None)
+    return mix.X, mix.Y
 
 
 def figures(f, history: int, switch, hanging: bool) -> dict:

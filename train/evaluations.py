@@ -20,7 +20,7 @@ import numpy as np
 from pendubot_gym.agents import NormalizedAgent, normalization_stats
 from pendubot_gym.episodes import evaluate_policy
 from pendubot_gym.io import write_json_atomic
-from pendubot_gym.realaigym.agents import score_agent
+from pendubot_gym.realaigym.scoring import score_agent
 from train.monitor import plural
 
 __all__ = [

@@ -6,13 +6,13 @@
   time-varying LQR tracker (``tvlqr``);
 * :mod:`~pendubot_gym.realaigym.policies`: the protocol's model-based policies by name;
 * :mod:`~pendubot_gym.realaigym.torque_rate`: :class:`TorqueRate`, the env an agent meets;
-* :mod:`~pendubot_gym.realaigym.agents`: a trained agent's protocol env and score;
+* :mod:`~pendubot_gym.realaigym.scoring`: a trained agent's protocol env and score;
 * :mod:`~pendubot_gym.realaigym.conditions`: the protocol under the model-error conditions
   (``python -m pendubot_gym.realaigym conditions``).
 """
 
 from pendubot_gym.metrics import realaigym_swingup_time as swingup_time
-from pendubot_gym.realaigym.agents import (
+from pendubot_gym.realaigym.scoring import (
     MODELS_TASK,
     agent_scores,
     protocol_agent_env,

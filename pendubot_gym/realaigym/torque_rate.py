@@ -68,7 +68,7 @@ LQR still holds; if it loses the arm, the agent's episode goes on. Without
 ``info`` carries the protocol's trajectory: ``protocol_states`` (repeat, 4), the
 true state after each 2 ms step, and ``protocol_torques`` (repeat,), the torques
 applied from the state before it (N m), for scoring with the protocol's criteria
-(:func:`pendubot_gym.realaigym.agents.score_agent`).
+(:func:`pendubot_gym.realaigym.scoring.score_agent`).
 """
 
 from __future__ import annotations
