@@ -175,7 +175,7 @@ def test_observation_history_puts_the_newest_first_and_keeps_the_reference():
 def test_experiment_residuals_switch_and_friction():
     """SwitchResidual: a closed switch leaves the reference's episode bit for bit
     whatever the residual asks, an open one applies it, a latched one stays closed;
-    baselines/residual_experiments.py's privileged observation is the plant's elbow
+    train.shaping.PrivilegedResidual's privileged observation is the plant's elbow
     Coulomb friction over the condition's."""
     from pendubot_gym.wrappers.model_error import FRICTION, make_condition_env
     from train.shaping import PrivilegedResidual

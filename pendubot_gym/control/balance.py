@@ -186,7 +186,7 @@ class StictionBalance(Controller):
     friction. Under an elbow with little friction it does not balance (link 2
     is not controlled): it is the counterpart of :class:`LQRBalance`, which
     assumes a free elbow and loses the top from a few hundredths of a volt of
-    elbow friction on (``baselines/randomized_balance.py``).
+    elbow friction on (``python -m pendubot_gym.lab randomized-balance``).
 
     Not in the papers. Args: the nominal ``params``; ``kp`` (1/s^2) and ``kd``
     (1/s), the error dynamics' stiffness and damping (defaults: 7.1 rad/s,

@@ -12,13 +12,6 @@
 """
 
 from pendubot_gym.metrics import realaigym_swingup_time as swingup_time
-from pendubot_gym.realaigym.scoring import (
-    MODELS_TASK,
-    agent_scores,
-    protocol_agent_env,
-    score_agent,
-    torque_rate_wrapper,
-)
 from pendubot_gym.realaigym.policies import POLICIES, fast_reference
 from pendubot_gym.realaigym.profile import profile_tvlqr
 from pendubot_gym.realaigym.protocol import (
@@ -38,6 +31,13 @@ from pendubot_gym.realaigym.protocol import (
     scored,
     to_realaigym,
     write_trajectory_csv,
+)
+from pendubot_gym.realaigym.scoring import (
+    MODELS_TASK,
+    agent_scores,
+    protocol_agent_env,
+    score_agent,
+    torque_rate_wrapper,
 )
 from pendubot_gym.realaigym.torque_rate import TorqueRate
 

@@ -26,8 +26,8 @@ from pendubot_gym.agents import baselines_dir, load_agent, models_dir
 from pendubot_gym.io import write_json_atomic
 from pendubot_gym.metrics import wilson_interval
 from pendubot_gym.realaigym import protocol as ra
-from pendubot_gym.realaigym.scoring import MODELS_TASK, protocol_agent_env
 from pendubot_gym.realaigym.policies import POLICIES
+from pendubot_gym.realaigym.scoring import MODELS_TASK, protocol_agent_env
 from pendubot_gym.wrappers import CONDITIONS, make_condition_env
 
 CONTROLLERS = ("reference-fast", "tvlqr")

@@ -116,7 +116,7 @@ def scored(T, X, U) -> dict[str, Any]:
 def play_episode(policy, env: gym.Env, seed: int | None = None, options=None) -> dict[str, Any]:
     """One episode of ``policy`` (the stable-baselines3 ``predict`` contract, memory
     passed back) in ``env``, a ``PendubotSwingUp-v0`` env at 2 ms, plain or under a
-    :class:`~pendubot_gym.wrappers.TorqueRate` wrapper, scored by the protocol's
+    :class:`~pendubot_gym.realaigym.torque_rate.TorqueRate` wrapper, scored by the protocol's
     criteria. The trajectory is the true state after every 2 ms step and the torque
     applied there (``info``: ``state`` and ``torque``, or TorqueRate's
     ``protocol_states`` and ``protocol_torques``); ``U[-1]``, which no criterion but
