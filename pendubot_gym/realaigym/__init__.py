@@ -1,7 +1,7 @@
 """The RealAIGym pendubot benchmark as one package.
 
 * :mod:`~pendubot_gym.realaigym.protocol`: the simulation v2 protocol (constants, the
-  env, the episode, criteria and score, trajectory CSV);
+  env, the episode, criteria and score, trajectory CSV in and out);
 * :mod:`~pendubot_gym.realaigym.profile`: the optimised swing-up profile and its
   time-varying LQR tracker (``tvlqr``);
 * :mod:`~pendubot_gym.realaigym.policies`: the protocol's model-based policies by name;
@@ -26,6 +26,7 @@ from pendubot_gym.realaigym.protocol import (
     criteria,
     make_protocol_env,
     play_episode,
+    read_trajectory_csv,
     run_protocol,
     score,
     scored,
@@ -60,6 +61,7 @@ __all__ = [
     "play_episode",
     "profile_tvlqr",
     "protocol_agent_env",
+    "read_trajectory_csv",
     "run_protocol",
     "score",
     "score_agent",

@@ -24,6 +24,8 @@ and the score ``success * (1 - 1/5 sum_i tanh(pi c_i / n_i))`` with
 from __future__ import annotations
 
 import csv
+import gzip
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -38,14 +40,16 @@ from pendubot_gym.metrics import realaigym_score as score
 
 __all__ = [
     "CRITERIA",
+    "CSV_COLUMNS",
     "NORMALIZATION",
     "PUBLISHED_SCORES",
     "criteria",
     "make_protocol_env",
     "play_episode",
+    "read_trajectory_csv",
     "run_protocol",
-    "scored",
     "score",
+    "scored",
     "to_realaigym",
     "write_trajectory_csv",
 ]
@@ -146,3 +150,60 @@ def write_trajectory_csv(path, T, X, U) -> None:
             w.writerow(["time", "pos1", "pos2", "vel1", "vel2", "tau1", "tau2"])
             for t, x, u in zip(T, X, U, strict=True):
                 w.writerow([f"{t:.6f}", *(f"{v:.12g}" for v in x), *(f"{v:.12g}" for v in u)])
+
+
+#: The columns of a trajectory, in :func:`write_trajectory_csv`'s names and, for each,
+#: the names the leaderboard's own files use (``sim_swingup.csv`` and the
+#: real-hardware ``trajectory.csv``: the measured positions and velocities and the
+#: commanded torques).
+CSV_COLUMNS = {
+    "time": ("time",),
+    "pos1": ("pos1", "pos_meas1"),
+    "pos2": ("pos2", "pos_meas2"),
+    "vel1": ("vel1", "vel_meas1"),
+    "vel2": ("vel2", "vel_meas2"),
+    "tau1": ("tau1", "tau_con1"),
+    "tau2": ("tau2", "tau_con2"),
+}
+
+
+def read_trajectory_csv(path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A trajectory from a CSV file in the leaderboard's convention (q1 = 0 hanging):
+    ``(T, X, U)`` with times (N,) in s, states (N, 4) and torques (N, 2) in N m, as
+    :func:`~pendubot_gym.metrics.realaigym_criteria` takes them.
+
+    Reads what :func:`write_trajectory_csv` writes and the leaderboard's files
+    (column names in :data:`CSV_COLUMNS`; other columns are ignored); a path ending
+    in ``.gz`` is read through gzip. ValueError naming the file if a column is
+    missing, a value is not a finite number, there are fewer than 3 rows or the
+    times do not increase.
+    """
+    path = Path(path)
+    opener = gzip.open if path.suffix == ".gz" else open
+    with opener(path, "rt", newline="", encoding="utf-8") as f:
+        rows = list(csv.reader(f))
+    if not rows:
+        raise ValueError(f"{path}: empty file, expected a header {list(CSV_COLUMNS)}")
+    header = [h.strip() for h in rows[0]]
+    index = {}
+    for name, aliases in CSV_COLUMNS.items():
+        found = [header.index(a) for a in aliases if a in header]
+        if not found:
+            raise ValueError(f"{path}: no column {' or '.join(aliases)}; the header is {header}")
+        index[name] = found[0]
+    try:
+        data = np.array(
+            [[float(r[index[name]]) for name in CSV_COLUMNS] for r in rows[1:] if r],
+            dtype=np.float64,
+        )
+    except (ValueError, IndexError) as e:
+        raise ValueError(f"{path}: a row is not {len(header)} numbers ({e})") from None
+    if data.shape[0] < 3:
+        raise ValueError(f"{path}: {data.shape[0]} rows; a trajectory needs at least 3")
+    if not np.all(np.isfinite(data)):
+        row = int(np.argmax(~np.all(np.isfinite(data), axis=1))) + 2
+        raise ValueError(f"{path}: line {row} holds a value that is not finite")
+    if not np.all(np.diff(data[:, 0]) > 0):
+        row = int(np.argmax(np.diff(data[:, 0]) <= 0)) + 3
+        raise ValueError(f"{path}: the times do not increase (line {row})")
+    return data[:, 0], data[:, 1:5], data[:, 5:7]
