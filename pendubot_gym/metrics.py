@@ -28,9 +28,12 @@ __all__ = [
     "STEP_METRICS",
     "SWINGUP_METRICS",
     "format_value",
+    "peak_magnitude",
     "realaigym_criteria",
     "realaigym_score",
+    "realaigym_step_cost",
     "realaigym_swingup_time",
+    "settling_time",
     "step_response_metrics",
     "summarize",
     "swingup_metrics",
@@ -48,6 +51,29 @@ def format_value(v, digits: int = 2) -> str:
     if v != 0 and abs(v) < 0.5 * 10.0**-digits:
         return f"{v:.1e}"
     return f"{v:.{digits}f}"
+
+
+def peak_magnitude(values) -> float:
+    """``max |v|`` over ``values`` (e.g. the torques of an episode), 0.0 if there are none."""
+    v = np.asarray(values, dtype=np.float64)
+    return float(np.max(np.abs(v))) if v.size else 0.0
+
+
+def settling_time(t, outside) -> float:
+    """The time from ``t[0]`` of the first sample after the last one ``outside`` a band.
+
+    Args:
+        t: sample times (N,) in s.
+        outside: (N,) bool, True where the sample is outside the band.
+
+    Returns 0.0 if no sample is outside, NaN ("not settled") if the last one is.
+    """
+    idx = np.flatnonzero(outside)
+    if idx.size == 0:
+        return 0.0
+    if int(idx[-1]) + 1 >= len(t):
+        return math.nan
+    return float(t[int(idx[-1]) + 1] - t[0])
 
 
 #: Names of the metrics :func:`swingup_metrics` returns, besides success.
@@ -81,7 +107,7 @@ def swingup_metrics(dq: np.ndarray, u: np.ndarray, dt: float) -> dict[str, float
     if u.size == 0:
         raise ValueError("an episode needs at least one step")
     return {
-        "max_abs_torque": float(np.max(np.abs(u))),
+        "max_abs_torque": peak_magnitude(u),
         "energy": float(np.sum(np.abs(dq[:, 0] * u)) * dt),
         "torque_cost": float(np.sum(u**2) * dt),
         "torque_smoothness": float(np.std(np.diff(u))) if u.size > 1 else 0.0,
@@ -161,6 +187,21 @@ def realaigym_criteria(T, X, U, params: pb.PendubotParams | None = None) -> dict
         "torque_smoothness": float(np.std(np.diff(U[:, 0])) + np.std(np.diff(U[:, 1]))),
         "velocity_cost": float(np.sum((X[:-1, 2:] ** 2).sum(axis=1) * dt)),
     }
+
+
+def realaigym_step_cost(x_prev, x, tau: float, dt: float) -> float:
+    """One step's part of the three additive RealAIGym criteria, each over its
+    normalisation: ``tau^2 dt / n_torque + |(q1 - q1_prev) tau| / n_energy +
+    |dq_prev|^2 dt / n_velocity`` for a shoulder torque ``tau`` (N m) held over ``dt``
+    (s) from the state ``x_prev`` (4,) to ``x`` (4,). Summed over an episode it gives
+    ``sum_i c_i / n_i`` of :func:`realaigym_criteria`'s torque cost, energy and
+    velocity cost (the reward of :class:`~pendubot_gym.realaigym.torque_rate.TorqueRate`)."""
+    n = REALAIGYM_NORMALIZATION
+    return (
+        tau * tau * dt / n["torque_cost"]
+        + abs((x[0] - x_prev[0]) * tau) / n["energy"]
+        + (x_prev[2] ** 2 + x_prev[3] ** 2) * dt / n["velocity_cost"]
+    )
 
 
 def realaigym_score(c: dict[str, float]) -> float:
@@ -305,11 +346,7 @@ def step_response_metrics(
     out["peak_time"] = float(t[int(np.argmax(z))] - t[0])
 
     outside = np.abs(y - y_f) > band * abs(made)
-    if np.any(outside[final]):
-        out["settling_time"] = math.nan
-    else:
-        idx = np.flatnonzero(outside)
-        out["settling_time"] = 0.0 if idx.size == 0 else float(t[int(idx[-1]) + 1] - t[0])
+    out["settling_time"] = math.nan if np.any(outside[final]) else settling_time(t, outside)
 
     t10 = _first_crossing(t, z, 0.1 * abs(made))
     t90 = _first_crossing(t, z, 0.9 * abs(made))

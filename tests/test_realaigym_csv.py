@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from pendubot_gym import realaigym as ra
+from pendubot_gym.metrics import realaigym_step_cost
 from pendubot_gym.realaigym import __main__ as cli
 
 DATA = Path(__file__).resolve().parent / "data" / "realaigym_v2"
@@ -94,3 +95,17 @@ def test_the_score_command_reads_gzip_and_writes_json(tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         cli.main(["score", str(tmp_path / "missing.csv")])
     assert e.value.code == 2
+
+
+@pytest.mark.parametrize("name", ["history_sac", "ilqr_tvlqr_lqr"])
+def test_step_costs_sum_to_the_criteria_of_a_published_run(name):
+    # realaigym_step_cost (the TorqueRate reward's, one step at a time) against the
+    # vectorised criteria, on a published run with a shoulder torque only.
+    T, X, U = ra.read_trajectory_csv(DATA / f"{name}.csv.gz")
+    assert not np.any(U[:, 1])
+    c = ra.criteria(T, X, U)
+    n = ra.NORMALIZATION
+    want = sum(c[k] / n[k] for k in ("energy", "torque_cost", "velocity_cost"))
+    dt = np.diff(T)
+    got = sum(realaigym_step_cost(X[k], X[k + 1], U[k, 0], dt[k]) for k in range(len(T) - 1))
+    assert got == pytest.approx(want, rel=1e-12)

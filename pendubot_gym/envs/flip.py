@@ -19,6 +19,7 @@ from pendubot_gym.checks import (
 )
 from pendubot_gym.envs.common import ChainPlant
 from pendubot_gym.envs.rendering import RenderedChain
+from pendubot_gym.metrics import peak_magnitude
 from pendubot_gym.models import chains
 from pendubot_gym.models.flight import LIFTOFF, TARGET, flight_time, liftoff_state
 from pendubot_gym.sim import rk4
@@ -370,7 +371,7 @@ class TwoLinkFlipEnv(ChainPlant, RenderedChain, gym.Env):
             "touchdown_error_q1": abs(err[1]),
             "touchdown_error_dq1": abs(err[2]),
             "flight_time": float(info["time"]) if info["touchdown"] else math.nan,
-            "peak_torque": float(np.abs(np.asarray(torques)).max()) if len(torques) else 0.0,
+            "peak_torque": peak_magnitude(torques),
         }
 
     # ------------------------------------------------------------------

@@ -25,6 +25,7 @@ from pendubot_gym.checks import (
 )
 from pendubot_gym.envs.common import ChainPlant
 from pendubot_gym.envs.rendering import RenderedChain
+from pendubot_gym.metrics import peak_magnitude, settling_time
 from pendubot_gym.models import chains
 from pendubot_gym.sim import rk4
 
@@ -216,14 +217,11 @@ class PivotBalanceEnv(ChainPlant, RenderedChain, gym.Env):
         stayed within 1e-2 rad of ``q^e`` (NaN if it never settled)."""
         states = np.asarray(states)
         err = np.abs(states[:, : self._n] - self.q_e).max(axis=1)
-        outside = np.nonzero(err >= SUCCESS_ANGLE)[0]
-        settle = 0.0 if outside.size == 0 else (outside[-1] + 1) * self.dt
-        if settle >= len(err) * self.dt:
-            settle = math.nan
+        settle = settling_time(self.dt * np.arange(len(err)), err >= SUCCESS_ANGLE)
         return {
             "final_error": float(info["error"]),
             "settling_time": float(settle),
-            "peak_torque": float(np.abs(np.asarray(torques)).max()) if len(torques) else 0.0,
+            "peak_torque": peak_magnitude(torques),
         }
 
     # ---------------------------------------------------------------------

@@ -13,6 +13,7 @@ from gymnasium import spaces
 from pendubot_gym.checks import positive_seconds, reset_state
 from pendubot_gym.envs.hardware import TorqueActuator, make_sensor
 from pendubot_gym.envs.rendering import RenderedChain
+from pendubot_gym.metrics import peak_magnitude
 from pendubot_gym.models import pendubot as pb
 from pendubot_gym.sim import Simulator, ballistic_flight
 
@@ -347,7 +348,7 @@ class PendubotThrowEnv(RenderedChain, gym.Env):
             "apex_height": info.get("apex_height", nan) if released else nan,
             "release_time": info.get("release_time", nan) if released else nan,
             "release_speed": float(np.linalg.norm(info["release_velocity"])) if released else nan,
-            "max_abs_torque": float(np.max(np.abs(torques))) if len(torques) else 0.0,
+            "max_abs_torque": peak_magnitude(torques),
             "diverged": float(info.get("diverged", False)),
         }
 

@@ -84,16 +84,13 @@ from pendubot_gym.control.lqr import lqr_cost_to_go
 from pendubot_gym.control.reference import reference_policy
 from pendubot_gym.control.supervisor import BasinSwitch
 from pendubot_gym.envs.swingup import HANGING_STATE, EnergyGap, require_swingup
+from pendubot_gym.metrics import REALAIGYM_HEIGHT_FRACTION, realaigym_step_cost
 from pendubot_gym.models import pendubot as pb
 from pendubot_gym.realaigym.profile import CATCH_TAU, profile_tvlqr
 from pendubot_gym.realaigym.protocol import NORMALIZATION
 
 __all__ = ["CATCH_TAU", "TorqueRate"]
 
-#: The protocol's normalisations of energy, torque cost and velocity cost.
-N_ENERGY, N_TORQUE, N_VELOCITY = (
-    NORMALIZATION[k] for k in ("energy", "torque_cost", "velocity_cost")
-)
 #: Exchange rate (s per unit of summed normalised criterion) of the score near zero.
 K_SECONDS = NORMALIZATION["swingup_time"] / (math.pi / 5.0)
 #: Price (per second at full rate) of commanding torque rate: about what the
@@ -365,12 +362,7 @@ class TorqueRate(gym.Wrapper):
             x = info["state"]
             tau = info["torque"]
             h = pb.tip_position(p, x[:2])[1] / length
-            cost = (
-                tau * tau * dt / N_TORQUE
-                + abs((x[0] - x_prev[0]) * tau) / N_ENERGY
-                + (x_prev[2] ** 2 + x_prev[3] ** 2) * dt / N_VELOCITY
-            )
-            reward -= K_SECONDS * (math.pi / 5) * cost
+            reward -= K_SECONDS * (math.pi / 5) * realaigym_step_cost(x_prev, x, tau, dt)
             if self.catch:
                 if not caught:
                     gap = self.energy_price * self._energy_gap(x) if self.energy_price else 0.0
@@ -380,7 +372,8 @@ class TorqueRate(gym.Wrapper):
                 du = (u - self._u_prev) * self.limit
                 reward -= self.step_price * du * du
             else:
-                reward += dt * (h + (1.0 if h > 0.9 else 0.0)) - dt * self.rate_price * a * a
+                reward += dt * (h + (1.0 if h > REALAIGYM_HEIGHT_FRACTION else 0.0))
+                reward -= dt * self.rate_price * a * a
             states.append(x)
             torques.append(tau)
             x_prev, self._u_prev = x, u
