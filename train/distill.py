@@ -1,7 +1,7 @@
 """Distil a privileged residual teacher into a student that sees only observations (DAgger).
 
-An experiment for the ``randomized`` residual target (docs/lessons.md, "A teacher
-that sees the friction, and a student that does not"). The teacher is a PPO run
+An experiment for the ``randomized`` residual target (docs/lessons.md, "Residuals
+under randomized: the elbow friction"). The teacher is a PPO run
 trained with :class:`train.shaping.PrivilegedResidual` (its observation ends
 with the episode's elbow Coulomb friction) and, with ``--switch``, a latched
 ``SwitchResidual`` inside. The student is an MLP (two layers of 128, tanh) on

@@ -122,8 +122,7 @@ class TopBonus(gym.Wrapper):
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
         x = info["state"]
-        # The env's wrapped angle errors from its target (a private method of
-        # PendubotSwingUpEnv; no public accessor yet).
+        # The env's wrapped angle errors from its target.
         e1, e2 = self._base.angle_errors(x[0], x[1])
         c = (e1 * e1 + e2 * e2) / 0.05 + (x[2] * x[2] + x[3] * x[3]) / 2.0
         return obs, reward + self.weight * float(np.exp(-c)), terminated, truncated, info
@@ -206,8 +205,8 @@ class SuccessBonus(gym.Wrapper):
 
 
 class PrivilegedResidual(gym.Wrapper):
-    """A teacher for the ``randomized`` residual experiments (docs/lessons.md, "A
-    teacher that sees the friction, and a student that does not"); not package API.
+    """A teacher for the ``randomized`` residual experiments (docs/lessons.md,
+    "Residuals under randomized: the elbow friction"); not package API.
 
     ``ResidualAction(env, scale, gate)`` whose observation gains, last, the plant's
     elbow Coulomb friction over ``FRICTION[1]`` times the torque limit (from the

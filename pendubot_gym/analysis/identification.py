@@ -383,9 +383,7 @@ def paired_torque(torque) -> np.ndarray:
     trapezoid of ``tau dq1`` up to ``t_K`` is exactly the sum of those terms
     plus ``(u[K] - u[K-1]) dq1[K] dt / 4``, which does not accumulate. Pairing
     ``dq1[k]`` with ``u[k]`` or with ``u[k-1]`` instead adds ``+- sum (u[k+1] -
-    u[k]) dq1[k+1] dt / 2``, a first-order error that grows along the run: on a
-    chirp of 1 V, ideal sensing, it gives errors up to 1.9 % in theta3 where the
-    pairing here gives 0.03 %.
+    u[k]) dq1[k+1] dt / 2``, a first-order error that grows along the run.
     """
     u = np.asarray(torque, dtype=np.float64)
     if u.ndim != 1 or u.size < 1:

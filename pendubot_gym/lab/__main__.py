@@ -22,7 +22,7 @@ EXPERIMENTS = {
     ),
     "randomized-balance": (
         "pendubot_gym.lab.randomized_balance",
-        "holding the top under the randomized condition: why friction wins",
+        "holding the top under the randomized condition, part by part",
     ),
 }
 

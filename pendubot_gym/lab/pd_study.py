@@ -23,7 +23,7 @@ The experiment, in simulation on ``PendubotSwingUp-v0`` (the policies run throug
   minimum counts as minimal, and of those the one with the shortest 2 %
   settling time wins (not settled counts as infinitely long), then the smallest
   ``Kv``. Zero overshoot is reached by a whole range of ``Kv``, and the swinging
-  link 2 leaves a wiggle of about 1 % on ``q1`` at every ``Kv``; the rule picks
+  link 2 leaves a small wiggle on ``q1`` at every ``Kv``; the rule picks
   the fastest response whose overshoot is within that floor, near critical damping.
 * **Sustained oscillation.** A run oscillates if it diverges (the env's 200
   rad/s bound), if ``q1`` still swings over more than the width of the 2 % band

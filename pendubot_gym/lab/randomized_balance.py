@@ -1,4 +1,4 @@
-"""Why no controller here holds the top under ``randomized``: the elbow's friction.
+"""Which controller holds the top under ``randomized``, and which part of it topples the LQR.
 
 A study for the residual target on ``PendubotSwingUp-v0`` ("strictly better than
 the reference on ``randomized``"). Every episode starts at rest within 0.02 rad of

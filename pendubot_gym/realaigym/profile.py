@@ -7,11 +7,9 @@ nominal model from exactly hanging the LQR takes over at the first 2 ms step at
 which :class:`~pendubot_gym.control.balance.LQRBasin` predicts that it holds the
 arm (exit windows 1.0, 1.6 rad, 1.5 s), its torque blended from the profile's with
 the 50 ms decay that :class:`~pendubot_gym.realaigym.torque_rate.TorqueRate` uses
-(:func:`profile_rollout`). Open loop the profile is a knife edge (0.01 N m of
-knot noise fails a quarter of the swing-ups: ``python -m pendubot_gym.realaigym profile``);
-:func:`profile_tvlqr` tracks its nominal trajectory with time-varying LQR
-(:class:`~pendubot_gym.control.tvlqr.TrajectoryLQR`), which scores as the profile
-from the protocol's start and holds the swing-up from perturbed starts and masses.
+(:func:`profile_rollout`). Open loop the profile is a knife edge (how sharp one:
+``python -m pendubot_gym.realaigym profile``); :func:`profile_tvlqr` tracks its
+nominal trajectory with time-varying LQR (:class:`~pendubot_gym.control.tvlqr.TrajectoryLQR`).
 
 Valid for the protocol's arm only: the ``"realaigym"`` preset, 6 N m, 2 ms, RK4.
 """

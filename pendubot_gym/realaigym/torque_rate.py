@@ -56,12 +56,12 @@ swing-up only. With ``catch`` the reward per 2 ms step is::
 (``du`` the applied torque's 2 ms step in N m, the reference's own for a
 residual and the catch's blend included; ``step_price`` 1 per N^2 m^2 is about
 the smoothness criterion's price in these units where the std of the steps is
-0.01-0.02 N m, near the best published entry): every
+0.01-0.02 N m): every
 second before the catch costs 1 to 1 + 2 height_price + energy_price units (2
 with the defaults), and the caught top costs only its
 criteria. ``catch_horizon`` (s, for training) goes on with the LQR inside the
 step for that long after a catch and ends the episode there with ``catch_bonus``
-(the worth of a success: about 0.6 of score, at pi / 100 of score per unit) if the
+(the worth of a success, at pi / 100 of score per unit) if the
 LQR still holds; if it loses the arm, the agent's episode goes on. Without
 ``catch_horizon`` (the protocol's scoring) the episode runs its full length.
 
@@ -145,8 +145,8 @@ class TorqueRate(gym.Wrapper):
             basin lies.
         speed_limit: training only, rad/s: a joint faster than this before a catch
             ends the episode with ``speed_penalty`` (None: never). Without it a
-            random walk of the torque spins the frictionless arm up without bound
-            (200 rad/s within 2.5 s), and those costs teach the critic to keep still.
+            random walk of the torque spins the frictionless arm up without bound,
+            and those costs teach the critic to keep still.
         residual_scale: with ``residual``, the bound on the agent's torque as a
             fraction of the limit, in (0, 1] (``command="torque"`` or ``"ramp"``:
             the torque asked is ``a * residual_scale * limit``).
