@@ -49,8 +49,10 @@ def baselines_dir() -> Path:
     """
     if os.environ.get(BASELINES_ENV):
         return Path(os.environ[BASELINES_ENV])
-    source = Path(__file__).resolve().parents[1] / "baselines"
-    return source if source.is_dir() else Path("baselines")
+    tree = Path(__file__).resolve().parents[1]
+    if (tree / "pyproject.toml").is_file() and (tree / "baselines").is_dir():  # a source tree
+        return tree / "baselines"
+    return Path("baselines")
 
 
 def models_dir(models: str | os.PathLike | None = None) -> Path:

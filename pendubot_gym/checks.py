@@ -11,6 +11,10 @@ import numbers
 import numpy as np
 
 __all__ = [
+    "finite_state",
+    "is_count",
+    "is_number",
+    "is_weight",
     "known_fields",
     "named",
     "action_vector",
@@ -39,6 +43,30 @@ def check_render_mode(render_mode, modes) -> None:
         raise ValueError(f"render_mode must be one of {list(modes)}, got {render_mode!r}")
 
 
+def is_count(value) -> bool:
+    """``value`` is a whole number >= 0 (an int, not a bool)."""
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 0
+
+
+def is_number(value) -> bool:
+    """``value`` is a finite real number (not a bool)."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def is_weight(value) -> bool:
+    """``value`` is a weight: a real number >= 0 (not a bool)."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and value >= 0
+
+
+def finite_state(value, n: int = 4) -> np.ndarray | None:
+    """``value`` as a float64 state (n,) of finite numbers, else None."""
+    try:
+        x = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        return None
+    return x if x.shape == (n,) and np.all(np.isfinite(x)) else None
+
+
 def positive_integer(name: str, value) -> int:
     """``value`` as an int; ValueError naming ``name`` unless a positive integer."""
     if not (isinstance(value, numbers.Real) and value == int(value) and value >= 1):
@@ -48,12 +76,7 @@ def positive_integer(name: str, value) -> int:
 
 def positive_quantity(name: str, value, unit: str) -> float:
     """``value`` as a float; ValueError naming ``name`` unless a positive finite number."""
-    if not (
-        isinstance(value, numbers.Real)
-        and not isinstance(value, bool)
-        and math.isfinite(value)
-        and value > 0
-    ):
+    if not (is_number(value) and value > 0):
         raise ValueError(f"{name} must be a positive finite number of {unit}, got {value!r}")
     return float(value)
 

@@ -30,6 +30,7 @@ def test_from_a_clone_the_default_is_the_source_trees_baselines(monkeypatch):
 def test_from_an_install_the_default_is_under_the_working_directory(tmp_path, monkeypatch):
     site = tmp_path / "site-packages" / "pendubot_gym"
     site.mkdir(parents=True)
+    (site.parent / "baselines").mkdir()  # another package's folder of that name
     monkeypatch.delenv(agents.BASELINES_ENV, raising=False)
     monkeypatch.setattr(agents, "__file__", str(site / "agents.py"))
     assert agents.baselines_dir() == Path("baselines")

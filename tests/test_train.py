@@ -86,7 +86,7 @@ def test_residual_run_starts_as_the_reference(tmp_path, algo):
 
     import pendubot_gym
     from pendubot_gym.episodes import evaluate_policy
-    from train.evaluations import EVAL_SEED
+    from train.eval_records import EVAL_SEED
 
     env = gym.make("TwoLinkFlip-v0", **SHORT["TwoLinkFlip-v0"])
     ref = evaluate_policy(pendubot_gym.reference_policy(env), env, n_episodes=1, seed=EVAL_SEED)
@@ -114,7 +114,7 @@ def test_eval_conditions_evaluate_each_condition_on_the_same_seeds(tmp_path):
     import pendubot_gym
     from pendubot_gym.episodes import evaluate_policy
     from pendubot_gym.wrappers.model_error import make_condition_env
-    from train.evaluations import EVAL_SEED
+    from train.eval_records import EVAL_SEED
 
     config = tiny_config("PendubotSwingUp-v0", "ppo", eval_episodes=2)
     config["eval_conditions"] = ["nominal", "delay"]
@@ -556,7 +556,7 @@ def test_random_starts_errors():
 
 
 def test_fixed_start_starts_every_training_episode_there():
-    from train.envs import make_env
+    from train.make_env import make_env
 
     hanging = [-np.pi / 2, 0.0, 0.0, 0.0]
     config = tiny_config(
@@ -598,7 +598,7 @@ def test_target_starts_are_near_the_target():
 def test_balance_first_starts_every_episode_near_the_target_then_the_mixture():
     """balance_first = N: the run's first N steps (over all its envs) start near the
     target; a resumed env counts from the run's step count."""
-    from train.envs import make_env
+    from train.make_env import make_env
 
     def starts(start_step, n_steps=400):
         config = tiny_config(
@@ -661,7 +661,7 @@ def test_success_bonus_pays_exactly_the_successful_steps():
 
 def test_a_list_of_conditions_is_a_mixture_over_the_training_envs(tmp_path):
     from pendubot_gym.envs.hardware import IdealSensor
-    from train.envs import make_env
+    from train.make_env import make_env
 
     config = tiny_config("PendubotSwingUp-v0", "ppo", condition=["nominal", "randomized"])
     sensors = [
@@ -771,7 +771,7 @@ def test_action_rate_penalty_prices_exactly_the_change_of_action():
 def test_every_shipped_hyperparameter_file_builds_its_envs(residual):
     # Every key of every file is one the runs take, and its env (with its wrapper's
     # kwargs) builds and steps: a typo in a recipe fails here, not an hour into a run.
-    from train.envs import make_env
+    from train.make_env import make_env
 
     for path in sorted((ROOT / "baselines" / "hyperparams").glob("*.yml")):
         algo = path.stem if path.stem in ("sac", "td3", "ppo") else "sac"  # realaigym_sac*

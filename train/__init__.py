@@ -4,14 +4,14 @@ Modules, in the order a run uses them:
 
 * :mod:`train.config`: the run keys (:class:`~train.config.RunConfig`, a typed,
   checked dataclass), the algorithm's keys, and :func:`~train.config.load_config`,
-  which reads ``baselines/hyperparams/<algo>.yml`` into one configuration;
-  :mod:`train.checks`: the value checks it shares with the wrappers;
+  which reads ``baselines/hyperparams/<algo>.yml`` into one configuration (its
+  value checks are :mod:`pendubot_gym.checks`'s);
 * :mod:`train.shaping`: the training-only wrappers (starts, reward shaping, the
   privileged teacher's observation);
-* :mod:`train.envs`: a run's training and evaluation envs, and its VecEnv;
+* :mod:`train.make_env`: a run's training and evaluation envs, and its VecEnv;
 * :mod:`train.monitor`: the Monitor logs of the training envs across resumes;
 * :mod:`train.actor`: surgery on the actor (a zero residual, a held actor);
-* :mod:`train.evaluations`: ``evaluations.json`` and the row that picks the best model;
+* :mod:`train.eval_records`: ``evaluations.json`` and the row that picks the best model;
 * :mod:`train.callbacks`: the callback that keeps a run's schedule;
 * :mod:`train.run`: :class:`~train.run.Run`, a run in its folder (record, build,
   callbacks, learn, finish; checkpoints and resume).

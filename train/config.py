@@ -26,8 +26,9 @@ import gymnasium as gym
 
 import pendubot_gym
 from pendubot_gym.agents import baselines_dir
+from pendubot_gym.checks import finite_state, is_count, is_number, is_weight
 from pendubot_gym.realaigym.scoring import torque_rate_wrapper
-from train.checks import finite_state, is_count, is_number, is_weight
+from pendubot_gym.wrappers.residual import GATES
 
 __all__ = [
     "ALGORITHM_CHECKS",
@@ -64,6 +65,10 @@ class Check:
             raise ValueError(self.message or f"{key} must be {self.what}, got {value!r}")
 
 
+def _is_mapping(value) -> bool:
+    return isinstance(value, Mapping)
+
+
 def key(default=None, check: Check | None = None, *, factory=None):
     """A field of :class:`RunConfig`: its default (``factory()`` for a list or a dict)
     and the :class:`Check` of its value (None: the key is not checked here)."""
@@ -74,6 +79,8 @@ def key(default=None, check: Check | None = None, *, factory=None):
 
 
 STEPS = Check("a whole number of steps >= 0", is_count)
+#: A period or a count that must be at least one.
+AT_LEAST_ONE = Check("a whole number >= 1", lambda v: is_count(v) and v >= 1)
 #: A reward weight; 0 (or anything false) leaves the wrapper out.
 WEIGHT = Check("a weight >= 0", lambda v: not v or is_weight(v))
 PROBABILITY = Check(
@@ -99,24 +106,26 @@ class RunConfig:
     """Training envs stepped together (a DummyVecEnv); env ``i`` is seeded ``seed + i``."""
 
     # --- the env and the residual ----------------------------------------------
-    env_kwargs: dict = key(factory=dict)
+    env_kwargs: dict = key(factory=dict, check=Check("a mapping of gym.make kwargs", _is_mapping))
     """Keyword arguments of ``gym.make`` for the training and evaluation envs (e.g.
     ``dt``, ``episode_time``, s); checked by the env."""
-    residual_scale: float = 0.2
+    residual_scale: float = key(
+        0.2, Check("a number in (0, 2]", lambda v: is_number(v) and 0 < v <= 2)
+    )
     """Residual runs: the residual's authority, a fraction of the torque limit in (0, 2]
     (checked by :class:`~pendubot_gym.wrappers.ResidualAction`)."""
-    residual_gate: str | None = None
+    residual_gate: str | None = key(None, Check(f"one of {list(GATES)}", GATES.__contains__))
     """Residual runs: None (the residual acts on every step), ``"swingup"`` (only while
     the reference swings up) or ``"balance"`` (only while it balances)."""
 
     # --- evaluations and checkpoints --------------------------------------------
-    eval_freq: int = 10_000
+    eval_freq: int = key(10_000, AT_LEAST_ONE)
     """Steps between evaluations (taken at the start of a rollout)."""
-    eval_episodes: int = 10
+    eval_episodes: int = key(10, AT_LEAST_ONE)
     """Episodes of each evaluation, per evaluation condition (seeds from 10000)."""
-    checkpoint_freq: int = 10_000
+    checkpoint_freq: int = key(10_000, AT_LEAST_ONE)
     """Steps between checkpoints (``checkpoint/``)."""
-    normalize: bool = False
+    normalize: bool = key(False, Check("true or false", lambda v: isinstance(v, bool)))
     """Learn behind VecNormalize (observations and rewards); the statistics are saved
     beside each model."""
 
@@ -144,7 +153,17 @@ class RunConfig:
     balance_first: int = key(0, STEPS)
     """Steps of the run (all envs together) during which every training episode starts
     near the target: a balance-first curriculum."""
-    target_spread: list[float] = key(factory=lambda: [0.2, 0.5])
+    target_spread: list[float] = key(
+        factory=lambda: [0.2, 0.5],
+        check=Check(
+            "two numbers >= 0 (rad, rad/s)",
+            lambda v: (
+                isinstance(v, (list, tuple))
+                and len(v) == 2
+                and all(is_number(x) and x >= 0 for x in v)
+            ),
+        ),
+    )
     """Half-widths of the starts near the target: ``[rad, rad/s]`` (angles, speeds)."""
     fixed_start: list[float] | None = key(
         None,
@@ -175,7 +194,7 @@ class RunConfig:
     residual_warmup: int = key(0, STEPS)
     """Residual runs: steps during which the actor's output is held at zero (the agent
     acts as the reference) while the critic learns the reference's values."""
-    action_noise: float = 0.0
+    action_noise: float = key(0.0, Check("a std >= 0", lambda v: is_number(v) and v >= 0))
     """Std of Gaussian exploration noise on the actions (action units, in [-1, 1]);
     0: none (SAC, TD3 only; :meth:`check_algorithm`)."""
     eval_conditions: list[str] | None = key(
@@ -187,13 +206,21 @@ class RunConfig:
     )
     """The conditions each evaluation runs on (the same seeds on each; the row's figures
     are their means); None: the last of ``condition``."""
-    env_wrapper: str | dict | None = None
+    env_wrapper: str | dict | None = key(
+        None,
+        Check(
+            'None, "module:Class" or {"module:Class": {kwargs}}',
+            lambda v: v is None or isinstance(v, str) or (_is_mapping(v) and len(v) == 1),
+        ),
+    )
     """A wrapper over the env, ``"module:Class"`` or ``{"module:Class": {kwargs}}``
     (rl-baselines3-zoo's key; :func:`pendubot_gym.wrappers.agent_env.resolve_wrapper`)."""
     select_by: str = key("return", Check(f"one of {', '.join(SELECT_BY)}", SELECT_BY.__contains__))
     """What picks ``best_model.zip``: ``return`` (the evaluations' mean return) or
     ``realaigym`` (the protocol's score; a TorqueRate ``env_wrapper``, raw observations)."""
-    init_model: str | None = None
+    init_model: str | None = key(
+        None, Check("a path to a .zip", lambda v: v is None or isinstance(v, (str, Path)))
+    )
     """A trained agent's ``.zip`` (same algorithm and env) a new run starts from, with
     this run's hyperparameters, an empty buffer and a step count from 0 (runs from
     scratch; rl-baselines3-zoo's ``--trained-agent``)."""

@@ -14,7 +14,7 @@ A run folder holds::
                         checkpoint collected again (:mod:`train.monitor`)
     tb/                 TensorBoard logs
     evaluations.json    periodic evaluations on a separate, seeded env
-                        (:mod:`train.evaluations`)
+                        (:mod:`train.eval_records`)
     checkpoint/         model.zip, replay_buffer.pkl (off-policy: the whole buffer as
                         allocated, about 64 MB for buffer_size 1M of the swing-up),
                         vecnormalize.pkl,
@@ -49,14 +49,14 @@ import pendubot_gym
 from pendubot_gym.io import atomic_path, write_json_atomic
 from train.actor import zero_output_layer
 from train.config import RunConfig, algorithm_class, algorithm_kwargs, load_config
-from train.envs import make_env, make_vec_env
-from train.evaluations import (
+from train.eval_records import (
     best_row,
     evaluation_row,
     mark_superseded,
     read_evaluations,
     selection_key,
 )
+from train.make_env import make_env, make_vec_env
 from train.monitor import supersede_episodes
 
 __all__ = ["Run", "run_contents", "save_model", "versions"]
@@ -382,7 +382,7 @@ class Run:
         )
 
     def _evaluate(self, model, eval_envs: dict, n, evaluations: list[dict], path: Path) -> None:
-        """Append the evaluation row of step ``n`` (:func:`train.evaluations.evaluation_row`)
+        """Append the evaluation row of step ``n`` (:func:`train.eval_records.evaluation_row`)
         to ``evaluations`` and its file ``path``; the model becomes ``best_model.zip``
         if the row beats the best one before it (``select_by``)."""
         row = evaluation_row(

@@ -2,7 +2,7 @@
 adds, and a privileged teacher's observation.
 
 The run keys of :class:`train.config.RunConfig` put them over the training envs
-(:func:`train.envs.make_env`); the evaluation envs keep the env's own start and
+(:func:`train.make_env.make_env`); the evaluation envs keep the env's own start and
 reward. Each checks its own arguments too, as it can be built by hand.
 
 * starts (PendubotSwingUp-v0): :class:`RandomStarts`, :class:`FixedStart`;
@@ -17,10 +17,10 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from pendubot_gym.checks import finite_state, is_count, is_weight
 from pendubot_gym.envs.swingup import EnergyGap, require_swingup
 from pendubot_gym.wrappers.model_error import FRICTION
 from pendubot_gym.wrappers.residual import ResidualAction, SwitchResidual
-from train.checks import finite_state, is_count, reward_weight
 
 __all__ = [
     "ActionRatePenalty",
@@ -31,6 +31,13 @@ __all__ = [
     "SuccessBonus",
     "TopBonus",
 ]
+
+
+def reward_weight(name: str, value) -> float:
+    """``value`` as a reward weight (a number >= 0), else a ValueError naming ``name``."""
+    if not is_weight(value):
+        raise ValueError(f"{name} must be a weight >= 0, got {value!r}")
+    return float(value)
 
 
 class RandomStarts(gym.Wrapper):

@@ -23,7 +23,7 @@ import yaml
 from pendubot_gym.agents import models_dir as default_models_dir
 from pendubot_gym.agents import normalization_stats
 from pendubot_gym.io import atomic_path, write_json_atomic
-from train.evaluations import best_row, read_evaluations
+from train.eval_records import best_row, read_evaluations
 
 #: The source tree ``train/`` lives in: where a relative ``init_model`` is looked for
 #: when it is not found from the working directory (:func:`_lineage`).

@@ -96,6 +96,6 @@ class EnergySwingUp(Controller):
         b = d22 / det
         E = float(pb.total_energy(p, x))
         psi = max(self.lam * (E - self.E_target), self.psi_min)
-        e1 = (q1 - self.x_target[0] + math.pi) % (2 * math.pi) - math.pi
+        e1 = pb.wrap_angle(q1 - self.x_target[0])
         u = -(self.wd * dq1 + self.wp * e1 + f) / (psi + b)
         return float(min(max(u, -self.max_torque), self.max_torque))

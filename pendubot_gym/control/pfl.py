@@ -98,6 +98,6 @@ class PFLSwingUp(Controller):
 
     def torque(self, x, memory) -> float:
         q1d, dq1d, ddq1d = self.trajectory(memory[0])
-        e = (q1d - x[0] + math.pi) % (2 * math.pi) - math.pi
+        e = pb.wrap_angle(q1d - x[0])
         v = ddq1d + self.Kd * (dq1d - x[2]) + self.Kp * e
         return float(collocated_pfl_torque(self.params, x, v))

@@ -45,7 +45,7 @@ def output_zeroing_torque(
     if abs(lglf) < 1e-12:
         raise ValueError(f"the elbow does not respond to the shoulder torque at q2 = {q2:.4f}")
     _, lf2 = accelerations(p, q1, q2, dq1, dq2, 0.0)
-    y = (q2 - theta2d + math.pi) % (2.0 * math.pi) - math.pi
+    y = pb.wrap_angle(q2 - theta2d)
     v = -kp * y - kd * dq2
     return float((v - lf2) / lglf)
 

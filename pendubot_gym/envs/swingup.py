@@ -324,8 +324,8 @@ class PendubotSwingUpEnv(RenderedChain, gym.Env):
     def angle_errors(self, q1: float, q2: float) -> tuple[float, float]:
         """The wrapped errors ``(e1, e2)`` (rad, in [-pi, pi)) of the angles to the target."""
         t1, t2 = self.target_state[0], self.target_state[1]
-        e1 = (q1 - t1 + math.pi) % (2 * math.pi) - math.pi
-        e2 = (q2 - t2 + math.pi) % (2 * math.pi) - math.pi
+        e1 = pb.wrap_angle(q1 - t1)
+        e2 = pb.wrap_angle(q2 - t2)
         return e1, e2
 
     def _info(self, x: np.ndarray, in_region: bool, diverged: bool = False) -> dict[str, Any]:

@@ -83,6 +83,7 @@ from tqdm import tqdm
 
 import pendubot_gym  # noqa: F401  (registers the envs)
 from pendubot_gym.control.joint_pd import JointPD, JointPDGravity
+from pendubot_gym.envs.swingup import HANGING_STATE
 from pendubot_gym.episodes import run_episode
 from pendubot_gym.io import atomic_path, write_json_atomic
 from pendubot_gym.metrics import step_response_metrics
@@ -107,7 +108,7 @@ DEFAULT_KP = (1, 2, 5, 10, 20, 50, 100, 200, 500, 1000, 2000, 5000, 10000, 20000
 DEFAULT_TIP_MASSES = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5)
 #: Control period (s) of the runs, the env's default (the paper's sampling period).
 DT = 0.005
-HANGING = np.array([-math.pi / 2, 0.0, 0.0, 0.0])
+HANGING = np.array(HANGING_STATE)
 CONTROLLERS = ("pd", "pd+g")
 #: A run chatters if the mean |u_k - u_(k-1)| over its last second exceeds this
 #: fraction of the torque limit (the actuator switching between its limits).

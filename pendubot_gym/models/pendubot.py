@@ -73,7 +73,10 @@ PAPER_ORDER = np.array([0, 2, 1, 3])
 
 
 def wrap_angle(a):
-    """Wrap angles (rad, any shape) to the interval [-pi, pi)."""
+    """Wrap angles (rad, any shape) to the interval [-pi, pi); a float stays a float
+    (the controllers' per-step path), anything else becomes an array."""
+    if isinstance(a, float):
+        return (a + math.pi) % (2.0 * math.pi) - math.pi
     return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
 
 

@@ -53,6 +53,12 @@ TRACK_TIME = 2.0
 CATCH_TAU = 0.05
 
 
+def catch_blend(offset: float, elapsed: float) -> float:
+    """What is left, ``elapsed`` s after a catch, of the ``offset`` between the torque
+    applied last and the LQR's: ``offset exp(-elapsed / CATCH_TAU)`` (same unit)."""
+    return offset * math.exp(-elapsed / CATCH_TAU)
+
+
 def _protocol_arm() -> tuple[pb.PendubotParams, LQRBalance]:
     p = pb.as_params("realaigym")
     return p, LQRBalance(p, math.pi / 2, ra.DT, ra.ENV_KWARGS["torque_limit"])
@@ -99,7 +105,7 @@ def profile_rollout(
         if catch is None:
             u = profile
         else:
-            u = lqr.torque(x) + offset * math.exp(-(k - catch) * dt / CATCH_TAU)
+            u = lqr.torque(x) + catch_blend(offset, (k - catch) * dt)
         U[k] = min(max(u, -limit), limit)
         X[k + 1] = sim.step(U[k])
     return {"T": dt * np.arange(n + 1), "X": X, "U": U, "catch_index": catch}

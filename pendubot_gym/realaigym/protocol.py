@@ -31,6 +31,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from pendubot_gym.envs.swingup import HANGING_STATE
 from pendubot_gym.episodes import run_episode
 from pendubot_gym.io import atomic_path
 from pendubot_gym.metrics import REALAIGYM_CRITERIA as CRITERIA
@@ -58,7 +59,7 @@ PROTOCOL = "realaigym-v2"
 DT = 0.002
 DURATION = 10.0
 #: The protocol's start, exactly hanging at rest (our convention).
-HANGING = (-np.pi / 2, 0.0, 0.0, 0.0)
+HANGING = HANGING_STATE
 #: ``PendubotSwingUp-v0`` kwargs of the protocol: the arm, 6 N m, RK4 at 2 ms, 10 s.
 ENV_KWARGS = {
     "params": "realaigym",

@@ -86,7 +86,7 @@ from pendubot_gym.control.supervisor import BasinSwitch
 from pendubot_gym.envs.swingup import HANGING_STATE, EnergyGap, require_swingup
 from pendubot_gym.metrics import REALAIGYM_HEIGHT_FRACTION, realaigym_step_cost
 from pendubot_gym.models import pendubot as pb
-from pendubot_gym.realaigym.profile import CATCH_TAU, profile_tvlqr
+from pendubot_gym.realaigym.profile import CATCH_TAU, catch_blend, profile_tvlqr
 from pendubot_gym.realaigym.protocol import NORMALIZATION
 
 __all__ = ["CATCH_TAU", "TorqueRate"]
@@ -321,7 +321,7 @@ class TorqueRate(gym.Wrapper):
             return None
         if not was:
             self._offset, m[2] = self._r - (0.0 if self.residual else base), m[0]
-        decay = self._offset * math.exp(-(m[0] - m[2]) / CATCH_TAU)
+        decay = catch_blend(self._offset, m[0] - m[2])
         u = min(max(base + decay, -1.0), 1.0)
         return u, (decay if self.residual else u)
 
@@ -333,7 +333,7 @@ class TorqueRate(gym.Wrapper):
         p, dt = base.params, base.dt
         length = p.l1 + p.l2
         states, torques, reward = [], [], 0.0
-        x_prev = base._sim.x.copy()
+        x_prev = base.state
         terminated = truncated = False
         # With catch_horizon, a catch at the last 2 ms step rolls on with the LQR.
         n_steps, k, rolling, caught = self.repeat, 0, False, False
