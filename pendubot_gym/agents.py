@@ -24,7 +24,7 @@ __all__ = [
     "AGENTS",
     "BASELINES_ENV",
     "NormalizedAgent",
-    "agent_env",
+    "shipped_agent_env",
     "baselines_dir",
     "load_agent",
     "missing_agent",
@@ -145,7 +145,7 @@ class NormalizedAgent:
         return self.model.predict(obs.astype(np.float32), state, episode_start, deterministic)
 
 
-def agent_env(env_id: str, meta: dict, condition: str = "nominal", env_kwargs=None):
+def shipped_agent_env(env_id: str, meta: dict, condition: str = "nominal", env_kwargs=None):
     """The env of a shipped agent (its metadata ``meta``; ``{}`` for the reference) under
     ``condition``, with ``env_kwargs`` (default: the agent's)."""
     return make_agent_env(

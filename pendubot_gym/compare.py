@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from pendubot_gym.agents import AGENTS, agent_env, baselines_dir, load_agent
+from pendubot_gym.agents import AGENTS, baselines_dir, load_agent, shipped_agent_env
 from pendubot_gym.agents import models_dir as models_dir_of
 from pendubot_gym.control.reference import reference_policy
 from pendubot_gym.episodes import evaluate_policy
@@ -78,7 +78,7 @@ def compare(
         for name, (model, meta) in agents.items():
             policies.append((name, model, meta))
         for name, policy, meta in policies:
-            env = agent_env(env_id, meta, condition, env_kwargs)
+            env = shipped_agent_env(env_id, meta, condition, env_kwargs)
             result = evaluate_policy(
                 policy, env, n_episodes=n_episodes, seed=seed, policy_name=name, progress=progress
             )

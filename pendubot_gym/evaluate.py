@@ -36,10 +36,10 @@ import pendubot_gym
 from pendubot_gym import realaigym
 from pendubot_gym.agents import (
     AGENTS,
-    agent_env,
     load_agent,
     missing_agent,
     models_dir,
+    shipped_agent_env,
     shipped_models,
 )
 from pendubot_gym.compare import compare, markdown_table, write_results
@@ -277,7 +277,7 @@ def evaluate_agent(
     if loaded is None:
         return None
     model, meta = loaded
-    env = agent_env(env_id, meta)
+    env = shipped_agent_env(env_id, meta)
     try:
         r = evaluate_policy(
             model,

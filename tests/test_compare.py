@@ -138,7 +138,7 @@ def test_a_normalised_run_ships_its_statistics_and_acts_on_raw_observations(tmp_
 
 
 def test_a_gated_residual_ships_its_gate_and_is_evaluated_through_it(tmp_path):
-    from pendubot_gym.agents import agent_env
+    from pendubot_gym.agents import shipped_agent_env
     from pendubot_gym.wrappers import ResidualAction
 
     over = dict(
@@ -160,7 +160,7 @@ def test_a_gated_residual_ships_its_gate_and_is_evaluated_through_it(tmp_path):
     ).train(progress=False)
     meta = json.loads(ship(run_dir, "residual", "final", tmp_path / "models")[1].read_text())
     assert meta["residual_gate"] == "swingup"
-    env = agent_env("PendubotSwingUp-v0", meta, "delay")
+    env = shipped_agent_env("PendubotSwingUp-v0", meta, "delay")
     assert isinstance(env, ResidualAction) and env.gate == "swingup"
     models = tmp_path / "models"
     result = compare("PendubotSwingUp-v0", 1, models_dir=models, conditions=["nominal"])

@@ -10,7 +10,7 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from pendubot_gym.agents import agent_env, load_agent  # noqa: E402
+from pendubot_gym.agents import load_agent, shipped_agent_env  # noqa: E402
 from pendubot_gym.episodes import run_episode  # noqa: E402
 
 MODELS = Path(__file__).resolve().parents[1] / "baselines" / "models"
@@ -25,7 +25,7 @@ def test_shipped_agent_loads_and_runs(path):
     for key in ("algo", "residual", "env_kwargs", "condition", "timesteps", "wall_time_min"):
         assert key in meta, key
     model, _ = load_agent(MODELS, path.parent.name, path.stem)
-    env = agent_env(meta.get("env_id", path.parent.name), meta)
+    env = shipped_agent_env(meta.get("env_id", path.parent.name), meta)
     ep = run_episode(model, env, seed=0)
     assert ep["length"] > 0 and ep["states"].shape[0] == ep["length"]
 
@@ -41,6 +41,6 @@ def test_shipped_agent_succeeds_on_nominal(env_id, name, episodes):
     if loaded is None:
         pytest.skip(f"no {name} agent shipped for {env_id}")
     model, meta = loaded
-    env = agent_env(env_id, meta)
+    env = shipped_agent_env(env_id, meta)
     for seed in range(episodes):
         assert run_episode(model, env, seed=seed)["is_success"], seed

@@ -250,7 +250,7 @@ class Run:
         warm-up (``learning_starts`` 0) around the reference of a residual or the
         trained agent of an ``init_model`` run (which acts with its own policy before
         its first update), for the off-policy algorithms."""
-        if (self.residual or self.config["init_model"]) and self.algo in ("sac", "td3"):
+        if (self.residual or self.settings().init_model) and self.algo in ("sac", "td3"):
             return {"learning_starts": 0}
         return {}
 
@@ -388,7 +388,7 @@ class Run:
         row = evaluation_row(
             model,
             eval_envs,
-            self.config["eval_episodes"],
+            self.settings().eval_episodes,
             n,
             lambda: self._wall_prior + time.perf_counter() - self._wall_start,
             self.config,

@@ -34,7 +34,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
-from pendubot_gym.agents import AGENTS, agent_env, baselines_dir, load_agent, models_dir
+from pendubot_gym.agents import AGENTS, baselines_dir, load_agent, models_dir, shipped_agent_env
 from pendubot_gym.control.balance import LQRBalance, StictionBalance
 from pendubot_gym.control.reference import reference_policy
 from pendubot_gym.episodes import run_episode
@@ -154,7 +154,7 @@ def agents(episodes: int, models) -> dict:
         if loaded is not None:
             model, meta = loaded
             kw = {**meta.get("env_kwargs", {}), **ENV_KWARGS}
-            env = agent_env(ENV_ID, meta, "randomized", kw)
+            env = shipped_agent_env(ENV_ID, meta, "randomized", kw)
             out[f"{name} ({meta['algo'].upper()})"] = sum(
                 held(env, model, s) for s in range(episodes)
             )
