@@ -124,3 +124,38 @@ def test_the_check_finds_an_upward_import_and_a_cycle(tmp_path):
     src = tmp_path / "m.py"
     src.write_text("import os\n\ndef f():\n    import pendubot_gym.sim\n")
     assert set(imports(src)) == {("os", 1, True), ("pendubot_gym.sim", 4, False)}
+
+
+TRAIN = PACKAGE.parent / "train"
+#: train's module that subclasses stable-baselines3's BaseCallback: an extra itself.
+TRAIN_LAZY = ("train.callbacks",)
+
+
+def train_imports():
+    for path in sorted(TRAIN.glob("*.py")):
+        name = "train" if path.stem == "__init__" else f"train.{path.stem}"
+        yield name, list(imports(path))
+
+
+def test_train_imports_no_cycle_and_at_the_top_but_for_extras():
+    edges = {
+        name: {imp for imp, _, _ in e if imp.startswith("train.")} for name, e in train_imports()
+    }
+    inner = [
+        f"{name}:{line} imports {imp} inside a function"
+        for name, e in train_imports()
+        for imp, line, at_top in e
+        if not at_top and imp.split(".")[0] not in LAZY and imp not in TRAIN_LAZY
+    ]
+    assert not inner, "\n".join(inner)
+    seen: set[str] = set()
+
+    def reach(node, path):
+        for nxt in sorted(edges.get(node, ())):
+            assert nxt not in path, "import cycle: " + " -> ".join([*path, nxt])
+            if nxt not in seen:
+                seen.add(nxt)
+                reach(nxt, [*path, nxt])
+
+    for name in sorted(edges):
+        reach(name, [name])
