@@ -70,15 +70,16 @@ def run_episode(
     seed: int | None = None,
     options: dict | None = None,
     render: bool = False,
-    on_step: Callable[[dict, Any, dict], None] | None = None,
+    on_step: Callable[[dict, Any, np.ndarray, dict], None] | None = None,
 ) -> dict[str, Any]:
     """One episode of ``policy`` (the ``predict`` contract, its memory passed back) on ``env``.
 
     The package's one episode loop: every evaluation, protocol and study plays its
-    episodes through it. ``on_step(info_before, memory, info)``, if given, is called
-    after every step with the ``info`` the step started from, the policy's memory
-    (the ``state`` its ``predict`` returned) and the step's ``info``: for a caller
-    that needs more of the trajectory than the states and torques recorded here.
+    episodes through it. ``on_step(info_before, memory, obs, info)``, if given, is
+    called after every step with the ``info`` the step started from, the policy's
+    memory (the ``state`` its ``predict`` returned), and the step's observation and
+    ``info``: for a caller that needs more of the trajectory than the states and
+    torques recorded here (it may raise to stop the episode).
 
     Returns a dict with ``is_success``, ``return``, ``length``, ``diverged``,
     ``states`` (N, n) at the start of each step, ``torques`` (N,), the last
@@ -99,7 +100,7 @@ def run_episode(
         info_before = info
         obs, reward, terminated, truncated, info = env.step(action)
         if on_step is not None:
-            on_step(info_before, state, info)
+            on_step(info_before, state, obs, info)
         torques.append(info["torque"])
         total += float(reward)
         done = terminated or truncated

@@ -16,11 +16,11 @@ LAYERS = (
     ("pendubot_gym.models",),
     ("pendubot_gym.sim",),
     ("pendubot_gym.metrics",),
+    ("pendubot_gym.episodes",),  # the one episode runner: gymnasium and metrics only
     ("pendubot_gym.envs",),
     ("pendubot_gym.control",),
     ("pendubot_gym.analysis",),
     ("pendubot_gym.wrappers",),
-    ("pendubot_gym.episodes",),
     ("pendubot_gym.agents",),
     ("pendubot_gym.realaigym",),
     ("pendubot_gym.compare",),

@@ -44,10 +44,12 @@ from dataclasses import dataclass, field
 from numbers import Real
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 from scipy.integrate import cumulative_trapezoid
 from scipy.optimize import nnls
 
+from pendubot_gym.episodes import run_episode
 from pendubot_gym.models import pendubot as pb
 
 __all__ = [
@@ -400,6 +402,28 @@ def _angles(obs: np.ndarray) -> tuple[float, float]:
     return math.atan2(obs[1], obs[0]), math.atan2(obs[3], obs[2])
 
 
+class _OpenLoop:
+    """The open-loop torque ``u_of_t(t_k)`` as a policy (the normalised action), each
+    torque checked; it keeps the observations it is given in ``observed``."""
+
+    def __init__(self, u_of_t, dt: float, limit: float, observed: list) -> None:
+        self.u_of_t, self.dt, self.limit, self.observed, self.k = u_of_t, dt, limit, observed, 0
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        t = self.k * self.dt
+        u = float(self.u_of_t(t))
+        if not math.isfinite(u):
+            raise ValueError(f"the excitation gave a non-finite torque {u!r} at t = {t:g} s")
+        if abs(u) > self.limit * (1 + 1e-9):
+            raise ValueError(
+                f"the excitation gave {u:g} at t = {t:g} s, beyond the torque limit {self.limit:g}"
+            )
+        if self.k == 0:
+            self.observed.append(observation)
+        self.k += 1
+        return np.array([u / self.limit], dtype=np.float32), state
+
+
 def record_trajectory(
     env,
     excitation: str | Callable[[float], float] = "pulse",
@@ -468,22 +492,10 @@ def record_trajectory(
             "or a callable t -> torque"
         )
     bounds = np.asarray(env.observation_space.high[4:6], dtype=np.float64) * (1 - 1e-6)
-    obs, info = env.reset(seed=seed, options=None if x0 is None else {"state": x0})
-    q = np.empty((n + 1, 2))
-    dq = np.empty((n + 1, 2))
-    state = np.empty((n + 1, 4))
-    torque = np.empty(n)
-    q[0], dq[0], state[0] = _angles(obs), obs[4:6], info["state"]
-    for k in range(n):
-        u = float(u_of_t(k * dt))
-        if not math.isfinite(u):
-            raise ValueError(f"the excitation gave a non-finite torque {u!r} at t = {k * dt:g} s")
-        if abs(u) > limit * (1 + 1e-9):
-            raise ValueError(
-                f"the excitation gave {u:g} at t = {k * dt:g} s, beyond the torque limit {limit:g}"
-            )
-        obs, _, terminated, truncated, info = env.step(np.array([u / limit], dtype=np.float32))
-        t_next = (k + 1) * dt
+    observed = []
+
+    def check(info_before, memory, obs, info):
+        t_next = info["time"]
         if info.get("diverged"):
             raise ValueError(f"the arm diverged at t = {t_next:g} s")
         if np.any(np.abs(obs[4:6]) >= bounds):
@@ -492,13 +504,25 @@ def record_trajectory(
                 f"observation's bounds at t = {t_next:g} s; clipped velocities would corrupt "
                 "the identification: lower the amplitude"
             )
-        torque[k] = info["torque"]
-        q[k + 1], dq[k + 1], state[k + 1] = _angles(obs), obs[4:6], info["state"]
-        if (terminated or truncated) and k + 1 < n:
-            raise ValueError(
-                f"the episode ended after {t_next:g} s of the {n * dt:g} s asked for: "
-                f"make the env with a longer episode (gym.make(..., episode_time={n * dt:g}))"
-            )
+        observed.append(obs)
+
+    policy = _OpenLoop(u_of_t, dt, limit, observed)
+    episode = run_episode(
+        policy,
+        gym.wrappers.TimeLimit(env, max_episode_steps=n),
+        seed=seed,
+        options=None if x0 is None else {"state": x0},
+        on_step=check,
+    )
+    if episode["length"] < n:
+        raise ValueError(
+            f"the episode ended after {episode['length'] * dt:g} s of the {n * dt:g} s asked "
+            f"for: make the env with a longer episode (gym.make(..., episode_time={n * dt:g}))"
+        )
+    q = np.array([_angles(o) for o in observed], dtype=np.float64)
+    dq = np.array([o[4:6] for o in observed], dtype=np.float64)
+    torque = episode["torques"]
+    state = np.vstack([episode["states"], episode["info"]["state"]])
     return Trajectory(
         t=dt * np.arange(n + 1),
         q=q,

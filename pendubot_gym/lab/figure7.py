@@ -43,7 +43,7 @@ def run_direction(preset: str, q1_end: float, step: float, period: float) -> dic
     policy = swingup_reference(p, -math.pi / 2, base.dt, base.torque_limit, balance=balance)
     t, ref, mode = [], [], []
 
-    def record(info_before, memory, info):
+    def record(info_before, memory, obs, info):
         t.append(info_before["time"])
         ref.append(balance.reference(memory[0]))
         mode.append(memory[0, 1])

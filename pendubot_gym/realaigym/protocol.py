@@ -129,7 +129,7 @@ def play_episode(policy, env: gym.Env, seed: int | None = None, options=None) ->
     :func:`run_protocol` returns."""
     X, U = [], []
 
-    def record(info_before, memory, info):
+    def record(info_before, memory, obs, info):
         if "protocol_states" in info:
             X.extend(info["protocol_states"])
             U.extend(info["protocol_torques"])
