@@ -113,3 +113,25 @@ def test_unknown_condition_and_unmodelled_friction_are_errors():
     env = gym.make("SpringAcrobotBalance-v0")
     with pytest.raises(ValueError, match="friction"):
         env.unwrapped.set_plant(friction=(0.1, 0.0))
+
+
+@pytest.mark.parametrize("env_id", ["PendubotSwingUp-v0", "ThreeLinkBalance-v0"])
+def test_delay_checks_each_action_when_given_by_the_envs_rule(env_id):
+    """A non-finite action is a ValueError at the step it is given (not one step later,
+    when the env meets it); a finite one beyond the bounds is clipped, as the env does."""
+    env = ActionDelay(gym.make(env_id), 1)
+    env.reset(seed=0)
+    shape = env.action_space.shape
+    with pytest.raises(ValueError, match="finite"):
+        env.step(np.full(shape, np.nan))
+    with pytest.raises(ValueError, match="finite"):
+        env.step(np.full(shape, np.inf))
+    with pytest.raises(ValueError, match="action must be"):
+        env.step(np.zeros(shape[0] + 1))  # too many entries
+    plain = gym.make(env_id)
+    plain.reset(seed=0)
+    env.reset(seed=0)
+    env.step(np.full(shape, 1e39))  # beyond float32: still a number, clipped to 1
+    applied = env.step(np.zeros(shape))[4]["state"]
+    plain.step(np.zeros(shape))
+    np.testing.assert_array_equal(applied, plain.step(np.full(shape, 1e39))[4]["state"])

@@ -369,3 +369,16 @@ def test_zero_residual_on_the_tvlqr_base_scores_as_the_tracked_profile():
         TorqueRate(env, residual=True, catch=True, catch_rule="basin", residual_base="tvlqr")
     with pytest.raises(ValueError, match="differs in"):  # the default env is not the protocol's
         TorqueRate(env, residual=True, residual_base="tvlqr")
+
+
+def test_an_action_of_other_than_one_finite_number_is_an_error():
+    env = make_agent_env("PendubotSwingUp-v0", ra.ENV_KWARGS, False, env_wrapper=WRAPPER)
+    env.reset(seed=0)
+    for bad in (np.array([0.5, 0.5]), np.zeros(0), np.zeros((1, 2))):
+        with pytest.raises(ValueError, match="one number"):
+            env.step(bad)
+    for bad in (np.array([np.inf]), np.array([-np.inf]), np.array([np.nan])):
+        with pytest.raises(ValueError, match="finite"):
+            env.step(bad)
+    obs, *_ = env.step(np.array([[0.5]]))  # one number, of any shape, is the action
+    assert obs.shape == (7,)

@@ -326,9 +326,12 @@ class TorqueRate(gym.Wrapper):
         return u, (decay if self.residual else u)
 
     def step(self, action):
-        a = float(np.clip(np.asarray(action, dtype=np.float64).reshape(-1)[0], -1.0, 1.0))
-        if not math.isfinite(a):
+        a = np.asarray(action, dtype=np.float64)
+        if a.size != 1:
+            raise ValueError(f"action must be one number (shape (1,)), got {action!r}")
+        if not np.isfinite(a).all():
             raise ValueError(f"action must be finite, got {action!r}")
+        a = min(max(float(a.reshape(-1)[0]), -1.0), 1.0)
         base = self.env.unwrapped
         p, dt = base.params, base.dt
         length = p.l1 + p.l2

@@ -31,6 +31,8 @@ from collections import deque
 import gymnasium as gym
 import numpy as np
 
+from pendubot_gym.checks import action_vector
+
 __all__ = ["CONDITIONS", "ActionDelay", "ActionNoise", "PlantPerturbation", "make_condition_env"]
 
 CONDITIONS = (
@@ -134,7 +136,12 @@ class ActionDelay(_Seeded):
         return obs, info
 
     def step(self, action):
-        self._queue.append(np.asarray(action, dtype=np.float32))
+        # The env's own rule, applied now rather than when the action comes due: a
+        # ValueError unless finite numbers of the action's size, clipped to [-1, 1]
+        # (so 1e39, beyond float32, is 1 as the env makes it, not inf).
+        a = action_vector(action, int(np.prod(self.action_space.shape)))
+        a = np.clip(a, -1.0, 1.0).reshape(self.action_space.shape)
+        self._queue.append(a.astype(np.float32))
         return self.env.step(self._queue.popleft())
 
 
