@@ -23,6 +23,7 @@ printed Lie derivatives, which are wrong in IV-B (ERRATA item 1).
 from __future__ import annotations
 
 from collections.abc import Callable
+from functools import partial
 
 import numpy as np
 
@@ -145,6 +146,11 @@ def error_gains(pole: float) -> np.ndarray:
     return np.array([pole**3, 3 * pole**2, 3 * pole])
 
 
+def _leading_state(obs, k: int) -> np.ndarray:
+    """The state (k,) as the first ``k`` entries of an observation, float64."""
+    return np.asarray(obs[:k], dtype=np.float64)
+
+
 class CyclicOutputBalance(Controller):
     """The input-output linearising law (44) / (51) on the outputs (15), as a policy.
 
@@ -187,10 +193,7 @@ class CyclicOutputBalance(Controller):
     ) -> None:
         n = params.n_links
         if state_from_obs is None:
-
-            def state_from_obs(obs, k=2 * n):
-                return np.asarray(obs[:k], dtype=np.float64)
-
+            state_from_obs = partial(_leading_state, k=2 * n)  # picklable, unlike a closure
         super().__init__(dt, torque_limit, state_from_obs)
         if not K > 0:
             raise ValueError(f"K must be positive (zero dynamics (23)), got {K!r}")

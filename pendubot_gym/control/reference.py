@@ -152,38 +152,42 @@ def flip_policy(env, **kwargs) -> FlipReference:
     )
 
 
-class _RemoteEnv:
-    """The first env of a VecEnv in other processes, read through ``get_attr``."""
+def _first_env(venv):
+    """The first env of a vectorised env: itself if it runs in this process, else a copy
+    of its unwrapped env from the worker (``get_attr("unwrapped")``, pickled).
 
-    def __init__(self, venv) -> None:
-        self._venv = venv
-
-    @property
-    def unwrapped(self):
-        return self
-
-    def __getattr__(self, name):
-        return self._venv.get_attr(name, indices=[0])[0]
+    stable-baselines3's VecEnvs take ``get_attr(name, indices)``; Gymnasium's VectorEnvs
+    take ``get_attr(name)`` and answer for every env (their ``get_attr`` calls what is
+    callable, so a copy of the env serves where reading its methods would not).
+    """
+    if hasattr(venv, "envs"):  # in process: DummyVecEnv, SyncVectorEnv
+        return venv.envs[0]
+    if isinstance(venv, gym.vector.VectorEnv):  # Gymnasium's, e.g. AsyncVectorEnv
+        return venv.get_attr("unwrapped")[0]
+    return venv.get_attr("unwrapped", indices=[0])[0]  # stable-baselines3's, e.g. SubprocVecEnv
 
 
 def reference_policy(env, **kwargs) -> Controller:
     """The source paper's controller for ``env``, built from ``env.unwrapped.nominal_params``.
 
-    ``env`` is a Gymnasium env (wrapped or not) or a stable-baselines3 VecEnv of
-    copies of one env (the controller is built from its first env and serves all).
+    ``env`` is a Gymnasium env (wrapped or not) or a vectorised env of copies of one
+    env: a stable-baselines3 VecEnv (``DummyVecEnv``, ``SubprocVecEnv``) or a
+    Gymnasium VectorEnv (``SyncVectorEnv``, ``AsyncVectorEnv``); the controller is
+    built from its first env (for envs in other processes, a copy of it) and serves
+    all. The controllers can be pickled (but for the swing-up to the mid position,
+    whose PFL trajectory is a closure).
     The returned object keeps the stable-baselines3 ``predict`` contract.
     The builder is the env's entry in :data:`pendubot_gym.registration.REFERENCES`;
     keyword arguments go to it (for the swing-up: ``swingup=``, ``exit_windows=``,
     ``balance=``, see :func:`swingup_reference`).
     """
-    if not isinstance(env, gym.Env) and hasattr(env, "envs"):  # an in-process VecEnv
-        return reference_policy(env.envs[0], **kwargs)
-    if not isinstance(env, gym.Env) and hasattr(env, "get_attr"):  # a VecEnv
-        remote = _RemoteEnv(env)
-        env_id = remote.spec.id if remote.spec is not None else None
-        if env_id not in REFERENCES:
-            raise ValueError(f"no reference policy for the envs of {type(env).__name__}")
-        return resolve(REFERENCES[env_id])(remote, **kwargs)
+    if not isinstance(env, gym.Env):
+        if not (hasattr(env, "envs") or hasattr(env, "get_attr")):
+            raise ValueError(
+                "reference_policy needs a Gymnasium env or a vectorised env (a "
+                f"stable-baselines3 VecEnv or a Gymnasium VectorEnv), got {type(env).__name__}"
+            )
+        env = _first_env(env)
     base = env.unwrapped
     env_id = env_id_of(type(base))
     if env_id is None:
