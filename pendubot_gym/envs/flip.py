@@ -13,11 +13,14 @@ from scipy.optimize import brentq
 from pendubot_gym.checks import (
     action_vector,
     check_render_mode,
+    episode_steps,
+    finite_vector,
+    half_width,
     positive_integer,
     positive_quantity,
-    positive_seconds,
+    reset_state,
 )
-from pendubot_gym.envs.common import ChainPlant
+from pendubot_gym.envs.common import ChainPlant, EpisodeGuard, env_limit
 from pendubot_gym.envs.rendering import RenderedChain
 from pendubot_gym.metrics import peak_magnitude
 from pendubot_gym.models import chains
@@ -41,7 +44,7 @@ def _phi(x: np.ndarray) -> float:
     return -(abs(x[0] - q0T) + abs(x[1] - q1T) + 0.1 * abs(x[5] - dq1T))
 
 
-class TwoLinkFlipEnv(ChainPlant, RenderedChain, gym.Env):
+class TwoLinkFlipEnv(EpisodeGuard, ChainPlant, RenderedChain, gym.Env):
     """Land a two-link body on its far end after a flip through the air (IV-D).
 
     ## Description
@@ -129,7 +132,11 @@ class TwoLinkFlipEnv(ChainPlant, RenderedChain, gym.Env):
        of that step).
     4. Truncation (failure) after ``episode_time`` (default 3 s) without touchdown.
 
-    A further ``step`` after a termination is a RuntimeError (call ``reset()``).
+    After a termination a further ``step`` is a RuntimeError that says to call
+    ``reset()``; after a truncation the simulation may be stepped on (every further
+    step reports ``truncated`` again). The same rule holds in every env of the package.
+    The speed bound of 100 rad/s is the flip's (the swing-up's is 200 rad/s, the
+    pivots' 30 rad/s).
     ``info["is_success"]``: touchdown of ``m2`` with ``|e_q0|, |e_q1| <= 0.05``
     rad and ``|e_dq1| <= 0.5`` rad/s. ``info`` also has ``state``, ``time`` (s),
     ``torque``, ``touchdown`` (bool), ``contact`` (which mass touched, or None),
@@ -147,14 +154,21 @@ class TwoLinkFlipEnv(ChainPlant, RenderedChain, gym.Env):
     - ``case``: ``"D5"`` or ``"D6"``.
     - ``params``: a preset name, a :class:`~pendubot_gym.models.chains.ChainParams`
       or a dict of overrides on ``"flip_two_link"``; a free two-link chain, else
-      ValueError.
-    - ``dt``: control period (s), the torque held over it; ``substeps``: RK4 steps
-      per period (a positive integer).
+      ValueError; its ``torque_limit`` field unset (inf, as in the preset): the limit
+      is the ``torque_limit`` kwarg.
+    - ``dt``: control period (s), the torque held over it, positive, finite and at
+      most ``episode_time``; ``substeps``: RK4 steps per period (a positive integer:
+      an int or a whole float, not a bool).
     - ``torque_limit``: N m, positive and finite; the default leaves room for the
       reference's peak torque, at touchdown in D.6 (docs/cyclic.md gives its
       torques).
-    - ``liftoff_noise``: ``(angle rad, rate rad/s)``, both >= 0.
-    - ``episode_time``: the longest flight (s).
+    - ``liftoff_noise``: ``(angle rad, rate rad/s)``, two finite numbers >= 0 (not
+      bools or strings) with finite widths.
+    - ``episode_time``: the longest flight (s), positive and finite.
+
+    Every kwarg is checked at ``gym.make``: a bad value is a ValueError that names it.
+    ``reset(options=...)`` takes ``"state"`` (8 finite numbers) and ``"liftoff"`` (4);
+    anything else, a dict or a string among them, is a ValueError.
     - ``render_mode``: None, ``"rgb_array"`` or ``"human"``.
 
     ## Version History
@@ -183,22 +197,27 @@ class TwoLinkFlipEnv(ChainPlant, RenderedChain, gym.Env):
         episode_time: float = 3.0,
         render_mode: str | None = None,
     ) -> None:
-        if case not in self.CASES:
+        if not (isinstance(case, str) and case in self.CASES):
             raise ValueError(f"case must be one of {self.CASES}, got {case!r}")
         params = chains.as_chain_params(params, default="flip_two_link")
         if params.base != "free" or params.n_links != 2:
             raise ValueError("TwoLinkFlip-v0 needs a free two-link chain (chains.flip_two_link)")
         positive_quantity("torque_limit", torque_limit, "N m")
-        try:
-            noise = tuple(float(v) for v in liftoff_noise)
-        except (TypeError, ValueError):
-            noise = ()
-        if len(noise) != 2 or not all(0 <= v < math.inf for v in noise):
+        env_limit("TwoLinkFlip-v0", params)
+        if (
+            isinstance(liftoff_noise, (str, bytes, dict))
+            or not hasattr(liftoff_noise, "__len__")
+            or len(liftoff_noise) != 2
+        ):
             raise ValueError(
-                f"liftoff_noise must be (angle rad, rate rad/s) >= 0, got {liftoff_noise!r}"
+                f"liftoff_noise must be (angle rad, rate rad/s), two numbers >= 0, "
+                f"got {liftoff_noise!r}"
             )
-        positive_seconds("dt", dt)
-        positive_seconds("episode_time", episode_time)
+        noise = (
+            half_width("liftoff_noise[0]", liftoff_noise[0], "rad"),
+            half_width("liftoff_noise[1]", liftoff_noise[1], "rad/s"),
+        )
+        max_steps = episode_steps(dt, episode_time)
         positive_integer("substeps", substeps)
         check_render_mode(render_mode, self.metadata["render_modes"])
         self.case = case
@@ -216,7 +235,7 @@ class TwoLinkFlipEnv(ChainPlant, RenderedChain, gym.Env):
         #: Flight time (s) of the nominal lift-off.
         self.nominal_flight_time = flight_time(params, self.nominal_liftoff)
         self.through_singularity = case == "D6"
-        self._max_steps = int(round(self.episode_time / self.dt))
+        self._max_steps = max_steps
         self.action_space = spaces.Box(-1.0, 1.0, shape=(1,), dtype=np.float32)
         high = np.array(
             [4 * np.pi, 2 * np.pi, MAX_SPEED, MAX_SPEED, 20.0, 50.0, self.episode_time],
@@ -264,28 +283,18 @@ class TwoLinkFlipEnv(ChainPlant, RenderedChain, gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        options = dict(options or {})
-        unknown = set(options) - {"state", "liftoff"}
-        if unknown:
-            raise ValueError(
-                f"unknown reset option(s) {sorted(unknown)}; supported: 'state', 'liftoff'"
-            )
-        if options.get("state") is not None:
-            x0 = np.array(options["state"], dtype=np.float64)
-            if x0.shape != (8,) or not np.all(np.isfinite(x0)):
-                raise ValueError(f'options["state"] must be 8 finite numbers, got {x0}')
-        else:
-            lift = options.get("liftoff")
+        x0 = reset_state(options, 8, others=("liftoff",))
+        if x0 is None:
+            lift = (options or {}).get("liftoff")
             if lift is None:
                 a, b = self.liftoff_noise
                 lift = np.array(LIFTOFF[self.case]) + np.concatenate(
                     [self.np_random.uniform(-a, a, 2), self.np_random.uniform(-b, b, 2)]
                 )
-            lift = np.array(lift, dtype=np.float64)
-            if lift.shape != (4,) or not np.all(np.isfinite(lift)):
-                raise ValueError(f'options["liftoff"] must be (q0, q1, dq0, dq1), got {lift}')
+            lift = finite_vector('options["liftoff"] (q0, q1, dq0, dq1)', lift, 4)
             x0 = liftoff_state(self.params, *lift)
         self._x = x0
+        self._begin_episode()
         self._t = 0.0
         self._steps = 0
         self._torque = 0.0
@@ -304,9 +313,8 @@ class TwoLinkFlipEnv(ChainPlant, RenderedChain, gym.Env):
         return self._obs(x0), self._info(x0)
 
     def step(self, action):
+        self._check_running()
         a = float(action_vector(action, 1)[0])
-        if self._end:
-            raise RuntimeError("the flight has ended: call reset()")
         a = min(max(a, -1.0), 1.0)
         u = self._torque = a * self.torque_limit
         f = self._deriv(u)
@@ -358,6 +366,11 @@ class TwoLinkFlipEnv(ChainPlant, RenderedChain, gym.Env):
         truncated = not terminated and self._steps >= self._max_steps
         if truncated:
             reward -= 10.0
+        if terminated:
+            why = (
+                "diverged" if self._end.get("diverged") else f"{self._end['contact']} touched down"
+            )
+            self._end_episode(True, why)
         if self.render_mode == "human":
             self.render()
         return self._obs(x), reward, terminated, truncated, self._info(x)

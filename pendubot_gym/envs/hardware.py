@@ -12,6 +12,8 @@ import math
 
 import numpy as np
 
+from pendubot_gym.checks import nonnegative_integer, nonnegative_quantity
+
 __all__ = ["EncoderSensor", "IdealSensor", "TorqueActuator", "make_sensor"]
 
 
@@ -76,9 +78,9 @@ class EncoderSensor:
 
 def make_sensor(sensor: str, dt: float):
     """``"ideal"`` or ``"encoder"`` (1024 counts/rev, three-sample velocity average)."""
-    if sensor == "ideal":
+    if isinstance(sensor, str) and sensor == "ideal":
         return IdealSensor()
-    if sensor == "encoder":
+    if isinstance(sensor, str) and sensor == "encoder":
         return EncoderSensor(dt)
     raise ValueError(f'sensor must be "ideal" or "encoder", got {sensor!r}')
 
@@ -90,16 +92,20 @@ class TorqueActuator:
     (zero for the first ``delay_steps`` steps of an episode), the noise
     N(0, ``noise_std``^2) in the torque unit, drawn from the generator given to
     :meth:`apply` (the env's ``np_random``, so seeded episodes repeat).
+    ``max_delay`` (steps, optional) bounds ``delay_steps``: the envs pass the steps of
+    an episode (a longer dead time would never apply a command).
     """
 
-    def __init__(self, torque_limit: float, delay_steps: int = 0, noise_std: float = 0.0) -> None:
-        if isinstance(delay_steps, bool) or int(delay_steps) != delay_steps or delay_steps < 0:
-            raise ValueError(f"torque_delay must be a non-negative integer, got {delay_steps!r}")
-        if not (math.isfinite(noise_std) and noise_std >= 0):
-            raise ValueError(f"torque_noise must be a finite number >= 0, got {noise_std!r}")
+    def __init__(
+        self,
+        torque_limit: float,
+        delay_steps: int = 0,
+        noise_std: float = 0.0,
+        max_delay: int | None = None,
+    ) -> None:
+        self.delay_steps = nonnegative_integer("torque_delay", delay_steps, max_delay)
+        self.noise_std = nonnegative_quantity("torque_noise", noise_std, "torque unit")
         self.limit = float(torque_limit)
-        self.delay_steps = int(delay_steps)
-        self.noise_std = float(noise_std)
         self._queue = np.zeros(self.delay_steps)
         self._k = 0
 

@@ -18,12 +18,13 @@ from gymnasium import spaces
 from pendubot_gym.checks import (
     action_vector,
     check_render_mode,
+    episode_steps,
+    half_width,
     positive_integer,
     positive_quantity,
-    positive_seconds,
     reset_state,
 )
-from pendubot_gym.envs.common import ChainPlant
+from pendubot_gym.envs.common import ChainPlant, EpisodeGuard, env_limit
 from pendubot_gym.envs.rendering import RenderedChain
 from pendubot_gym.metrics import peak_magnitude, settling_time
 from pendubot_gym.models import chains
@@ -70,7 +71,7 @@ def knee_bend_reference(
     return R
 
 
-class PivotBalanceEnv(ChainPlant, RenderedChain, gym.Env):
+class PivotBalanceEnv(EpisodeGuard, ChainPlant, RenderedChain, gym.Env):
     """Common shell of SpringAcrobotBalance-v0 and ThreeLinkBalance-v0 (Grizzle, Moog &
     Chevallereau IV-B and IV-C); the subclasses' docstrings have the full sections.
 
@@ -99,10 +100,9 @@ class PivotBalanceEnv(ChainPlant, RenderedChain, gym.Env):
         if params.base != "pivot":
             raise ValueError(f"{self.env_id} needs a chain on a pivot, got base={params.base!r}")
         positive_quantity("torque_limit", torque_limit, "N m")
-        if not (isinstance(start_noise, (int, float)) and 0 <= start_noise < math.inf):
-            raise ValueError(f"start_noise must be a number >= 0 (rad), got {start_noise!r}")
-        positive_seconds("dt", dt)
-        positive_seconds("episode_time", episode_time)
+        env_limit(self.env_id, params)
+        half_width("start_noise", start_noise, "rad, rad/s")
+        max_steps = episode_steps(dt, episode_time)
         positive_integer("substeps", substeps)
         check_render_mode(render_mode, self.metadata["render_modes"])
         n = params.n_links
@@ -118,7 +118,7 @@ class PivotBalanceEnv(ChainPlant, RenderedChain, gym.Env):
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.dt)}
         self._n = n
-        self._max_steps = int(round(self.episode_time / self.dt))
+        self._max_steps = max_steps
         self.action_space = spaces.Box(-1.0, 1.0, shape=(params.n_inputs,), dtype=np.float32)
         high = np.concatenate(
             [np.full(n, 2 * np.pi), np.full(n, MAX_SPEED), self._extra_high()]
@@ -181,6 +181,7 @@ class PivotBalanceEnv(ChainPlant, RenderedChain, gym.Env):
             noise = self.np_random.uniform(-self.start_noise, self.start_noise, 2 * self._n)
             x0 = self.start + noise
         self._x = x0
+        self._begin_episode()
         self._steps = 0
         self._torque = np.zeros(self.params.n_inputs)
         if self.render_mode == "human":
@@ -188,6 +189,7 @@ class PivotBalanceEnv(ChainPlant, RenderedChain, gym.Env):
         return self._obs(self._x), self._info(self._x)
 
     def step(self, action):
+        self._check_running()
         a = np.clip(action_vector(action, self.params.n_inputs), -1.0, 1.0)
         self._torque = a * self.torque_limit
         u = self._torque
@@ -208,6 +210,7 @@ class PivotBalanceEnv(ChainPlant, RenderedChain, gym.Env):
         failed = diverged or self._fallen(x)
         reward = math.exp(-self._cost(x, t)) - 0.01 * float(a @ a) - (10.0 if failed else 0.0)
         truncated = not failed and self._steps >= self._max_steps
+        self._end_episode(failed, "diverged" if diverged else "fallen")
         if self.render_mode == "human":
             self.render()
         return self._obs(x), reward, failed, truncated, self._info(x, failed, diverged)
@@ -304,6 +307,12 @@ class SpringAcrobotBalanceEnv(PivotBalanceEnv):
        dynamics (23) of the paper's controller, ``dp_1 = -K p_1 / d_00``, converges
        at about K / d_00(q^e) = 0.36 /s with K = 4).
 
+    After a termination a further ``step`` is a RuntimeError that says to call
+    ``reset()``; after a truncation the simulation may be stepped on (every further
+    step reports ``truncated`` again). The same rule holds in every env of the package.
+    The speed bound of 30 rad/s is the pivots' (the swing-up's is 200 rad/s, the
+    throw's and the flip's 100 rad/s).
+
     ``info["is_success"]``: not failed and, at that step, every angle within
     0.01 rad of ``q^e`` and every speed below 0.05 rad/s. ``info`` also holds
     ``state``, ``time`` (s), ``torque``, ``error`` (max angle error, rad),
@@ -318,14 +327,20 @@ class SpringAcrobotBalanceEnv(PivotBalanceEnv):
 
     - ``params``: a preset name, a :class:`~pendubot_gym.models.chains.ChainParams`
       or a dict of overrides on ``"spring_two_link"``; a chain on a pivot, else
-      ValueError.
-    - ``dt``: control period (s), the torque held over it; ``substeps``: RK4 steps
-      per period (a positive integer).
+      ValueError. Its ``torque_limit`` field must stay unset (inf, as in the
+      presets): the limit is the ``torque_limit`` kwarg, and a limit in the
+      parameters is a ValueError rather than silently ignored.
+    - ``dt``: control period (s), the torque held over it, positive, finite and at
+      most ``episode_time``; ``substeps``: RK4 steps per period (a positive integer:
+      an int or a whole float, not a bool).
     - ``torque_limit``: N m, positive and finite; the default leaves headroom above
       what the paper's controller needs (docs/cyclic.md gives its torques).
-    - ``start_noise``: half-width of the start noise (>= 0).
-    - ``episode_time``: the episode's length (s) at any ``dt``.
+    - ``start_noise``: half-width of the start noise (rad and rad/s), a finite
+      number >= 0 (numpy floats too; not a bool) with a finite width.
+    - ``episode_time``: the episode's length (s) at any ``dt``, positive and finite.
     - ``render_mode``: None, ``"rgb_array"`` or ``"human"``.
+
+    Every kwarg is checked at ``gym.make``: a bad value is a ValueError that names it.
 
     ## Version History
 
@@ -443,6 +458,12 @@ class ThreeLinkBalanceEnv(PivotBalanceEnv):
     2. Truncation after ``episode_time`` (default 40 s for ``"balance"``, 80 s for
        ``"knee_bends"``), at any ``dt``.
 
+    After a termination a further ``step`` is a RuntimeError that says to call
+    ``reset()``; after a truncation the simulation may be stepped on (every further
+    step reports ``truncated`` again). The same rule holds in every env of the package.
+    The speed bound of 30 rad/s is the pivots' (the swing-up's is 200 rad/s, the
+    throw's and the flip's 100 rad/s).
+
     ``info["is_success"]`` as in SpringAcrobotBalance-v0: not failed and, at that
     step, every angle within 0.01 rad of ``q^e`` and every speed below 0.05 rad/s.
     ``info`` has the same keys as there plus ``reference`` (``r``, rad).
@@ -458,11 +479,13 @@ class ThreeLinkBalanceEnv(PivotBalanceEnv):
     - ``task``: ``"balance"`` or ``"knee_bends"``.
     - ``params``: a preset name, a :class:`~pendubot_gym.models.chains.ChainParams`
       or a dict of overrides on ``"three_link"``; a three-link chain on a pivot,
-      else ValueError.
+      else ValueError; its ``torque_limit`` field unset (inf), as in
+      SpringAcrobotBalance-v0.
     - ``torque_limit``: N m per joint, positive and finite; the default leaves room
       for the large transients of the paper's controller from the noisy starts
       (docs/cyclic.md gives its torques).
-    - ``episode_time``: None for the task's default.
+    - ``episode_time``: None for the task's default, else as in
+      SpringAcrobotBalance-v0.
     - ``dt``, ``substeps``, ``start_noise``, ``render_mode``: as in
       SpringAcrobotBalance-v0.
 
@@ -498,12 +521,14 @@ class ThreeLinkBalanceEnv(PivotBalanceEnv):
         episode_time: float | None = None,
         render_mode: str | None = None,
     ) -> None:
-        if task not in self.TASKS:
+        if not (isinstance(task, str) and task in self.TASKS):
             raise ValueError(f"task must be one of {self.TASKS}, got {task!r}")
         self.task = task
         p = chains.as_chain_params(params, default=self.default_params)
         if p.n_links != 3:
             raise ValueError(f"ThreeLinkBalance-v0 needs three links, got {p.n_links}")
+        if p.base != "pivot":
+            raise ValueError(f"{self.env_id} needs a chain on a pivot, got base={p.base!r}")
         q_e, _ = chains.three_link_equilibrium(p)
         if episode_time is None:
             episode_time = 40.0 if task == "balance" else 80.0

@@ -9,7 +9,14 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from pendubot_gym.checks import positive_seconds, reset_state
+from pendubot_gym.checks import (
+    check_render_mode,
+    episode_steps,
+    positive_integer,
+    positive_quantity,
+    reset_state,
+)
+from pendubot_gym.envs.common import EpisodeGuard
 from pendubot_gym.envs.hardware import IdealSensor, TorqueActuator, make_sensor
 from pendubot_gym.envs.rendering import RenderedChain
 from pendubot_gym.metrics import swingup_metrics
@@ -77,7 +84,7 @@ def require_swingup(env: gym.Env, what: str) -> PendubotSwingUpEnv:
     return base
 
 
-class PendubotSwingUpEnv(RenderedChain, gym.Env):
+class PendubotSwingUpEnv(EpisodeGuard, RenderedChain, gym.Env):
     """Swing the Pendubot up from hanging to an equilibrium with link 2 up and balance it there.
 
     ## Description
@@ -162,6 +169,12 @@ class PendubotSwingUpEnv(RenderedChain, gym.Env):
        adds Gymnasium's TimeLimit, which can end episodes earlier (use
        ``episode_time`` for longer ones).
 
+    After a termination a further ``step`` is a RuntimeError that says to call
+    ``reset()``; after a truncation the simulation may be stepped on (every further
+    step reports ``truncated`` again). The same rule holds in every env of the package.
+    The speed bound of 200 rad/s is this env's (the throw and the flip stop at
+    100 rad/s, the pivots at 30 rad/s).
+
     ``info`` after every reset and step: ``state`` (float64 copy of the true
     state), ``time`` (s), ``torque`` (applied), ``torque_command``, ``in_region``,
     ``is_success`` (in the region for the last 2 s; meaningful on the last step),
@@ -185,10 +198,20 @@ class PendubotSwingUpEnv(RenderedChain, gym.Env):
       of the manifold; a target whose holding torque exceeds the torque limit is a
       ValueError.
     - ``dt``: control period (s), the torque held over it (the render rate is
-      1 / dt); ``substeps``: RK4 steps per period (default: steps of at most 1 ms).
-    - ``torque_limit``: overrides the preset's (in its unit); it must be finite.
-    - ``episode_time``: the episode's length (s) at any ``dt``.
+      1 / dt): a positive finite number with a finite 1 / dt, at most
+      ``episode_time``; ``substeps``: RK4 steps per period, None (default: steps of
+      at most 1 ms) or a positive integer (an int or a whole float, not a bool, a
+      string or 2.5).
+    - ``torque_limit``: None (the preset's) or a positive finite number that
+      overrides it (in the preset's unit); the limit in use must be finite.
+    - ``episode_time``: the episode's length (s) at any ``dt``, positive and finite.
     - ``render_mode``: None, ``"rgb_array"`` or ``"human"``.
+    - ``sensor``: ``"ideal"`` or ``"encoder"``; ``torque_delay``: an integer number
+      of control steps, 0 to the steps of an episode; ``torque_noise``: a finite
+      number >= 0 (torque unit).
+
+    Every kwarg is checked here, at ``gym.make``: a bad value is a ValueError that
+    names it and says what it must be.
 
     What a real rig adds (all off by default; see :mod:`pendubot_gym.envs.hardware`):
     ``sensor="encoder"`` observes angles quantised by 1024 counts/rev encoders and
@@ -240,17 +263,17 @@ class PendubotSwingUpEnv(RenderedChain, gym.Env):
     ) -> None:
         params = pb.as_params(params, default="block_spong")
         if torque_limit is not None:
+            unit = params.units.split(",")[0].strip()
+            positive_quantity("torque_limit", torque_limit, "N m" if unit == "SI" else unit)
             params = params.with_limit(float(torque_limit))
         if not math.isfinite(params.torque_limit):
             raise ValueError(
                 "torque_limit must be finite: give torque_limit= or a preset that has one"
             )
-        positive_seconds("dt", dt)
-        positive_seconds("episode_time", episode_time)
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}"
-            )
+        max_steps = episode_steps(dt, episode_time)
+        if substeps is not None:
+            positive_integer("substeps", substeps)
+        check_render_mode(render_mode, self.metadata["render_modes"])
         #: The plant's parameters.
         self.params = params
         #: The parameters a model-based controller is given (equal to the plant's here).
@@ -284,10 +307,10 @@ class PendubotSwingUpEnv(RenderedChain, gym.Env):
         self._torque = 0.0
         self._hold_steps = int(round(SUCCESS_HOLD / self.dt))
         self.episode_time = float(episode_time)
-        self._max_steps = int(round(self.episode_time / self.dt))
+        self._max_steps = max_steps
         self._renderer = None
         self.sensor = make_sensor(sensor, self.dt)
-        self.actuator = TorqueActuator(self.torque_limit, torque_delay, torque_noise)
+        self.actuator = TorqueActuator(self.torque_limit, torque_delay, torque_noise, max_steps)
         self._ideal_io = isinstance(self.sensor, IdealSensor) and not (torque_delay or torque_noise)
         self._command = 0.0
 
@@ -357,6 +380,7 @@ class PendubotSwingUpEnv(RenderedChain, gym.Env):
         if x0 is None:
             x0 = np.array(HANGING_STATE) + self.np_random.uniform(-0.05, 0.05, size=4)
         self._sim.set_state(x0)
+        self._begin_episode()
         self._steps = 0
         self._torque = self._command = 0.0
         x = self._sim.x
@@ -369,6 +393,7 @@ class PendubotSwingUpEnv(RenderedChain, gym.Env):
         return self._obs(np.concatenate([q_m, dq_m])), self._info(x, in_region)
 
     def step(self, action):
+        self._check_running()
         try:
             a = float(np.asarray(action, dtype=np.float64).reshape(1)[0])
         except (TypeError, ValueError):
@@ -420,6 +445,7 @@ class PendubotSwingUpEnv(RenderedChain, gym.Env):
         # The episode lasts episode_time seconds at any dt (a TimeLimit from
         # gym.make(..., max_episode_steps=N) can end it earlier).
         truncated = not diverged and self._steps >= self._max_steps
+        self._end_episode(diverged, "diverged")
         return obs, reward, diverged, truncated, self._info(x, in_region, diverged)
 
     def episode_metrics(self, states, torques, info) -> dict[str, float]:

@@ -3,14 +3,21 @@
 from __future__ import annotations
 
 import math
-import numbers
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from pendubot_gym.checks import positive_seconds, reset_state
+from pendubot_gym.checks import (
+    check_render_mode,
+    episode_steps,
+    finite_number,
+    positive_integer,
+    positive_quantity,
+    reset_state,
+)
+from pendubot_gym.envs.common import EpisodeGuard
 from pendubot_gym.envs.hardware import TorqueActuator, make_sensor
 from pendubot_gym.envs.rendering import RenderedChain
 from pendubot_gym.metrics import peak_magnitude
@@ -29,7 +36,7 @@ VELOCITY_BOUND = ESCAPE_SPEED
 SUCCESS_REACH = 1.0
 
 
-class PendubotThrowEnv(RenderedChain, gym.Env):
+class PendubotThrowEnv(EpisodeGuard, RenderedChain, gym.Env):
     """Throw a ball as far (or as high) as possible by the unstable zero dynamics of the Pendubot.
 
     ## Description
@@ -103,8 +110,7 @@ class PendubotThrowEnv(RenderedChain, gym.Env):
 
     1. Termination at the release; ``info`` then holds ``release_time``,
        ``release_position``, ``release_velocity``, ``landing_point``,
-       ``flight_time``, ``apex_height`` and ``objective``. A further ``step`` is a
-       RuntimeError (call ``reset()``).
+       ``flight_time``, ``apex_height`` and ``objective``.
     2. Termination when a joint speed passes 100 rad/s (or the state is no longer
        finite) with the ball still held: the finite escape of the zero dynamics,
        ``info["diverged"] = True``, reward 0, finite observation. Under the torque
@@ -112,6 +118,12 @@ class PendubotThrowEnv(RenderedChain, gym.Env):
        the episode the same way.
     3. Truncation after ``episode_time`` (default 3 s) at any ``dt``
        (``max_episode_steps`` of ``gym.make`` can only shorten it).
+
+    After a termination a further ``step`` is a RuntimeError that says to call
+    ``reset()``; after a truncation the simulation may be stepped on (every further
+    step reports ``truncated`` again). The same rule holds in every env of the package.
+    The speed bound of 100 rad/s is this env's (the swing-up's is 200 rad/s, the
+    pivots' 30 rad/s).
 
     ``info["is_success"]``: released, and the objective beyond ``l1 + l2`` (0.5 m for
     ``"shoji"``). ``info`` after every reset and step also holds ``state``,
@@ -131,18 +143,26 @@ class PendubotThrowEnv(RenderedChain, gym.Env):
       (``mb > 0``), else ValueError.
     - ``release``: ``"paper"`` (the rule of Section II) or ``"agent"`` (action 1).
     - ``objective``: ``"distance"`` or ``"height"``.
-    - ``theta2d``: a finite elbow angle (rad), the paper's -pi/2 (Section V). The
-      env does not use it, and the release rule does not depend on it: it is the
-      set-point of the output (16) that ``reference_policy(env)`` holds.
-    - ``torque_limit``: N m; ``None`` keeps the preset's (20 N m for ``"shoji"``).
-      The paper gives none.
-    - ``dt``: control period (s), the torque held over it; ``substeps``: RK4 steps
-      per period.
-    - ``floor_y``: height of the floor (m, relative to joint 1).
-    - ``episode_time``: the episode's length (s) at any ``dt``.
+    - ``theta2d``: a finite elbow angle (rad, a number, not a bool), the paper's
+      -pi/2 (Section V). The env does not use it, and the release rule does not
+      depend on it: it is the set-point of the output (16) that
+      ``reference_policy(env)`` holds.
+    - ``torque_limit``: a positive finite number of N m; ``None`` keeps the
+      preset's (20 N m for ``"shoji"``), which must then be finite. The paper gives
+      none.
+    - ``dt``: control period (s), the torque held over it, positive, finite and at
+      most ``episode_time``; ``substeps``: RK4 steps per period, a positive integer
+      (an int or a whole float; 2.7 or ``"3"`` is a ValueError).
+    - ``floor_y``: None (``-(l1 + l2)``) or the finite height of the floor (m,
+      relative to joint 1) below every point the ball can leave from: at most 0
+      with ``release="paper"`` (the release is in the first quadrant), at most
+      ``-(l1 + l2)`` with ``release="agent"``.
+    - ``episode_time``: the episode's length (s) at any ``dt``, positive and finite.
     - ``sensor``, ``torque_delay``, ``torque_noise``: as in PendubotSwingUp-v0
       (encoders, dead time, torque noise); joint friction through ``params``.
     - ``render_mode``: None, ``"rgb_array"`` or ``"human"``.
+
+    Every kwarg is checked at ``gym.make``: a bad value is a ValueError that names it.
 
     ## Version History
 
@@ -179,17 +199,30 @@ class PendubotThrowEnv(RenderedChain, gym.Env):
         if params.physical is None or params.physical.mb <= 0:
             raise ValueError("PendubotThrow-v0 needs physical parameters with a ball (mb > 0)")
         if torque_limit is not None:
+            positive_quantity("torque_limit", torque_limit, "N m")
             params = params.with_limit(float(torque_limit))
-        if release not in ("paper", "agent"):
+        if not math.isfinite(params.torque_limit):
+            raise ValueError(
+                "torque_limit must be a positive finite number of N m: give torque_limit= "
+                f"or params with a finite limit, got {params.torque_limit!r}"
+            )
+        if not (isinstance(release, str) and release in ("paper", "agent")):
             raise ValueError(f'release must be "paper" or "agent", got {release!r}')
-        if objective not in ("distance", "height"):
+        if not (isinstance(objective, str) and objective in ("distance", "height")):
             raise ValueError(f'objective must be "distance" or "height", got {objective!r}')
-        positive_seconds("dt", dt)
-        positive_seconds("episode_time", episode_time)
-        if not (isinstance(theta2d, numbers.Real) and math.isfinite(theta2d)):
-            raise ValueError(f"theta2d must be a finite angle in rad, got {theta2d!r}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
+        max_steps = episode_steps(dt, episode_time)
+        positive_integer("substeps", substeps)
+        finite_number("theta2d", theta2d, "rad")
+        # The ball leaves from the tip: in the first quadrant (y > 0) under the paper's
+        # rule, anywhere the tip reaches (y >= -(l1 + l2)) when the agent lets go.
+        highest = 0.0 if release == "paper" else -(params.l1 + params.l2)
+        if floor_y is not None and not (finite_number("floor_y", floor_y, "m") <= highest):
+            raise ValueError(
+                f"floor_y must be a finite height (m) at most {highest:g} with "
+                f"release={release!r} (below every point the ball can leave from), "
+                f"got {floor_y!r}"
+            )
+        check_render_mode(render_mode, self.metadata["render_modes"])
         self.params = params
         self.nominal_params = params
         self.params_released = (
@@ -204,7 +237,7 @@ class PendubotThrowEnv(RenderedChain, gym.Env):
         self.dt = float(dt)
         self.floor_y = -(params.l1 + params.l2) if floor_y is None else float(floor_y)
         self.episode_time = float(episode_time)
-        self._max_steps = int(round(self.episode_time / self.dt))
+        self._max_steps = max_steps
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.dt)}
         high = np.array([1, 1, 1, 1, VELOCITY_BOUND, VELOCITY_BOUND, 1], dtype=np.float32)
@@ -222,7 +255,7 @@ class PendubotThrowEnv(RenderedChain, gym.Env):
         self._renderer = None
         self._ball = None
         self.sensor = make_sensor(sensor, self.dt)
-        self.actuator = TorqueActuator(self.torque_limit, torque_delay, torque_noise)
+        self.actuator = TorqueActuator(self.torque_limit, torque_delay, torque_noise, max_steps)
 
     # ------------------------------------------------------------------
     def _obs(self, measured: np.ndarray | None = None) -> np.ndarray:
@@ -298,6 +331,7 @@ class PendubotThrowEnv(RenderedChain, gym.Env):
         self._sim.p[:] = self.params.vector
         self._sim.set_state(x0)
         self._held, self._steps, self._torque, self._command = True, 0, 0.0, 0.0
+        self._begin_episode()
         self.actuator.reset()
         self._measured = np.concatenate(self.sensor.reset(self._sim.x))
         self._result = {"is_success": False}
@@ -305,6 +339,7 @@ class PendubotThrowEnv(RenderedChain, gym.Env):
         return self._obs(self._measured), self._info()
 
     def step(self, action):
+        self._check_running()
         try:
             a = np.asarray(action, dtype=np.float64).reshape(self.action_space.shape)
         except (TypeError, ValueError):
@@ -313,8 +348,6 @@ class PendubotThrowEnv(RenderedChain, gym.Env):
             ) from None
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action must be finite, got {action!r}")
-        if not self._held:
-            raise RuntimeError("the episode has ended (the ball was released); call reset()")
         self._command = float(np.clip(a[0], -1.0, 1.0)) * self.torque_limit
         self._torque = self.actuator.apply(self._command, self.np_random)
         x = self._sim.x
@@ -328,6 +361,7 @@ class PendubotThrowEnv(RenderedChain, gym.Env):
             if not (np.all(np.isfinite(x)) and np.abs(x[2:]).max() <= ESCAPE_SPEED):
                 x[:] = np.nan_to_num(x, nan=0.0, posinf=ESCAPE_SPEED, neginf=-ESCAPE_SPEED)
                 np.clip(x[2:], -ESCAPE_SPEED, ESCAPE_SPEED, out=x[2:])
+                self._end_episode(True, "diverged")
                 return self._obs(), 0.0, True, False, self._info(diverged=True)
             if self.release_mode == "paper" and self._paper_rule(x):
                 reward, terminated = self._release(x), True
@@ -336,6 +370,7 @@ class PendubotThrowEnv(RenderedChain, gym.Env):
         truncated = not terminated and self._steps >= self._max_steps
         if not terminated:
             self._measured = np.concatenate(self.sensor.measure(self._sim.x))
+        self._end_episode(terminated, "the ball was released")
         return self._obs(self._measured), float(reward), terminated, truncated, self._info()
 
     def episode_metrics(self, states, torques, info) -> dict[str, float]:

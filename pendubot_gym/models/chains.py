@@ -151,8 +151,12 @@ class ChainParams:
         spring = _check_real("spring", self.spring, allow_zero=True)
         if self.base == "free" and spring != 0:
             raise ValueError(f"spring must be 0 for a free chain, got {self.spring!r}")
-        if not (isinstance(self.torque_limit, (int, float)) and self.torque_limit > 0):
-            raise ValueError(f"torque_limit must be > 0, got {self.torque_limit!r}")
+        limit = self.torque_limit
+        real = isinstance(limit, (int, float, np.floating, np.integer)) and not isinstance(
+            limit, bool
+        )
+        if not (real and limit > 0):
+            raise ValueError(f"torque_limit must be a number > 0 (inf for none), got {limit!r}")
         for name, value in (
             ("lengths", lengths),
             ("masses", masses),

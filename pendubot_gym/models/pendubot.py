@@ -99,6 +99,13 @@ def _check_finite_positive(name: str, value: float, *, allow_zero: bool = False)
         raise ValueError(f"{name} must be > 0, got {value!r}")
 
 
+def _check_limit(value) -> None:
+    """A torque limit: a real number > 0 (not a bool), ``inf`` for none."""
+    real = isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool)
+    if not (real and value > 0):
+        raise ValueError(f"torque_limit must be a number > 0 (inf for none), got {value!r}")
+
+
 @dataclass(frozen=True)
 class PhysicalParams:
     """Physical parameters of a Pendubot (SI units unless a preset says otherwise).
@@ -140,8 +147,7 @@ class PhysicalParams:
             raise ValueError(f"lc1 ({self.lc1}) must not exceed l1 ({self.l1})")
         if self.lc2 > self.l2:
             raise ValueError(f"lc2 ({self.lc2}) must not exceed l2 ({self.l2})")
-        if not (self.torque_limit > 0):
-            raise ValueError(f"torque_limit must be > 0, got {self.torque_limit!r}")
+        _check_limit(self.torque_limit)
 
     def to_params(self, name: str = "custom", units: str = "SI") -> PendubotParams:
         """The five-parameter form (Block & Spong eq. 2), the ball included.
@@ -225,8 +231,7 @@ class PendubotParams:
             _check_finite_positive(name, getattr(self, name), allow_zero=True)
         for name in ("torque_unit_nm", "length_unit_m"):
             _check_finite_positive(name, getattr(self, name))
-        if not (self.torque_limit > 0):
-            raise ValueError(f"torque_limit must be > 0, got {self.torque_limit!r}")
+        _check_limit(self.torque_limit)
         # D(q) is positive definite for every q2 iff theta1 theta2 > theta3^2
         # (its determinant is theta1 theta2 - theta3^2 cos^2 q2).
         if self.theta1 * self.theta2 <= self.theta3**2:
