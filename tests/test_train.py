@@ -300,11 +300,11 @@ def test_a_resume_past_a_lost_checkpoint_marks_what_it_redoes(tmp_path):
     c = tiny_config(env_id, "sac", learning_starts=16, eval_freq=32, n_timesteps=96, n_envs=2)
     Run(out, env_id, "sac", config=c).train(progress=False)
     assert c["policy_kwargs"] == {"net_arch": [16]}  # the caller's config is left as it was
-    shutil.copytree(out / "checkpoint", tmp_path / "at96")
+    shutil.copytree(out / "checkpoint", tmp_path / "at96")  # the link's folder
     c = dict(c, n_timesteps=192)
     Run(out, env_id, "sac", config=c).train(resume=True, progress=False)
-    shutil.rmtree(out / "checkpoint")
-    shutil.copytree(tmp_path / "at96", out / "checkpoint")
+    shutil.rmtree(out / "checkpoints")
+    shutil.copytree(tmp_path / "at96", out / "checkpoints" / f"{96:012d}")
     Run(out, env_id, "sac", config=c).train(resume=True, progress=False)
     rows = json.loads((out / "evaluations.json").read_text())
     old = [e["num_timesteps"] for e in rows if e.get("superseded")]

@@ -13,6 +13,8 @@ Modules, in the order a run uses them:
 * :mod:`train.actor`: surgery on the actor (a zero residual, a held actor);
 * :mod:`train.eval_records`: ``evaluations.json`` and the row that picks the best model;
 * :mod:`train.callbacks`: the callback that keeps a run's schedule;
+* :mod:`train.checkpoints`: a run's checkpoints, each written as one unit;
+* :mod:`train.lock`: the lock that keeps one run at a time in a run folder;
 * :mod:`train.run`: :class:`~train.run.Run`, a run in its folder (record, build,
   callbacks, learn, finish; checkpoints and resume).
 

@@ -12,7 +12,8 @@ the section of the env over the ``default`` section; ``--timesteps``,
 :class:`train.config.RunConfig`). The run folder (default
 ``runs/train/<env>-<algo>[-residual]-s<seed>``) is described in
 :mod:`train.run`. Ctrl-C (or SIGTERM) writes a checkpoint and stops;
-``--resume`` continues from it.
+``--resume`` continues from it. Bad input (a key, a value, a folder that holds
+another run or none to resume) exits with code 2 and one line saying what is wrong.
 """
 
 from __future__ import annotations
@@ -68,8 +69,13 @@ def parse(argv: list[str]) -> tuple[argparse.ArgumentParser, argparse.Namespace,
             overrides["condition"] = args.condition
         config = load_config(args.env, args.algo, args.config, overrides, args.residual)
     except ValueError as e:
-        ap.error(str(e))
+        usage_error(ap, e)
     return ap, args, config
+
+
+def usage_error(ap: argparse.ArgumentParser, error: Exception) -> None:
+    """Exit with code 2 and one line: what is wrong with the command and what to do."""
+    ap.exit(2, f"{ap.prog}: error: {error}\n")
 
 
 def main(argv=None) -> int:
@@ -83,7 +89,9 @@ def main(argv=None) -> int:
     try:
         summary = run.train(resume=args.resume, progress=not args.no_progress)
     except ValueError as e:
-        ap.error(str(e))
+        usage_error(ap, e)
+    except OSError as e:  # a full disk, a folder it may not write: the run's checkpoint stays
+        ap.exit(1, f"{ap.prog}: error: {e}; the run folder keeps its last complete checkpoint\n")
     state = "stopped at" if summary["stopped"] else "trained"
     print(f"{state} {summary['num_timesteps']} steps in {summary['wall_time_s']:.0f} s")
     if "final_evaluation" in summary:

@@ -29,8 +29,11 @@ class Periodic(BaseCallback):
     * a stop request (:attr:`train.run.Run.stop_requested`) writes a checkpoint and
       ends training at the next step, which is not part of it and is collected again
       on ``--resume``;
-    * a checkpoint every ``checkpoint_freq`` steps and an evaluation every
-      ``eval_freq`` steps, counted from the step the run (re)started at.
+    * an evaluation every ``eval_freq`` steps, counted from the last one (on a
+      resume, the checkpoint's ``last_evaluation``: the schedule of an uninterrupted
+      run), then a checkpoint every ``checkpoint_freq`` steps, counted from the step
+      the run (re)started at (a checkpoint's; the evaluation of its step is before
+      it, so a resume does not take it again).
 
     Checkpoints are taken at the start of a rollout: every collected step is then
     stored (and, for PPO, trained on), so count and buffer agree. At the end of
@@ -42,9 +45,11 @@ class Periodic(BaseCallback):
         model: the run's model, at the step training starts from.
         evaluate: ``evaluate(model, n)`` evaluates at step ``n`` (a row of
             ``evaluations.json``).
+        last_evaluation: the step of the run's last evaluation (default: the
+            model's step).
     """
 
-    def __init__(self, run, model, evaluate) -> None:
+    def __init__(self, run, model, evaluate, last_evaluation: int | None = None) -> None:
         super().__init__()
         settings = run.settings()
         self.run, self.evaluate = run, evaluate
@@ -52,6 +57,8 @@ class Periodic(BaseCallback):
         self.critic_warmup = settings.critic_warmup
         self.eval_freq, self.checkpoint_freq = settings.eval_freq, settings.checkpoint_freq
         self.last_eval = self.last_ckpt = model.num_timesteps
+        if last_evaluation is not None:
+            self.last_eval = int(last_evaluation)
         self.stop_saved = False
         # An init_model run's gradient steps are held at 0 for its first learning_starts.
         self.hold, self.gradient_steps = 0, None
@@ -76,15 +83,15 @@ class Periodic(BaseCallback):
         if held:
             set_actor_state(self.model, self.frozen)
         if self.run.stop_requested:
-            self.run.save_checkpoint(self.model)
+            self.run.save_checkpoint(self.model, self.last_eval)
             self.stop_saved = True
             return
-        if n - self.last_ckpt >= self.checkpoint_freq:
-            self.run.save_checkpoint(self.model)
-            self.last_ckpt = n
         if n - self.last_eval >= self.eval_freq and not held:
             self.last_eval = n
             self.evaluate(self.model, n)
+        if n - self.last_ckpt >= self.checkpoint_freq:
+            self.run.save_checkpoint(self.model, self.last_eval)
+            self.last_ckpt = n
 
     def _on_step(self) -> bool:
         return not self.stop_saved

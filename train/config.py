@@ -299,6 +299,8 @@ ALGORITHM_CHECKS = {
     "learning_starts": Check("a whole number of steps >= 0", is_count),
     "gamma": Check("a number in (0, 1]", lambda v: is_number(v) and 0 < v <= 1),
     "n_steps": Check("a whole number of steps >= 1", lambda v: is_count(v) and v >= 1),
+    # stable-baselines3 takes a tau out of (0, 1] and trains to NaN on it.
+    "tau": Check("a number in (0, 1]", lambda v: is_number(v) and 0 < v <= 1),
 }
 
 
@@ -341,6 +343,24 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
     return out
 
 
+def _read_sections(path: Path, yaml) -> dict:
+    """The sections of a hyperparameter file given by hand (``--config``): a mapping
+    with at least one section, else a ValueError (an empty file would silently train
+    on the built-in defaults)."""
+    try:
+        sections = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as e:
+        raise ValueError(f"{path} is not YAML: {e}") from None
+    if not sections:
+        raise ValueError(
+            f"{path} is empty: give it a default section and/or one named for the env "
+            "(e.g. 'default: {learning_rate: 3.0e-4}')"
+        )
+    if not isinstance(sections, Mapping):
+        raise ValueError(f"{path} must map section names to keys, got {sections!r}")
+    return sections
+
+
 def load_config(
     env_id: str,
     algo: str,
@@ -367,11 +387,14 @@ def load_config(
     path = Path(config_path) if config_path else hyperparams_dir() / f"{algo}.yml"
     if not path.exists():
         raise ValueError(f"no hyperparameter file {path}")
-    sections = yaml.safe_load(path.read_text()) or {}
+    sections = _read_sections(path, yaml) if config_path else yaml.safe_load(path.read_text())
     names = ["default", env_id] + (["residual", f"{env_id} residual"] if residual else [])
     config = RunConfig().as_dict()
     for name in names:
-        config.update(sections.get(name, {}) or {})
+        section = (sections or {}).get(name) or {}
+        if not isinstance(section, Mapping):
+            raise ValueError(f"{path}: section {name!r} must map keys to values, got {section!r}")
+        config.update(section)
     config.update(overrides or {})
     allowed = set(inspect.signature(cls.__init__).parameters) - {"self", "env"}
     unknown = sorted(k for k in config if k not in RUN_KEYS and k not in allowed)

@@ -41,15 +41,18 @@ def make_env(
     ``balance_first`` counts the run's first steps, of all its ``n_envs`` envs together.
     A bad run key is a ValueError naming it (:class:`~train.config.RunConfig`)."""
     run = RunConfig.from_dict(config)
-    env = make_agent_env(
-        env_id,
-        run.env_kwargs,
-        residual,
-        run.residual_scale,
-        run.condition_of(index),
-        run.env_wrapper,
-        run.residual_gate if residual else None,
-    )
+    try:
+        env = make_agent_env(
+            env_id,
+            run.env_kwargs,
+            residual,
+            run.residual_scale,
+            run.condition_of(index),
+            run.env_wrapper,
+            run.residual_gate if residual else None,
+        )
+    except TypeError as e:  # gym.make's: an argument the env does not take
+        raise ValueError(f"env_kwargs {run.env_kwargs!r} do not fit {env_id}: {e}") from None
     if not training:
         return env
     # The reward first, then the starts, outermost.

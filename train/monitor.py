@@ -118,10 +118,17 @@ def supersede_episodes(monitor_dir: Path, step: int) -> None:
             continue
         column = columns.index("run_step")
         lines = path.read_text(encoding="utf-8").splitlines(keepends=True)
-        keep, late = lines[:2], []
+        keep, late, cut = lines[:2], [], 0
         for line in lines[2:]:
-            (late if int(next(csv.reader([line]))[column]) > step else keep).append(line)
+            end = _run_step(line, column)
+            if end is None:  # the row a kill cut short: dropped, not appended to
+                cut += 1
+                continue
+            (late if end > step else keep).append(line)
         if not late:
+            if cut:
+                with atomic_path(path) as tmp:
+                    Path(tmp).write_text("".join(keep), encoding="utf-8")
             continue
         logger.warning(
             "--resume from step %d: %s of %s after it moved to its superseded log",
@@ -135,6 +142,18 @@ def supersede_episodes(monitor_dir: Path, step: int) -> None:
             Path(tmp).write_text(before + "".join(late), encoding="utf-8")
         with atomic_path(path) as tmp:
             Path(tmp).write_text("".join(keep), encoding="utf-8")
+
+
+def _run_step(line: str, column: int) -> int | None:
+    """The ``run_step`` of a Monitor row, None for a row cut short (no line end, or
+    a field missing or unreadable)."""
+    if not line.endswith("\n"):
+        return None
+    fields = next(csv.reader([line]), [])
+    try:
+        return int(fields[column])
+    except (IndexError, ValueError):
+        return None
 
 
 def plural(n: int, noun: str) -> str:

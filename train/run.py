@@ -15,31 +15,43 @@ A run folder holds::
     tb/                 TensorBoard logs
     evaluations.json    periodic evaluations on a separate, seeded env
                         (:mod:`train.eval_records`)
-    checkpoint/         model.zip, replay_buffer.pkl (off-policy: the whole buffer as
-                        allocated, about 64 MB for buffer_size 1M of the swing-up),
-                        vecnormalize.pkl,
-                        state.json (the step count; written last, so a checkpoint is
-                        complete when state.json names it)
+    checkpoints/<step>/ the checkpoint, one unit (:mod:`train.checkpoints`): model.zip,
+                        replay_buffer.pkl (off-policy: the whole buffer as allocated,
+                        about 64 MB for buffer_size 1M of the swing-up),
+                        vecnormalize.pkl, and state.json (the step count, the step of
+                        the last evaluation, each file's size and SHA-256), written
+                        into a partial folder renamed to its step once complete
+    checkpoint          a link to that folder (``checkpoint/model.zip`` reads the model)
+    .lock               the lock a running run holds (:mod:`train.lock`)
     best_model.zip      the best evaluated model (``select_by``);  final_model.zip  the last one
     best_vecnormalize.pkl, final_vecnormalize.pkl   their observation statistics
                         (runs with ``normalize: true``)
     summary.json        steps, training wall-clock time (s), the final evaluation
 
-Every file is written atomically (a temporary file, then a rename). SIGINT and
+Every file is written atomically (a temporary file, then a rename), a checkpoint
+as a whole. One run at a time writes a folder (a second is refused). SIGINT and
 SIGTERM make the run write a checkpoint at the current step and stop, so
-``--resume`` continues without losing a completed step. stable-baselines3, torch
-and YAML are imported only by the methods that need them.
+``--resume`` continues without losing a completed step. A run killed otherwise
+(SIGKILL, a crash, a full disk) resumes from its last complete checkpoint with the
+step count, buffer and evaluation schedule of that step, its later Monitor rows and
+evaluations set aside (superseded), so it ends as an uninterrupted run would in
+steps, buffer size, evaluation steps and Monitor timeline (an episode in progress
+at the checkpoint is played anew); one killed before its first checkpoint starts
+again. stable-baselines3, torch and YAML are imported only by the methods that
+need them.
 """
 
 from __future__ import annotations
 
 import copy
-import json
 import logging
+import pickle
 import platform
+import shutil
 import signal
 import sys
 import time
+import zipfile
 from pathlib import Path
 
 import gymnasium as gym
@@ -48,6 +60,7 @@ import numpy as np
 import pendubot_gym
 from pendubot_gym.io import atomic_path, write_json_atomic
 from train.actor import zero_output_layer
+from train.checkpoints import LINK, clean, latest_checkpoint, read_state, verify, write_checkpoint
 from train.config import RunConfig, algorithm_class, algorithm_kwargs, load_config
 from train.eval_records import (
     best_row,
@@ -56,6 +69,7 @@ from train.eval_records import (
     read_evaluations,
     selection_key,
 )
+from train.lock import RunLock
 from train.make_env import make_env, make_vec_env
 from train.monitor import supersede_episodes
 
@@ -99,15 +113,51 @@ class Run:
     # --- the run -------------------------------------------------------------------
     def train(self, resume: bool = False, progress: bool = True) -> dict:
         """Train to ``n_timesteps`` (continuing the checkpoint with ``resume``); returns
-        the summary, also written to ``summary.json``."""
-        from train.callbacks import Periodic  # stable-baselines3's BaseCallback
-
+        the summary, also written to ``summary.json``. The run holds the folder's lock
+        (:class:`train.lock.RunLock`) throughout: a second run into it is refused."""
         settings = self.settings()  # a bad key is named before the folder is touched
-        if not resume and (self.out / "config.yml").exists():
+        if resume and not (self.out / "config.yml").is_file():
             raise ValueError(
-                f"{self.out} holds a run already: continue it with --resume or give another --out"
+                f"--resume: {self.out} holds no run to resume; start it without --resume"
             )
         self.out.mkdir(parents=True, exist_ok=True)
+        with RunLock(self.out):
+            return self._train(settings, self._start(resume), progress)
+
+    def _start(self, resume: bool) -> bool:
+        """Tidy the folder for this run (what a killed writer left, :func:`clean`) and
+        say whether it resumes: a run with a complete checkpoint is continued with
+        ``resume`` and refused without it; a run that ended before its first complete
+        checkpoint (a kill, a full disk, a failure in its first steps) has nothing to
+        continue and starts again, its files removed."""
+        clean(self.out)
+        if latest_checkpoint(self.out) is not None:
+            if not resume:
+                raise ValueError(
+                    f"{self.out} holds a run already: continue it with --resume "
+                    "or give another --out"
+                )
+            return True
+        if resume:
+            logger.warning(
+                "--resume: %s has no complete checkpoint (the run ended before its first): "
+                "starting the run again",
+                self.out,
+            )
+        self._remove_unfinished()
+        return False
+
+    def _remove_unfinished(self) -> None:
+        """Remove the files of a run that ended before its first checkpoint (its
+        configuration, Monitor logs, evaluations), so that a new run starts clean."""
+        for name in ("config.yml", "evaluations.json", "summary.json"):
+            (self.out / name).unlink(missing_ok=True)
+        shutil.rmtree(self.out / "monitor", ignore_errors=True)
+
+    def _train(self, settings: RunConfig, resume: bool, progress: bool) -> dict:
+        """:meth:`train`, in the locked folder."""
+        from train.callbacks import Periodic  # stable-baselines3's BaseCallback
+
         # 1. Record: what config.yml holds, written once the run is built.
         record = self._record(resume)
         # 2. Build: the model on its training envs, and the evaluation envs.
@@ -127,15 +177,19 @@ class Run:
         # 3. Callbacks: warm-ups, checkpoints, evaluations, a stop request.
         evals_path = self.out / "evaluations.json"
         evaluations = read_evaluations(self.out) if resume else []
+        state = self.checkpoint_state() if resume else None
         if resume:
             mark_superseded(evaluations, model.num_timesteps, evals_path)
         self._wall_start = time.perf_counter()
-        self._wall_prior = (self.checkpoint_state() or {}).get("wall_time", 0.0) if resume else 0.0
+        self._wall_prior = state.get("wall_time", 0.0) if state else 0.0
 
         def evaluate(m, n):
             self._evaluate(m, eval_envs, n, evaluations, evals_path)
 
-        callback = Periodic(self, model, evaluate)
+        # The evaluation schedule goes on from the checkpoint's last evaluation, as
+        # if the run had not stopped (a checkpoint before this field: its step).
+        last = state.get("last_evaluation", model.num_timesteps) if state else 0
+        callback = Periodic(self, model, evaluate, last_evaluation=last)
         if not resume:
             # The untrained agent is evaluated too: for a residual run it is the
             # reference, so the best model is never worse than the reference there.
@@ -143,7 +197,7 @@ class Run:
         # 4. Learn, until n_timesteps or a stop request.
         self._learn(model, callback, settings.n_timesteps, progress)
         # 5. Finish: the last checkpoint, the final model and its evaluation, the summary.
-        return self._finish(model, evaluate, evaluations)
+        return self._finish(model, callback, evaluate, evaluations)
 
     def _record(self, resume: bool) -> dict | None:
         """The content of ``config.yml``: env, algorithm, seed, configuration, command
@@ -226,19 +280,24 @@ class Run:
             for s, h in old.items():
                 signal.signal(s, h)
 
-    def _finish(self, model, evaluate, evaluations: list[dict]) -> dict:
-        """The last checkpoint and, unless stopped, ``final_model.zip`` and its
-        evaluation; writes and returns ``summary.json``."""
-        # A stop has written its checkpoint already (unless it came before the first
-        # rollout ended); a finished run writes its last one now.
-        if not self.stop_requested or self.checkpoint_state() is None:
-            self.save_checkpoint(model)
+    def _finish(self, model, callback, evaluate, evaluations: list[dict]) -> dict:
+        """Unless stopped, the final evaluation; the last checkpoint (after it, so that
+        a resume does not evaluate that step again); unless stopped, ``final_model.zip``;
+        writes and returns ``summary.json``."""
+        last_evaluation = callback.last_eval
+        if not self.stop_requested:
+            n = model.num_timesteps
+            if not evaluations or evaluations[-1]["num_timesteps"] != n:
+                evaluate(model, n)
+            last_evaluation = n
+        # A stop has written its checkpoint already (at the start of the rollout it
+        # came in); a finished run, or a stop in its last rollout, writes it now.
+        if not callback.stop_saved:
+            self.save_checkpoint(model, last_evaluation)
         state = self.checkpoint_state()
         summary = {"num_timesteps": state["num_timesteps"], "wall_time_s": state["wall_time"]}
         if not self.stop_requested:
             save_model(model, self.out, "final_")
-            if not evaluations or evaluations[-1]["num_timesteps"] != model.num_timesteps:
-                evaluate(model, model.num_timesteps)
             summary["final_evaluation"] = evaluations[-1]
         summary["stopped"] = self.stop_requested
         write_json_atomic(self.out / "summary.json", summary)
@@ -261,9 +320,9 @@ class Run:
         ``init_model``, else a new one (a residual's with its actor's output zeroed)."""
         settings = self.settings()
         cls = algorithm_class(self.algo)
-        state = self.checkpoint_state() if resume else None
+        state = verify(self.checkpoint_dir) if resume else None
         if resume and state is None:
-            raise ValueError(f"--resume: no checkpoint in {self.checkpoint_dir}")
+            raise ValueError(f"--resume: no checkpoint in {self.out}")
         # A resumed run seeds its envs past the original seeds, not replaying its first episodes.
         offset = state["num_timesteps"] if state else 0
         if state is not None:
@@ -299,14 +358,9 @@ class Run:
             # The run's (possibly changed) hyperparameters apply from the resume on;
             # the network and the buffer's size are those of the checkpoint.
             fixed = {"policy", "policy_kwargs", "buffer_size"}
-            model = cls.load(
-                str(self.checkpoint_dir / "model.zip"),
-                env=env,
-                tensorboard_log=str(self.out / "tb"),
-                **{k: v for k, v in kwargs.items() if k not in fixed},
+            model = self._load_checkpoint(
+                cls, env, {k: v for k, v in kwargs.items() if k not in fixed}
             )
-            if (self.checkpoint_dir / "replay_buffer.pkl").exists():
-                model.load_replay_buffer(str(self.checkpoint_dir / "replay_buffer.pkl"))
         elif init:
             model = self._init_from(cls, Path(init), env, kwargs)
         else:
@@ -316,6 +370,24 @@ class Run:
                 raise ValueError(f"{self.algo} does not take these hyperparameters: {e}") from None
             if self.residual:
                 zero_output_layer(model)
+        return model
+
+    def _load_checkpoint(self, cls, env, kwargs: dict):
+        """The checkpoint's model on ``env`` with ``kwargs``, and its replay buffer; a
+        file that cannot be read (a truncated copy of a checkpoint written before its
+        manifest) is a ValueError that names it."""
+        d = self.checkpoint_dir
+        path = d / "model.zip"
+        try:
+            model = cls.load(str(path), env=env, tensorboard_log=str(self.out / "tb"), **kwargs)
+            path = d / "replay_buffer.pkl"
+            if path.exists():
+                model.load_replay_buffer(str(path))
+        except (EOFError, OSError, pickle.UnpicklingError, zipfile.BadZipFile) as e:
+            raise ValueError(
+                f"--resume: {path} cannot be read ({type(e).__name__}: {e}); "
+                "put back a complete copy of the checkpoint, or start the run again in a new --out"
+            ) from None
         return model
 
     def _init_from(self, cls, path: Path, env, kwargs: dict):
@@ -355,31 +427,35 @@ class Run:
     # --- files ---------------------------------------------------------------------
     @property
     def checkpoint_dir(self) -> Path:
-        return self.out / "checkpoint"
+        """The folder of the run's checkpoint (:func:`train.checkpoints.latest_checkpoint`;
+        ``checkpoint`` in the run folder if it has none)."""
+        return latest_checkpoint(self.out) or self.out / LINK
 
     def checkpoint_state(self) -> dict | None:
         """The checkpoint's ``state.json`` (``num_timesteps``, ``time``, ``wall_time``
-        in s), None if the run has no checkpoint."""
-        path = self.checkpoint_dir / "state.json"
-        return json.loads(path.read_text()) if path.exists() else None
+        in s, ``last_evaluation``, the step of the evaluation before it, and ``files``,
+        its manifest), None if the run has no checkpoint."""
+        folder = latest_checkpoint(self.out)
+        return read_state(folder) if folder is not None else None
 
-    def save_checkpoint(self, model) -> None:
-        """Write the checkpoint: the model (and its statistics), the replay buffer,
-        then ``state.json``."""
-        d = self.checkpoint_dir
-        d.mkdir(parents=True, exist_ok=True)
-        save_model(model, d)
-        if hasattr(model, "replay_buffer") and model.replay_buffer is not None:
-            with atomic_path(d / "replay_buffer.pkl") as tmp:
-                model.save_replay_buffer(tmp)
-        write_json_atomic(
-            d / "state.json",
-            {
-                "num_timesteps": int(model.num_timesteps),
-                "time": time.time(),
-                "wall_time": self._wall_prior + time.perf_counter() - self._wall_start,
-            },
-        )
+    def save_checkpoint(self, model, last_evaluation: int | None = None) -> None:
+        """Write the checkpoint of the model's step as one unit
+        (:func:`train.checkpoints.write_checkpoint`): the model, its VecNormalize
+        statistics, the replay buffer, then ``state.json`` (with ``last_evaluation``,
+        the step of the run's last evaluation, from which a resume keeps the schedule)."""
+        files = {"model.zip": lambda p: model.save(str(p))}
+        venv = model.get_vec_normalize_env()
+        if venv is not None:
+            files["vecnormalize.pkl"] = lambda p: venv.save(str(p))
+        if getattr(model, "replay_buffer", None) is not None:
+            files["replay_buffer.pkl"] = lambda p: model.save_replay_buffer(str(p))
+        state = {
+            "time": time.time(),
+            "wall_time": self._wall_prior + time.perf_counter() - self._wall_start,
+        }
+        if last_evaluation is not None:
+            state["last_evaluation"] = int(last_evaluation)
+        write_checkpoint(self.out, int(model.num_timesteps), files, state)
 
     def _evaluate(self, model, eval_envs: dict, n, evaluations: list[dict], path: Path) -> None:
         """Append the evaluation row of step ``n`` (:func:`train.eval_records.evaluation_row`)
@@ -415,8 +491,13 @@ def save_model(model, out: Path, prefix: str = "") -> None:
 
 
 def run_contents(run_dir) -> list[str]:
-    """The names in a run folder, sorted, a folder's with a trailing ``/``."""
-    return sorted(p.name + ("/" if p.is_dir() else "") for p in Path(run_dir).iterdir())
+    """The names in a run folder, sorted, a folder's with a trailing ``/`` (not the
+    hidden ones: the lock, temporary files)."""
+    return sorted(
+        p.name + ("/" if p.is_dir() else "")
+        for p in Path(run_dir).iterdir()
+        if not p.name.startswith(".")
+    )
 
 
 def versions() -> dict[str, str]:

@@ -1,0 +1,394 @@
+"""Nothing lost (issue 27): a run killed at any moment resumes to the run it would
+have been; one writer per run folder; a run that fails before its first checkpoint
+never blocks the next command; bad input is one line and exit code 2.
+
+The killed runs are forked from this process (stable-baselines3 and torch are
+imported once), each running ``python -m train``'s ``main`` in the child."""
+
+from __future__ import annotations
+
+import json
+import os
+import pickle
+import random
+import signal
+import time
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("stable_baselines3")
+pytest.importorskip("yaml")
+
+from train.__main__ import main  # noqa: E402
+from train.checkpoints import CHECKPOINTS, latest_checkpoint  # noqa: E402
+
+ENV = "PendubotSwingUp-v0"
+# Episodes of 50 steps (the swing-up never terminates early), 2 envs: every episode
+# of both envs ends at a run step that is a multiple of 100, checkpoints every 200,
+# so a resumed run's Monitor rows can match an uninterrupted run's one for one.
+ARGS = [
+    "--env",
+    ENV,
+    "--algo",
+    "sac",
+    "--timesteps",
+    "1200",
+    "--no-progress",
+    "--hp",
+    "n_envs=2",
+    "learning_starts=100",
+    "batch_size=32",
+    "buffer_size=4000",
+    "checkpoint_freq=200",
+    "eval_freq=300",
+    "eval_episodes=1",
+    "normalize=true",
+    "env_kwargs={dt: 0.01, episode_time: 0.5}",
+    "policy_kwargs={net_arch: [16]}",
+]
+
+
+# --- running the CLI in a forked child ----------------------------------------------
+@pytest.fixture(scope="module")
+def warm(tmp_path_factory):
+    """One short run in this process first: the children forked after it inherit
+    what its first steps compile and load (about 2 s each otherwise)."""
+    out = tmp_path_factory.mktemp("warm") / "run"
+    assert main([*ARGS[:4], "--timesteps", "64", *ARGS[6:], "--out", str(out)]) == 0
+
+
+def _install_fault(fault: tuple[str, int]) -> None:
+    """In the child: die (``os._exit(9)``, as a kill: no cleanup) at the ``nth``
+    checkpoint this process writes, at the place ``what`` names: inside the write of
+    that file (half of it on disk), after every file but before the switch
+    (``"switch"``), or after the switch but before the link (``"link"``)."""
+    from train import checkpoints
+
+    what, nth = fault
+    seen = {"n": 0}
+
+    def due(hit: bool) -> bool:
+        if hit:
+            seen["n"] += 1
+        return hit and seen["n"] == nth
+
+    write_file, fsync_dir, point_link = (
+        checkpoints._write_file,
+        checkpoints._fsync_dir,
+        checkpoints._point_link,
+    )
+
+    def faulty_write(path, write):
+        if due(Path(path).name == what):
+            write(path)
+            os.truncate(path, os.path.getsize(path) // 2)
+            os._exit(9)
+        write_file(path, write)
+
+    def faulty_fsync(folder):
+        if due(what == "switch" and Path(folder).name.startswith(".partial")):
+            os._exit(9)
+        fsync_dir(folder)
+
+    def faulty_link(run_dir, folder):
+        if due(what == "link"):
+            os._exit(9)
+        point_link(run_dir, folder)
+
+    checkpoints._write_file = faulty_write
+    checkpoints._fsync_dir = faulty_fsync
+    checkpoints._point_link = faulty_link
+
+
+def _fork_cli(out: Path, argv: list[str], fault=None, log: Path | None = None) -> int:
+    """Fork a child that runs ``main(argv + --out out)`` (with ``--resume`` once the
+    folder holds a run) and exits with its code; returns the child's pid."""
+    pid = os.fork()
+    if pid:
+        return pid
+    code = 70
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+        fd = os.open(log or os.devnull, os.O_WRONLY | os.O_CREAT | os.O_APPEND)
+        os.dup2(fd, 1)
+        os.dup2(fd, 2)
+        if fault is not None:
+            _install_fault(fault)
+        resume = ["--resume"] if (out / "config.yml").exists() else []
+        code = main([*argv, "--out", str(out), *resume])
+    except SystemExit as e:
+        code = e.code if isinstance(e.code, int) else 1
+    except BaseException:
+        import traceback
+
+        traceback.print_exc()
+        code = 71
+    finally:
+        os._exit(code)
+
+
+def _wait(pid: int, kill_after: float | None = None) -> int:
+    """The child's exit code (-signal if killed), SIGKILLed after ``kill_after`` s."""
+    start = time.monotonic()
+    while True:
+        done, status = os.waitpid(pid, os.WNOHANG)
+        if done:
+            return os.waitstatus_to_exitcode(status)
+        if kill_after is not None and time.monotonic() - start > kill_after:
+            os.kill(pid, signal.SIGKILL)
+            kill_after = None
+        time.sleep(0.01)
+
+
+# --- what a finished run holds --------------------------------------------------------
+def _outcome(out: Path) -> dict:
+    """What must not depend on interruptions: the step counts, the buffer, the
+    evaluation steps (the live timeline) and each env's Monitor timeline."""
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    ckpt = latest_checkpoint(out)
+    state = json.loads((ckpt / "state.json").read_text())
+    data, _, _ = load_from_zip_file(ckpt / "model.zip")
+    with open(ckpt / "replay_buffer.pkl", "rb") as f:
+        buffer = pickle.load(f)
+    summary = json.loads((out / "summary.json").read_text())
+    rows = json.loads((out / "evaluations.json").read_text())
+    monitor = {}
+    for path in sorted((out / "monitor").glob("*.monitor.csv")):
+        lines = path.read_text().splitlines()[2:]
+        monitor[path.name] = [tuple(r.split(",")[i] for i in (1, 3)) for r in lines]
+    return {
+        "summary_steps": summary["num_timesteps"],
+        "stopped": summary["stopped"],
+        "state_steps": state["num_timesteps"],
+        "model_steps": data["num_timesteps"],
+        "updates": data["_n_updates"],
+        "buffer": (buffer.size(), buffer.pos, buffer.full),
+        "evaluations": [r["num_timesteps"] for r in rows if not r.get("superseded")],
+        "monitor": monitor,
+    }
+
+
+def _leftovers(out: Path) -> list[str]:
+    """Partial checkpoints, temporary files, more than one checkpoint, a wrong link."""
+    bad = [str(p) for p in out.rglob("*.tmp")]
+    bad += [p.name for p in (out / CHECKPOINTS).iterdir() if not p.name.isdigit()]
+    if len(list((out / CHECKPOINTS).iterdir())) != 1:
+        bad.append("several checkpoints")
+    if (out / "checkpoint").resolve() != latest_checkpoint(out).resolve():
+        bad.append("the link is not the latest checkpoint")
+    return bad
+
+
+def test_a_run_killed_at_any_moment_resumes_to_the_uninterrupted_run(warm, tmp_path):
+    """Killed inside each checkpoint file's write, between the files and the switch,
+    between the switch and the link, and at 8 seeded random moments (some before the
+    first checkpoint, some before config.yml), resumed each time: the final step
+    count, model, buffer, evaluation steps and Monitor timelines are those of the
+    uninterrupted run, and no partial file is left."""
+    straight, killed = tmp_path / "straight", tmp_path / "killed"
+    log = tmp_path / "children.log"
+    reference = _fork_cli(straight, ARGS, log=log)  # runs alongside the killed one
+    faults = [
+        ("model.zip", 1),
+        ("vecnormalize.pkl", 2),
+        ("replay_buffer.pkl", 1),
+        ("state.json", 2),
+        ("switch", 1),
+        ("link", 2),
+    ]
+    codes = [_wait(_fork_cli(killed, ARGS, fault, log)) for fault in faults]
+    assert codes == [9] * len(faults), log.read_text()[-3000:]
+    rng = random.Random(27)
+    for _ in range(8):
+        code = _wait(_fork_cli(killed, ARGS, log=log), kill_after=rng.uniform(0.0, 2.0))
+        assert code in (0, -signal.SIGKILL), log.read_text()[-3000:]
+        if code == 0:  # finished before the kill: start the run again
+            break
+    else:
+        assert _wait(_fork_cli(killed, ARGS, log=log)) == 0, log.read_text()[-3000:]
+    assert _wait(reference) == 0, log.read_text()[-3000:]
+    expected = _outcome(straight)
+    assert expected["summary_steps"] == 1200 and expected["buffer"][0] == 600
+    assert expected["evaluations"] == [0, 300, 600, 900, 1200]
+    assert _outcome(killed) == expected
+    assert _leftovers(killed) == []
+
+
+# --- the lock -------------------------------------------------------------------------
+def _config(**over):
+    from train.config import load_config
+
+    hp = {
+        "n_timesteps": 96,
+        "learning_starts": 32,
+        "batch_size": 16,
+        "buffer_size": 500,
+        "eval_freq": 10**9,
+        "checkpoint_freq": 10**9,
+        "eval_episodes": 1,
+        "env_kwargs": {"dt": 0.01, "episode_time": 0.3},
+        "policy_kwargs": {"net_arch": [8]},
+    }
+    return load_config(ENV, "sac", overrides=dict(hp, **over))
+
+
+def test_a_second_writer_is_refused_and_a_killed_runs_lock_dies_with_it(tmp_path):
+    from train.lock import RunLock
+    from train.run import Run
+
+    out = tmp_path / "run"
+    out.mkdir()
+    with RunLock(out):  # another run holds the folder
+        with pytest.raises(ValueError, match=r"is in use by another run \(process \d+\)"):
+            Run(out, ENV, "sac", config=_config()).train(progress=False)
+    assert not (out / "config.yml").exists() and not (out / "monitor").exists()
+    # A process killed while it holds the lock does not block the folder.
+    pid = os.fork()
+    if pid == 0:
+        try:
+            RunLock(out).acquire()
+            time.sleep(60)
+        finally:
+            os._exit(0)
+    time.sleep(0.3)
+    with pytest.raises(ValueError, match=f"process {pid}"):
+        RunLock(out).acquire()
+    os.kill(pid, signal.SIGKILL)
+    assert _wait(pid) == -signal.SIGKILL
+    summary = Run(out, ENV, "sac", config=_config()).train(progress=False)
+    assert summary["num_timesteps"] == 96
+
+
+def test_two_runs_into_one_folder_one_is_refused_with_one_line(warm, tmp_path, capsys):
+    """Two CLI runs at once into one --out: the second exits 2 with one line, the
+    first finishes its run alone."""
+    out = tmp_path / "run"
+    argv = [*ARGS[:4], "--timesteps", "400", *ARGS[6:], "--out", str(out)]
+    first = _fork_cli(out, argv[:-2], log=tmp_path / "first.log")
+    deadline = time.monotonic() + 60
+    while not (out / ".lock").exists() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    time.sleep(0.2)
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and err.count("\n") == 1 and "is in use by another run" in err
+    assert _wait(first) == 0, (tmp_path / "first.log").read_text()[-2000:]
+    assert json.loads((out / "summary.json").read_text())["num_timesteps"] == 400
+
+
+# --- failures before the first checkpoint ---------------------------------------------
+def test_a_full_disk_at_the_first_checkpoint_leaves_a_run_that_starts_again(tmp_path, monkeypatch):
+    import errno
+
+    from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+
+    from train.run import Run
+
+    out = tmp_path / "run"
+    real = OffPolicyAlgorithm.save_replay_buffer
+
+    def full(self, path):  # half the buffer on disk, then the disk is full
+        real(self, path)
+        os.truncate(path, os.path.getsize(path) // 2)
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(OffPolicyAlgorithm, "save_replay_buffer", full)
+    with pytest.raises(OSError, match="No space left"):
+        Run(out, ENV, "sac", config=_config()).train(progress=False)
+    assert (out / "config.yml").exists() and latest_checkpoint(out) is None
+    assert not list(out.rglob("*.tmp")) and not list(out.rglob(".partial*"))
+    monkeypatch.setattr(OffPolicyAlgorithm, "save_replay_buffer", real)
+    # The same command again: a new run (not "holds a run already").
+    assert Run(out, ENV, "sac", config=_config()).train(progress=False)["num_timesteps"] == 96
+    rows = json.loads((out / "evaluations.json").read_text())
+    assert [r["num_timesteps"] for r in rows] == [0, 96]
+    # A full disk at a later checkpoint keeps the earlier one, whole.
+    monkeypatch.setattr(OffPolicyAlgorithm, "save_replay_buffer", full)
+    with pytest.raises(OSError):
+        Run(out, ENV, "sac", config=_config(n_timesteps=192)).train(resume=True, progress=False)
+    monkeypatch.setattr(OffPolicyAlgorithm, "save_replay_buffer", real)
+    assert json.loads((latest_checkpoint(out) / "state.json").read_text())["num_timesteps"] == 96
+    summary = Run(out, ENV, "sac", config=_config(n_timesteps=192)).train(
+        resume=True, progress=False
+    )
+    assert summary["num_timesteps"] == 192
+
+
+def test_a_run_killed_before_its_first_checkpoint_starts_again(warm, tmp_path):
+    """SIGKILLed once its config.yml is written, before its first checkpoint: the
+    command again (with --resume, as the folder holds a run) trains the whole run."""
+    out = tmp_path / "run"
+    log = tmp_path / "log"
+    pid = _fork_cli(out, ARGS, log=log)
+    deadline = time.monotonic() + 60
+    while not (out / "config.yml").exists() and time.monotonic() < deadline:
+        time.sleep(0.002)
+    os.kill(pid, signal.SIGKILL)
+    assert _wait(pid) == -signal.SIGKILL
+    assert (out / "config.yml").exists() and latest_checkpoint(out) is None
+    assert _wait(_fork_cli(out, ARGS, log=log)) == 0, log.read_text()[-2000:]
+    ok = _outcome(out)
+    assert ok["summary_steps"] == 1200 and ok["buffer"][0] == 600
+    assert ok["evaluations"] == [0, 300, 600, 900, 1200]
+
+
+def test_an_algorithm_value_stable_baselines3_would_train_to_nan_on_is_refused(tmp_path):
+    from train.config import load_config
+
+    with pytest.raises(ValueError, match=r"tau must be a number in \(0, 1\], got -1"):
+        load_config(ENV, "sac", overrides={"tau": -1})
+
+
+# --- bad input: exit code 2 and one line ----------------------------------------------
+def _cli_error(capsys, argv) -> str:
+    with pytest.raises(SystemExit) as e:
+        main(argv)
+    err = capsys.readouterr().err
+    assert e.value.code == 2, err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    return err
+
+
+def test_bad_input_is_one_line_and_exit_code_2(tmp_path, capsys):
+    base = ["--env", ENV, "--algo", "sac", "--no-progress"]
+    out = tmp_path / "none"
+    err = _cli_error(capsys, [*base, "--out", str(out), "--resume"])
+    assert "holds no run to resume; start it without --resume" in err
+    assert not out.exists()  # nor does it make the folder
+    empty = tmp_path / "empty.yml"
+    empty.write_text("")
+    err = _cli_error(capsys, [*base, "--config", str(empty), "--out", str(tmp_path / "e")])
+    assert "empty.yml is empty" in err
+    (tmp_path / "list.yml").write_text("- 1\n")
+    assert "must map section names" in _cli_error(
+        capsys, [*base, "--config", str(tmp_path / "list.yml")]
+    )
+    (tmp_path / "five.yml").write_text("default: {env_kwargs: 5}\n")
+    err = _cli_error(capsys, [*base, "--config", str(tmp_path / "five.yml")])
+    assert "env_kwargs must be a mapping" in err
+    (tmp_path / "foo.yml").write_text("default: {env_kwargs: {foo: 1}}\n")
+    err = _cli_error(
+        capsys, [*base, "--config", str(tmp_path / "foo.yml"), "--out", str(tmp_path / "foo")]
+    )
+    assert "env_kwargs {'foo': 1} do not fit PendubotSwingUp-v0" in err and "foo" in err
+    assert not (tmp_path / "foo" / "config.yml").exists()
+
+
+def test_a_truncated_replay_buffer_is_a_clear_error(tmp_path, capsys):
+    from train.run import Run
+
+    out = tmp_path / "run"
+    Run(out, ENV, "sac", config=_config()).train(progress=False)
+    buffer = latest_checkpoint(out) / "replay_buffer.pkl"
+    os.truncate(buffer, buffer.stat().st_size // 2)
+    argv = ["--env", ENV, "--algo", "sac", "--no-progress", "--out", str(out), "--resume"]
+    argv += ["--hp", "n_timesteps=192", "learning_starts=32", "batch_size=16"]
+    argv += ["buffer_size=500", "eval_episodes=1", "policy_kwargs={net_arch: [8]}"]
+    argv += ["env_kwargs={dt: 0.01, episode_time: 0.3}"]
+    err = _cli_error(capsys, argv)
+    assert "replay_buffer.pkl has" in err and "truncated" in err
