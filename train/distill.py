@@ -47,6 +47,7 @@ from pendubot_gym.lab.randomized_balance import ENV_ID, ENV_KWARGS, held
 from pendubot_gym.wrappers import ObservationHistory
 from pendubot_gym.wrappers.agent_env import make_agent_env
 from pendubot_gym.wrappers.model_error import make_condition_env
+from train.checkpoints import latest_checkpoint
 from train.run import versions
 from train.shaping import PrivilegedResidual
 
@@ -100,8 +101,9 @@ class Teacher:
     def __init__(self, run: Path, history: int) -> None:
         import stable_baselines3 as sb3
 
-        model = sb3.PPO.load(str(run / "checkpoint" / "model.zip"), device="cpu")
-        with open(run / "checkpoint" / "vecnormalize.pkl", "rb") as f:
+        ckpt = latest_checkpoint(run) or run / "checkpoint"
+        model = sb3.PPO.load(str(ckpt / "model.zip"), device="cpu")
+        with open(ckpt / "vecnormalize.pkl", "rb") as f:
             stats = normalization_stats(pickle.load(f))
         self.policy, self.h = NormalizedAgent(model, **stats), history
 
@@ -271,8 +273,8 @@ def main(argv=None) -> int:
         "--out", type=Path, help="also write the student as a run folder (needs --switch)"
     )
     args = ap.parse_args(argv)
-    if not (args.run / "checkpoint" / "model.zip").exists():
-        ap.error(f"{args.run} has no checkpoint/model.zip")
+    if latest_checkpoint(args.run) is None:
+        ap.error(f"{args.run} has no complete checkpoint")
     if args.out and not args.switch:
         ap.error("--out writes a SwitchResidual agent: it needs --switch")
     if min(args.history, args.iterations, args.episodes) < 1 or args.hanging_episodes < 0:

@@ -9,13 +9,12 @@ system without ``fcntl`` (Windows) runs are not locked.
 
 from __future__ import annotations
 
+import importlib
 import os
 from pathlib import Path
 
-try:
-    import fcntl
-except ImportError:  # pragma: no cover - Windows
-    fcntl = None
+#: The POSIX file locks (None where there are none: Windows).
+fcntl = importlib.import_module("fcntl") if os.name == "posix" else None
 
 __all__ = ["LOCK_NAME", "RunLock"]
 
