@@ -392,3 +392,21 @@ def test_a_truncated_replay_buffer_is_a_clear_error(tmp_path, capsys):
     argv += ["env_kwargs={dt: 0.01, episode_time: 0.3}"]
     err = _cli_error(capsys, argv)
     assert "replay_buffer.pkl has" in err and "truncated" in err
+
+
+def test_a_monitor_row_cut_by_a_kill_is_dropped_on_resume(tmp_path):
+    """A kill inside the Monitor's write of a row leaves half a line; the resume
+    drops it (not appending the next row to it) and moves the rows after the
+    checkpoint as for any resume."""
+    from train.monitor import supersede_episodes
+
+    log = tmp_path / "env0.monitor.csv"
+    header = '#{"t_start": 1.0, "env_id": "x"}\nr,l,t,run_step\n'
+    log.write_text(header + "1.0,50,0.1,100\n2.0,50,0.2,200\n3.0,50,0.3,300\n4.5,5")
+    supersede_episodes(tmp_path, 200)
+    assert log.read_text() == header + "1.0,50,0.1,100\n2.0,50,0.2,200\n"
+    lost = (tmp_path / "env0.superseded.csv").read_text()
+    assert lost == "r,l,t,run_step\n3.0,50,0.3,300\n"
+    log.write_text(header + "1.0,50,0.1,100\n2.0,5")  # nothing after the checkpoint
+    supersede_episodes(tmp_path, 200)
+    assert log.read_text() == header + "1.0,50,0.1,100\n"
