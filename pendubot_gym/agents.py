@@ -13,11 +13,13 @@ from __future__ import annotations
 import json
 import logging
 import os
+import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from pendubot_gym.registration import ENTRY_POINTS
 from pendubot_gym.wrappers import make_agent_env
 
 __all__ = [
@@ -26,6 +28,7 @@ __all__ = [
     "NormalizedAgent",
     "shipped_agent_env",
     "baselines_dir",
+    "check_agent_spaces",
     "load_agent",
     "missing_agent",
     "models_dir",
@@ -85,23 +88,100 @@ def missing_agent(folder: Path, name: str) -> str:
 AGENTS = ("scratch", "residual")
 
 
+#: The algorithm of a stable-baselines3 zip, by the module of its policy class.
+POLICY_MODULES = {
+    "stable_baselines3.sac.policies": "sac",
+    "stable_baselines3.td3.policies": "td3",
+    "stable_baselines3.common.policies": "ppo",  # ActorCriticPolicy (PPO, A2C)
+}
+
+
+def zip_algo(zip_path: Path) -> str | None:
+    """The algorithm (sac, td3, ppo) whose model the stable-baselines3 zip holds, read from
+    its policy class; None if not one of those. ValueError if it is no such zip."""
+    try:
+        with zipfile.ZipFile(zip_path) as f:
+            data = json.loads(f.read("data"))
+        module = data["policy_class"]["__module__"]
+    except (OSError, KeyError, TypeError, ValueError, zipfile.BadZipFile) as e:
+        raise ValueError(f"{zip_path} is not a stable-baselines3 model ({e})") from None
+    return POLICY_MODULES.get(module)
+
+
 def load_agent(models_dir: str | Path, env_id: str, name: str) -> tuple[Any, dict] | None:
-    """The shipped agent ``name`` of ``env_id`` and its metadata, or None if absent."""
+    """The shipped agent ``name`` of ``env_id`` and its metadata, or None if absent.
+
+    A ValueError names the file and what does not fit: a ``.json`` that is not valid
+    JSON, an ``algo`` that is not the zip's algorithm, a zip that is no model, or a
+    model whose observation or action space is not that of its env (``env_id``, or the
+    ``.json``'s ``env_id``, with the ``.json``'s env kwargs and wrapper).
+    """
     folder = Path(models_dir) / env_id
     zip_path, meta_path = folder / f"{name}.zip", folder / f"{name}.json"
     if not zip_path.exists():
         return None
-    meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
+    try:
+        meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
+    except ValueError as e:
+        raise ValueError(f"{meta_path} is not valid JSON ({e}): fix or replace it") from None
+    if not isinstance(meta, dict):
+        raise ValueError(f"{meta_path} must hold a JSON object, got {type(meta).__name__}")
     algo = meta.get("algo")
     import stable_baselines3 as sb3  # an optional extra, imported when an agent is loaded
 
     classes = {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO}
     if algo not in classes:
         raise ValueError(f"{meta_path}: 'algo' must be one of {sorted(classes)}, got {algo!r}")
-    model = classes[algo].load(str(zip_path), device="cpu")
+    held = zip_algo(zip_path)
+    if held is not None and held != algo:
+        raise ValueError(
+            f"{zip_path} holds a {held.upper()} model but {meta_path.name} says 'algo': "
+            f"{algo!r}: set 'algo' to {held!r} or ship the .json of that model"
+        )
+    try:
+        model = classes[algo].load(str(zip_path), device="cpu")
+    except (AttributeError, KeyError, RuntimeError, TypeError, ValueError) as e:
+        raise ValueError(
+            f"{zip_path} does not load as {algo.upper()} ({type(e).__name__}: {e}): "
+            f"check 'algo' in {meta_path.name}"
+        ) from None
+    check_agent_spaces(model, env_id, meta, zip_path)
     if meta.get("observation_normalization"):
-        model = NormalizedAgent(model, **meta["observation_normalization"])
+        try:
+            model = NormalizedAgent(model, **meta["observation_normalization"])
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"{meta_path}: 'observation_normalization': {e}") from None
     return model, meta
+
+
+def check_agent_spaces(model, env_id: str, meta: dict, zip_path: Path) -> None:
+    """ValueError unless ``model`` (from ``zip_path``) acts on the env its metadata
+    ``meta`` builds: the env it is shipped for (``env_id``, when registered; the
+    ``.json``'s ``env_id`` must agree) with the ``.json``'s env kwargs and wrapper.
+    Nothing is checked for a folder that is no env id and a ``.json`` without one."""
+    trained_on = meta.get("env_id") or env_id
+    if env_id in ENTRY_POINTS and trained_on != env_id:
+        raise ValueError(
+            f"{zip_path} was trained on {trained_on} (its .json's env_id), not on {env_id}: "
+            f"move it to the {trained_on} folder"
+        )
+    if trained_on not in ENTRY_POINTS:
+        return
+    try:
+        env = shipped_agent_env(trained_on, meta)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"{zip_path}: its .json does not make a {trained_on} env ({e})") from None
+    try:
+        for space in ("observation_space", "action_space"):
+            theirs, ours = getattr(model, space).shape, getattr(env, space).shape
+            if theirs != ours:
+                raise ValueError(
+                    f"{zip_path}: the model's {space.replace('_', ' ')} has shape {theirs}, "
+                    f"that of {trained_on} with its .json's env kwargs and wrapper {ours}: the "
+                    "model was trained on another env; ship it with the .json of its training"
+                )
+    finally:
+        env.close()
 
 
 def normalization_stats(venv) -> dict:

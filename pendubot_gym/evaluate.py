@@ -18,16 +18,25 @@ per variant under ``--out``; the pivot-balancing envs run at most
 on the env kwargs and wrappers it was trained with, as ``--all`` does.
 ``--suite compare`` writes ``RESULTS.md``, ``results.json`` and a plot under
 ``--out`` (default ``baselines/``).
+
+Every output and every agent to run is checked before the work starts: ``--json``
+must end in ``.json``, ``--gif`` in ``.gif``, ``--save-trajectory`` in ``.csv``, each
+writable (not a folder, not under a file or ``/proc``), and an agent whose ``.zip``
+does not fit its ``.json`` or its env is refused; these are usage errors (exit code
+2, one line). A file that still fails at the end (a full disk) does not stop the
+others: it is reported on stderr and the exit code is 1.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import logging
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -36,6 +45,7 @@ import pendubot_gym
 from pendubot_gym import realaigym
 from pendubot_gym.agents import (
     AGENTS,
+    baselines_dir,
     load_agent,
     missing_agent,
     models_dir,
@@ -45,7 +55,7 @@ from pendubot_gym.agents import (
 from pendubot_gym.compare import compare, markdown_table, write_results
 from pendubot_gym.control.reference import reference_policy
 from pendubot_gym.episodes import EvaluationResult, evaluate_policy, run_episode
-from pendubot_gym.io import atomic_path, write_json_atomic
+from pendubot_gym.io import atomic_path, check_writable, write_json_atomic
 from pendubot_gym.metrics import format_value
 
 log = logging.getLogger(__name__)
@@ -223,12 +233,19 @@ def run_realaigym(ap: argparse.ArgumentParser, args) -> int:
     """The RealAIGym v2 protocol: one episode, its criteria and score, the published scores."""
     if args.policy in AGENT_POLICIES:
         models = models_dir(args.models)
-        loaded = load_agent(models, REALAIGYM_TASK, args.policy)
+        try:
+            loaded = load_agent(models, REALAIGYM_TASK, args.policy)
+        except ValueError as e:  # a mismatched or wrongly tagged model
+            ap.error(f"--policy {args.policy}: {e}")
         if loaded is None:
             ap.error(
                 f"--policy {args.policy}: no agent {args.policy!r} for the protocol "
                 + missing_agent(models / REALAIGYM_TASK, args.policy)
             )
+        try:  # the protocol scores an agent that acts through TorqueRate only
+            realaigym.torque_rate_wrapper(loaded[1].get("env_wrapper"))
+        except ValueError as e:
+            ap.error(f"--policy {args.policy}: {models / REALAIGYM_TASK}/{args.policy}.json: {e}")
         out = realaigym.score_agent(*loaded)
     else:
         out = realaigym.run_protocol(lambda env: make_policy(args.policy, env, args.seed))
@@ -249,22 +266,48 @@ def run_realaigym(ap: argparse.ArgumentParser, args) -> int:
         )
     print(f"  {'RealAI score':<18} {out['score']:10.4f}")
     print("  published: " + ", ".join(f"{k} {v}" for k, v in realaigym.PUBLISHED_SCORES.items()))
+    writes = []
     if args.save_trajectory:
-        realaigym.write_trajectory_csv(args.save_trajectory, out["T"], out["X"], out["U"])
-        print(f"wrote {args.save_trajectory}")
-    if args.json:
-        path = write_json_atomic(
-            args.json,
-            {
-                "protocol": args.protocol,
-                "policy": args.policy,
-                "criteria": c,
-                "score": out["score"],
-                "published": realaigym.PUBLISHED_SCORES,
-            },
+        path = args.save_trajectory
+        writes.append(
+            (path, lambda: realaigym.write_trajectory_csv(path, out["T"], out["X"], out["U"]))
         )
+    if args.json:
+        data = {
+            "protocol": args.protocol,
+            "policy": args.policy,
+            "criteria": c,
+            "score": out["score"],
+            "published": realaigym.PUBLISHED_SCORES,
+        }
+        writes.append((Path(args.json), lambda: write_json_atomic(args.json, data)))
+    written, failed = write_outputs(writes)
+    for path in written:
         print(f"wrote {path}")
-    return 0
+    return report_failures(failed)
+
+
+def write_outputs(writes) -> tuple[list, list[tuple[Any, OSError]]]:
+    """Run each ``(path, write)`` in turn, going on after a failure (the outputs were
+    checked before the work, so one fails only by what the check cannot foresee, e.g. a
+    full disk): the paths written and the ``(path, error)`` of those that failed."""
+    written, failed = [], []
+    for path, write in writes:
+        try:
+            write()
+        except OSError as e:
+            failed.append((path, e))
+        else:
+            written.append(path)
+    return written, failed
+
+
+def report_failures(failed: list[tuple[Any, OSError]]) -> int:
+    """One ``error:`` line on stderr per output that could not be written; the exit code
+    (0 if none failed, else 1)."""
+    for path, e in failed:
+        print(f"error: could not write {path}: {e}", file=sys.stderr)
+    return 1 if failed else 0
 
 
 def evaluate_agent(
@@ -355,6 +398,8 @@ def run_agent(ap: argparse.ArgumentParser, args, env_kwargs: dict) -> tuple[str,
         row = evaluate_agent(models, args.env, args.policy, args.episodes, args.seed)
     except ImportError as e:
         ap.error(f"--policy {args.policy} needs stable-baselines3 ({e}): pip install '.[train]'")
+    except ValueError as e:  # a mismatched or wrongly tagged model (load_agent)
+        ap.error(f"--policy {args.policy}: {e}")
     if row is None:
         ap.error(
             f"--policy {args.policy}: no agent {args.policy!r} is shipped for {args.env} "
@@ -365,18 +410,9 @@ def run_agent(ap: argparse.ArgumentParser, args, env_kwargs: dict) -> tuple[str,
 
 def run_controllers(ap: argparse.ArgumentParser, args, env_kwargs: dict):
     """The controller ``--policy`` on ``--env`` (with ``env_kwargs``) or, with ``--all``,
-    on every demo variant, and their GIFs: the table rows and the files written."""
-    if args.all:
-        runs = [
-            (env_id, label, kw)
-            for env_id in pendubot_gym.ENV_IDS
-            for label, kw in DEMO_VARIANTS.get(env_id, [("default", {})])
-        ]
-    else:
-        runs = [(args.env, "", env_kwargs)]
-    out = Path(args.out or "runs/demo")
-    results, written = [], []
-    for env_id, label, kw in runs:
+    on every demo variant: the table rows and the GIFs to record (:func:`gif_runs`)."""
+    results = []
+    for env_id, label, kw in controller_runs(args, env_kwargs):
         env = gym.make(env_id, **kw)
         episodes = min(args.episodes, DEMO_EPISODES.get(env_id, args.episodes))
         try:
@@ -396,22 +432,42 @@ def run_controllers(ap: argparse.ArgumentParser, args, env_kwargs: dict):
         finally:
             env.close()
         results.append((f"{env_id}" + (f" ({label})" if label else ""), r))
-        gif = None
-        if args.all and not args.no_gif:
-            gif = out / f"{env_id}-{label.replace(' ', '-')}.gif"
-        elif args.gif:
-            gif = Path(args.gif)
-        if gif is not None:
-            written.append(record_gif(env_id, kw, args.policy, gif, seed=args.seed))
     if args.all:
         results += shipped_agent_results(models_dir(args.models), args.episodes, args.seed)
-    return results, written
+    return results, gif_runs(args, env_kwargs)
 
 
-def report(args, results, written: list[Path], t0: float) -> int:
-    """Print the table (with ``--all`` also the RealAIGym scores) and the time, write
-    the JSON (``--json``; with ``--all`` by default ``--out``/results.json), and end
-    with one ``wrote PATH`` line per file written."""
+def controller_runs(args, env_kwargs: dict) -> list[tuple[str, str, dict]]:
+    """``(env_id, label, make kwargs)`` of each run of the controllers: ``--env`` with
+    ``env_kwargs``, or with ``--all`` every demo variant."""
+    if not args.all:
+        return [(args.env, "", env_kwargs)]
+    return [
+        (env_id, label, kw)
+        for env_id in pendubot_gym.ENV_IDS
+        for label, kw in DEMO_VARIANTS.get(env_id, [("default", {})])
+    ]
+
+
+def gif_runs(args, env_kwargs: dict) -> list[tuple[str, dict, Path]]:
+    """``(env_id, make kwargs, path)`` of each GIF the controllers' run writes: ``--gif``,
+    or with ``--all`` (unless ``--no-gif``) one per demo variant under ``--out``."""
+    if args.all and not args.no_gif:
+        out = Path(args.out or "runs/demo")
+        return [
+            (env_id, kw, out / f"{env_id}-{label.replace(' ', '-')}.gif")
+            for env_id, label, kw in controller_runs(args, env_kwargs)
+        ]
+    if args.gif and not args.all:
+        return [(args.env, env_kwargs, Path(args.gif))]
+    return []
+
+
+def report(args, results, gifs: list[tuple[str, dict, Path]], t0: float) -> int:
+    """Print the table (with ``--all`` also the RealAIGym scores), write the JSON
+    (``--json``; with ``--all`` by default ``--out``/results.json), then record the
+    ``gifs`` (:func:`gif_runs`), print the time, and end with one ``wrote PATH`` line
+    per file written; a file that fails does not stop the others (exit code 1)."""
     print(format_table(results))
     if args.all:
         scores = realaigym.agent_scores(models_dir(args.models))
@@ -419,19 +475,93 @@ def report(args, results, written: list[Path], t0: float) -> int:
             print("\nRealAIGym pendubot v2 protocol (one episode from exactly hanging):")
             for name, s in scores:
                 print(f"  {name:<34} score {s:.4f}")
-    print(f"({time.perf_counter() - t0:.1f} s)")
-    json_path = Path(args.json) if args.json else None
-    if json_path is None and args.all:
-        json_path = Path(args.out or "runs/demo") / "results.json"
+    writes = []
+    json_path = output_json(args)
     if json_path is not None:
         data = {
             "pendubot_gym": pendubot_gym.__version__,
             "results": [{"label": lab, **r.to_dict()} for lab, r in results],
         }
-        written.insert(0, write_json_atomic(json_path, data))
+        writes.append((json_path, lambda: write_json_atomic(json_path, data)))
+    for env_id, kw, gif in gifs:
+        writes.append(
+            (gif, lambda e=env_id, k=kw, g=gif: record_gif(e, k, args.policy, g, seed=args.seed))
+        )
+    written, failed = write_outputs(writes)
+    print(f"({time.perf_counter() - t0:.1f} s)")
     for path in written:
         print(f"wrote {path}")
-    return 0
+    return report_failures(failed)
+
+
+def output_json(args) -> Path | None:
+    """The results' JSON of an evaluation: ``--json``, with ``--all`` by default
+    ``--out``/results.json, else None."""
+    if args.json:
+        return Path(args.json)
+    if args.all:
+        return Path(args.out or "runs/demo") / "results.json"
+    return None
+
+
+def check_outputs(ap: argparse.ArgumentParser, args, env_kwargs: dict) -> None:
+    """``ap.error`` for an output the command cannot write, before any work: each path
+    (``--json``, ``--gif``, ``--save-trajectory``, the files of ``--out``) must end in
+    the suffix of what is written there and be writable (:func:`check_writable`); a
+    GIF needs Pillow; ``--suite compare`` merges into an ``--out``/results.json that
+    must then hold a JSON object."""
+    outputs: list[tuple[str, Path, str]] = []  # (argument, path, suffix)
+    if args.suite:
+        out = Path(args.out) if args.out is not None else baselines_dir()
+        for name in ("results.json", "RESULTS.md", f"{args.env}.png"):
+            outputs.append(("--out", out / name, Path(name).suffix))
+    elif args.protocol:
+        if args.save_trajectory:
+            outputs.append(("--save-trajectory", Path(args.save_trajectory), ".csv"))
+        if args.json:
+            outputs.append(("--json", Path(args.json), ".json"))
+    else:
+        json_path = output_json(args)
+        if json_path is not None:
+            outputs.append(("--json" if args.json else "--out", json_path, ".json"))
+        if args.policy not in AGENT_POLICIES:
+            for _, _, gif in gif_runs(args, env_kwargs):
+                outputs.append(("--gif" if args.gif else "--out", gif, ".gif"))
+    for arg, path, suffix in outputs:
+        try:
+            check_writable(path, suffix)
+        except ValueError as e:
+            ap.error(f"{arg}: {e}; choose another path")
+        missing = [m for m in ("PIL", "pygame") if importlib.util.find_spec(m) is None]
+        if missing and suffix == ".gif":
+            ap.error(
+                f"{arg}: recording a GIF needs Pillow and pygame ({', '.join(missing)} "
+                "missing): pip install 'pendubot_gym[render]'"
+                + (" or --no-gif" if args.all else "")
+            )
+    if args.suite:
+        results = outputs[0][1]
+        try:
+            merged = json.loads(results.read_text()) if results.exists() else {}
+        except (OSError, ValueError) as e:
+            ap.error(f"--out: {results}, which the suite merges into, cannot be read ({e})")
+        if not isinstance(merged, dict):
+            ap.error(f"--out: {results}, which the suite merges into, is not a JSON object")
+
+
+def check_agents(ap: argparse.ArgumentParser, models: Path, tasks) -> None:
+    """``ap.error`` before any work for an agent in ``models`` (the folders ``tasks``:
+    env ids or the RealAIGym task) that does not load: a mismatched or wrongly tagged
+    model (:func:`load_agent`'s ValueError). Nothing is checked without
+    stable-baselines3 (the agents are then skipped with a warning)."""
+    if importlib.util.find_spec("stable_baselines3") is None:
+        return
+    for task in tasks:
+        for name in AGENTS:
+            try:
+                load_agent(models, task, name)
+            except ValueError as e:
+                ap.error(f"--models {models}: {e}")
 
 
 def main(argv=None) -> int:
@@ -517,23 +647,37 @@ def main(argv=None) -> int:
         why = check_env_kwargs(args.env, env_kwargs)
         if why is not None:
             ap.error(f"--env-kwargs {args.env_kwargs}: {why}")
+    if args.gif and (args.all or args.suite or args.protocol):
+        mode = "--all" if args.all else f"--suite {args.suite}" if args.suite else "--protocol"
+        ap.error(
+            f"--gif records one controller on --env ID; {mode} writes no such GIF"
+            + (" (it writes one per variant under --out; --no-gif skips them)" if args.all else "")
+        )
+    if args.json and args.suite:
+        ap.error(f"--json: --suite {args.suite} writes results.json under --out")
+    if args.out and not (args.all or args.suite):
+        ap.error("--out is the folder of --all and --suite compare; with --env give --json PATH")
+    if args.suite and not args.env:
+        ap.error(f"--suite {args.suite} needs --env ID")
+    if args.save_trajectory and not args.protocol:
+        ap.error("--save-trajectory needs --protocol")
+    check_outputs(ap, args, env_kwargs)
     if args.suite:
-        if not args.env:
-            ap.error(f"--suite {args.suite} needs --env ID")
+        check_agents(ap, models_dir(args.models), [args.env])
         return run_compare(args, env_kwargs)
     if args.protocol:
         if args.env != "PendubotSwingUp-v0":
             ap.error("--protocol realaigym-v2 is defined for --env PendubotSwingUp-v0")
         return run_realaigym(ap, args)
-    if args.save_trajectory:
-        ap.error("--save-trajectory needs --protocol")
+    if args.all:
+        check_agents(ap, models_dir(args.models), [*pendubot_gym.ENV_IDS, REALAIGYM_TASK])
 
     t0 = time.perf_counter()
     if args.policy in AGENT_POLICIES:
-        results, written = [run_agent(ap, args, env_kwargs)], []
+        results, gifs = [run_agent(ap, args, env_kwargs)], []
     else:
-        results, written = run_controllers(ap, args, env_kwargs)
-    return report(args, results, written, t0)
+        results, gifs = run_controllers(ap, args, env_kwargs)
+    return report(args, results, gifs, t0)
 
 
 if __name__ == "__main__":

@@ -8,7 +8,44 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-__all__ = ["atomic_path", "write_json_atomic"]
+__all__ = ["atomic_path", "check_writable", "write_json_atomic"]
+
+#: Virtual file systems: what is "written" there is a request to the kernel.
+VIRTUAL = ("/proc", "/sys")
+
+
+def check_writable(path: str | os.PathLike, suffix: str | None = None) -> Path:
+    """``path`` as a Path if :class:`atomic_path` can write a file there, else a
+    ValueError that says why, to call before the work whose result goes there.
+
+    Refused: a name that does not end in ``suffix`` (e.g. ``".json"``; any case), an
+    existing folder or other non-regular file (a device such as ``/dev/null``), a path
+    under a file or under ``/proc`` or ``/sys``, and a folder in which no file can be
+    created (tried with a temporary file in the nearest existing folder, removed at
+    once). Missing folders are not created here (``atomic_path`` creates them).
+    """
+    p = Path(path)
+    if suffix is not None and p.suffix.lower() != suffix.lower():
+        raise ValueError(f"{p}: the file written is {suffix}, so the name must end in {suffix}")
+    full = Path(os.path.abspath(p))
+    if any(full == Path(v) or Path(v) in full.parents for v in VIRTUAL):
+        raise ValueError(f"{p} is under {full.parts[0]}{full.parts[1]}, a virtual file system")
+    if p.is_dir():
+        raise ValueError(f"{p} is a folder: give a file name (ending in {suffix or 'a suffix'})")
+    if p.exists() and not p.is_file():
+        raise ValueError(f"{p} exists and is not a regular file: choose another path")
+    folder = full.parent
+    while not folder.exists():
+        folder = folder.parent
+    if not folder.is_dir():
+        raise ValueError(f"{p} is under {folder}, which is a file, not a folder")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".check.", suffix=".tmp", dir=folder)
+    except OSError as e:
+        raise ValueError(f"{p}: no file can be created in {folder} ({e.strerror})") from None
+    os.close(fd)
+    os.unlink(probe)
+    return p
 
 
 class atomic_path:
