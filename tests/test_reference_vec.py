@@ -43,15 +43,7 @@ def _expected(env_id: str, kw: dict, observations) -> np.ndarray:
     return _actions(reference_policy(gym.make(env_id, **kw)), observations)
 
 
-#: The swing-up to the mid position tracks the paper's trajectory, a closure of
-#: control/pfl.py's ``mid_trajectory``, which pickle cannot copy.
-CLOSURE = pytest.mark.xfail(
-    strict=True, reason="control/pfl.py: mid_trajectory returns a local function"
-)
-PICKLED = [
-    pytest.param(env_id, kw, id=name, marks=CLOSURE if kw.get("target") == "mid" else ())
-    for (env_id, kw), name in zip(ENVS, IDS, strict=True)
-]
+PICKLED = [pytest.param(env_id, kw, id=name) for (env_id, kw), name in zip(ENVS, IDS, strict=True)]
 
 
 @pytest.mark.parametrize("env_id,kw", PICKLED)

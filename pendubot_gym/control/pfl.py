@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -49,29 +50,44 @@ Trajectory = Callable[[float], tuple[float, float, float]]
 MID_TRAJECTORY_END = 2.0 * math.pi / 5.0
 
 
+@dataclass(frozen=True)
+class SineTrajectory:
+    """``q1d = amplitude sin(omega t) - pi/2`` for ``t < 2 pi / omega``, then ``-pi/2``:
+    ``t -> (q1d, dq1d, ddq1d)`` (rad, rad/s, rad/s^2). A class, not a closure, so a
+    policy that tracks it can be pickled."""
+
+    amplitude: float = 1.4
+    omega: float = 5.0
+
+    def __call__(self, t: float) -> tuple[float, float, float]:
+        a, w = self.amplitude, self.omega
+        if t < 2.0 * math.pi / w:
+            s, c = math.sin(w * t), math.cos(w * t)
+            return (a * s - math.pi / 2, a * w * c, -a * w**2 * s)
+        return -math.pi / 2, 0.0, 0.0
+
+
+@dataclass(frozen=True)
+class StepTrajectory:
+    """A step of the link-1 reference to ``q1d`` (rad): ``t -> (q1d, 0, 0)``."""
+
+    q1d: float = math.pi / 2
+
+    def __call__(self, t: float) -> tuple[float, float, float]:
+        return self.q1d, 0.0, 0.0
+
+
 def mid_trajectory(amplitude: float = 1.4, omega: float = 5.0) -> Trajectory:
     """The paper's mid swing-up: q1d = 1.4 sin(5t) - pi/2 for t < 2 pi / 5, then -pi/2.
 
     Returns t -> (q1d, dq1d, ddq1d).
     """
-    t_end = 2.0 * math.pi / omega
-
-    def traj(t: float):
-        if t < t_end:
-            s, c = math.sin(omega * t), math.cos(omega * t)
-            return (amplitude * s - math.pi / 2, amplitude * omega * c, -amplitude * omega**2 * s)
-        return -math.pi / 2, 0.0, 0.0
-
-    return traj
+    return SineTrajectory(amplitude, omega)
 
 
 def step_trajectory(q1d: float = math.pi / 2) -> Trajectory:
     """A step of the link-1 reference to ``q1d`` (the paper's top swing-up, which is fragile)."""
-
-    def traj(t: float):
-        return q1d, 0.0, 0.0
-
-    return traj
+    return StepTrajectory(q1d)
 
 
 class PFLSwingUp(Controller):
