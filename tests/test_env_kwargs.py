@@ -246,3 +246,15 @@ def test_throw_step_after_divergence_raises():
     assert info["diverged"]
     with pytest.raises(RuntimeError, match=r"reset\(\)"):
         env.unwrapped.step(np.array([1.0, -1.0]))
+
+
+def test_agent_release_below_the_floor_of_a_longer_plant_lands_where_it_is():
+    """A perturbed plant (the "randomized" condition scales lengths up to 1.1) reaches
+    below the default floor; a release there was a ValueError in the middle of a step."""
+    env = gym.make("PendubotThrow-v0", release="agent")
+    env.unwrapped.set_plant(length=1.1)
+    env.reset(options={"state": [-np.pi / 2, 0.0, 0.0, 0.0]})
+    _, reward, term, _, info = env.step(np.array([0.0, 1.0]))
+    assert term and info["flight_time"] == 0.0
+    assert info["landing_point"][0] == pytest.approx(0.0, abs=1e-12)
+    assert math.isfinite(reward)

@@ -289,7 +289,7 @@ class PendubotSwingUpEnv(EpisodeGuard, RenderedChain, gym.Env):
             raise ValueError(
                 f"target q1 = {self.target_q1:.3f} needs a holding torque of "
                 f"{self.target_torque:.3f}, "
-                f"beyond the torque limit {self.torque_limit}"
+                f"beyond the torque_limit {self.torque_limit}"
             )
         self.render_mode = render_mode
         self.metadata = {**self.metadata, "render_fps": round(1.0 / self.dt)}

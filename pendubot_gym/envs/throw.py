@@ -110,7 +110,9 @@ class PendubotThrowEnv(EpisodeGuard, RenderedChain, gym.Env):
 
     1. Termination at the release; ``info`` then holds ``release_time``,
        ``release_position``, ``release_velocity``, ``landing_point``,
-       ``flight_time``, ``apex_height`` and ``objective``.
+       ``flight_time``, ``apex_height`` and ``objective``. (On a plant made longer by
+       ``set_plant``, an agent can let go below ``floor_y``: the ball then lands where
+       it is, flight time 0.)
     2. Termination when a joint speed passes 100 rad/s (or the state is no longer
        finite) with the ball still held: the finite escape of the zero dynamics,
        ``info["diverged"] = True``, reward 0, finite observation. Under the torque
@@ -297,7 +299,13 @@ class PendubotThrowEnv(EpisodeGuard, RenderedChain, gym.Env):
     def _release(self, x: np.ndarray) -> float:
         pos = pb.tip_position(self.params, x[:2])
         vel = pb.tip_velocity(self.params, x)
-        flight = ballistic_flight(pos, vel, self.params.g, self.floor_y)
+        if pos[1] < self.floor_y:
+            # Only on a plant perturbed longer than the floor allows (set_plant): the
+            # ball leaves from under the floor and lands where it is.
+            y = float(pos[1])
+            flight = {"flight_time": 0.0, "landing_x": float(pos[0]), "apex_y": y}
+        else:
+            flight = ballistic_flight(pos, vel, self.params.g, self.floor_y)
         self._held = False
         self._sim.p[:] = self.params_released.vector
         value = flight["landing_x"] if self.objective == "distance" else flight["apex_y"]
