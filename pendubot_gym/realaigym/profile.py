@@ -24,6 +24,7 @@ import numpy as np
 from pendubot_gym.control.balance import LQRBalance, LQRBasin
 from pendubot_gym.control.supervisor import BASIN_EXIT_WINDOWS, BASIN_HORIZON
 from pendubot_gym.control.tvlqr import TRACKING_Q, TRACKING_R, TrajectoryLQR
+from pendubot_gym.envs.swingup import PendubotSwingUpEnv
 from pendubot_gym.models import pendubot as pb
 from pendubot_gym.realaigym import protocol as ra
 from pendubot_gym.sim import Simulator
@@ -138,6 +139,12 @@ def profile_tvlqr(env=None, Q=TRACKING_Q, R=TRACKING_R) -> TrajectoryLQR:
     p, lqr = _protocol_arm()
     if env is not None:
         base = env.unwrapped
+        if type(base) is not PendubotSwingUpEnv:
+            given = env.spec.id if env.spec is not None else type(base).__name__
+            raise ValueError(
+                "profile_tvlqr is planned for the RealAIGym protocol's arm, PendubotSwingUp-v0 "
+                f"with realaigym.ENV_KWARGS; this env is {given}"
+            )
         found = {
             "params": np.allclose(base.nominal_params.vector, p.vector, rtol=1e-12, atol=0),
             "torque_limit": base.torque_limit == lqr.torque_limit,
