@@ -17,6 +17,7 @@ __all__ = [
     "is_weight",
     "known_fields",
     "named",
+    "value_or_range",
     "action_vector",
     "check_render_mode",
     "episode_steps",
@@ -188,6 +189,20 @@ def reset_state(options: dict | None, n: int, others: tuple[str, ...] = ()) -> n
     if options.get("state") is None:
         return None
     return finite_vector('options["state"]', options["state"], n)
+
+
+def value_or_range(name: str, spec, check) -> None:
+    """ValueError naming ``name`` unless ``spec`` is one value that ``check(name, v)``
+    accepts, or a range ``(lo, hi)`` of two such values with ``lo <= hi`` (a value
+    drawn per episode)."""
+    if isinstance(spec, (tuple, list)):
+        if len(spec) != 2:
+            raise ValueError(f"{name} must be one value or a range (lo, hi), got {spec!r}")
+        lo, hi = (check(f"{name}[{i}]", v) for i, v in enumerate(spec))
+        if lo > hi:
+            raise ValueError(f"{name} must be a range (lo, hi) with lo <= hi, got {spec!r}")
+    else:
+        check(name, spec)
 
 
 def named(table: dict, name, what: str):

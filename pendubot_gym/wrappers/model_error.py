@@ -31,7 +31,14 @@ from collections import deque
 import gymnasium as gym
 import numpy as np
 
-from pendubot_gym.checks import action_vector
+from pendubot_gym.checks import (
+    action_vector,
+    finite_vector,
+    nonnegative_integer,
+    nonnegative_quantity,
+    positive_quantity,
+    value_or_range,
+)
 
 __all__ = ["CONDITIONS", "ActionDelay", "ActionNoise", "PlantPerturbation", "make_condition_env"]
 
@@ -51,6 +58,8 @@ FRICTION = (0.01, 0.03)
 #: Torque noise of the ``noise`` condition (standard deviation / torque limit).
 NOISE = 0.05
 PENDUBOT_ENVS = ("PendubotSwingUp-v0", "PendubotThrow-v0")
+#: The longest delay (steps) :class:`ActionDelay` takes: it queues that many actions.
+MAX_DELAY = 100_000
 
 
 class _Seeded(gym.Wrapper):
@@ -84,6 +93,12 @@ class PlantPerturbation(_Seeded):
         super().__init__(env)
         if not hasattr(env.unwrapped, "set_plant"):
             raise ValueError(f"{type(env.unwrapped).__name__} cannot change its plant")
+        for name, spec in (("mass", mass), ("length", length)):
+            value_or_range(name, spec, lambda n, v: positive_quantity(n, v, "scale factor"))
+        for v in finite_vector("friction", friction, 2):
+            nonnegative_quantity("friction", float(v), "fractions of the torque limit")
+        if not isinstance(random_friction, (bool, np.bool_)):
+            raise ValueError(f"random_friction must be true or false, got {random_friction!r}")
         self.mass, self.length = mass, length
         self.friction, self.random_friction = tuple(friction), bool(random_friction)
         self.plant: dict = {}
@@ -119,6 +134,7 @@ class ActionDelay(_Seeded):
 
     def __init__(self, env, delay=1):
         super().__init__(env)
+        value_or_range("delay", delay, lambda n, v: nonnegative_integer(n, v, MAX_DELAY))
         self.delay_spec = delay
         self.delay = 0
         self._queue: deque = deque()
@@ -153,6 +169,9 @@ class ActionNoise(_Seeded):
 
     def __init__(self, env, sigma=NOISE):
         super().__init__(env)
+        value_or_range(
+            "sigma", sigma, lambda n, v: nonnegative_quantity(n, v, "fraction of the torque limit")
+        )
         self.sigma_spec = sigma
         self.sigma = 0.0
 
@@ -165,9 +184,8 @@ class ActionNoise(_Seeded):
         return obs, info
 
     def step(self, action):
-        a = np.asarray(action, dtype=np.float64)
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be finite, got {action!r}")
+        a = action_vector(action, int(np.prod(self.action_space.shape)))
+        a = a.reshape(self.action_space.shape)
         noise = self._rng.normal(0.0, self.sigma, a.shape) if self.sigma else 0.0
         return self.env.step(np.clip(a + noise, -1.0, 1.0).astype(np.float32))
 
