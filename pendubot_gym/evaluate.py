@@ -106,12 +106,6 @@ class RandomPolicy:
         return self.rng.uniform(-1, 1, size=shape).astype(np.float32), state
 
 
-#: Shipped agents: with ``--env ID``, those of ``baselines/models/<ID>/``; with
-#: ``--protocol realaigym-v2``, the RealAIGym agents of ``baselines/models/realaigym/``.
-AGENT_POLICIES = AGENTS
-REALAIGYM_TASK = realaigym.MODELS_TASK
-
-
 def make_policy(name: str, env: gym.Env, seed: int = 0):
     """A policy by name: ``reference``, ``reference-fast``, ``tvlqr`` (the RealAIGym
     protocol's arm only: the optimised profile tracked by TVLQR), ``zero`` or ``random``."""
@@ -231,21 +225,23 @@ def format_table(results: list[tuple[str, EvaluationResult]]) -> str:
 
 def run_realaigym(ap: argparse.ArgumentParser, args) -> int:
     """The RealAIGym v2 protocol: one episode, its criteria and score, the published scores."""
-    if args.policy in AGENT_POLICIES:
+    if args.policy in AGENTS:
         models = models_dir(args.models)
         try:
-            loaded = load_agent(models, REALAIGYM_TASK, args.policy)
+            loaded = load_agent(models, realaigym.MODELS_TASK, args.policy)
         except ValueError as e:  # a mismatched or wrongly tagged model
             ap.error(f"--policy {args.policy}: {e}")
         if loaded is None:
             ap.error(
                 f"--policy {args.policy}: no agent {args.policy!r} for the protocol "
-                + missing_agent(models / REALAIGYM_TASK, args.policy)
+                + missing_agent(models / realaigym.MODELS_TASK, args.policy)
             )
         try:  # the protocol scores an agent that acts through TorqueRate only
             realaigym.torque_rate_wrapper(loaded[1].get("env_wrapper"))
         except ValueError as e:
-            ap.error(f"--policy {args.policy}: {models / REALAIGYM_TASK}/{args.policy}.json: {e}")
+            ap.error(
+                f"--policy {args.policy}: {models / realaigym.MODELS_TASK}/{args.policy}.json: {e}"
+            )
         out = realaigym.score_agent(*loaded)
     else:
         out = realaigym.run_protocol(lambda env: make_policy(args.policy, env, args.seed))
@@ -524,7 +520,7 @@ def check_outputs(ap: argparse.ArgumentParser, args, env_kwargs: dict) -> None:
         json_path = output_json(args)
         if json_path is not None:
             outputs.append(("--json" if args.json else "--out", json_path, ".json"))
-        if args.policy not in AGENT_POLICIES:
+        if args.policy not in AGENTS:
             for _, _, gif in gif_runs(args, env_kwargs):
                 outputs.append(("--gif" if args.gif else "--out", gif, ".gif"))
     for arg, path, suffix in outputs:
@@ -576,7 +572,7 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--policy",
         default="reference",
-        choices=["reference", "reference-fast", "tvlqr", "zero", "random", *AGENT_POLICIES],
+        choices=["reference", "reference-fast", "tvlqr", "zero", "random", *AGENTS],
         help="reference (the paper's controller, default), reference-fast (PendubotSwingUp-v0 "
         "towards the top), tvlqr (the RealAIGym arm's optimised profile tracked by TVLQR), zero "
         "or random; scratch or residual: the agent shipped for --env in --models "
@@ -670,10 +666,10 @@ def main(argv=None) -> int:
             ap.error("--protocol realaigym-v2 is defined for --env PendubotSwingUp-v0")
         return run_realaigym(ap, args)
     if args.all:
-        check_agents(ap, models_dir(args.models), [*pendubot_gym.ENV_IDS, REALAIGYM_TASK])
+        check_agents(ap, models_dir(args.models), [*pendubot_gym.ENV_IDS, realaigym.MODELS_TASK])
 
     t0 = time.perf_counter()
-    if args.policy in AGENT_POLICIES:
+    if args.policy in AGENTS:
         results, gifs = [run_agent(ap, args, env_kwargs)], []
     else:
         results, gifs = run_controllers(ap, args, env_kwargs)
