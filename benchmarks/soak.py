@@ -26,6 +26,7 @@ import gymnasium as gym
 import numpy as np
 
 import pendubot_gym
+from pendubot_gym.io import write_json_atomic
 from pendubot_gym.wrappers import CONDITIONS, make_condition_env
 
 
@@ -118,8 +119,7 @@ def main(argv=None) -> int:
     }
     print(json.dumps({"summary": summary}), flush=True)
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump({"summary": summary, "runs": runs}, f, indent=1)
+        write_json_atomic(args.json, {"summary": summary, "runs": runs})
     failed = summary["nan_observations"] + summary["nan_rewards"] + summary["exceptions"]
     return 1 if failed else 0
 
