@@ -7,6 +7,7 @@ imported once), each running ``python -m train``'s ``main`` in the child."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import pickle
@@ -62,8 +63,10 @@ def _install_fault(fault: tuple[str, int]) -> None:
     """In the child: die (``os._exit(9)``, as a kill: no cleanup) at the ``nth``
     checkpoint this process writes, at the place ``what`` names: inside the write of
     that file (half of it on disk), after every file but before the switch
-    (``"switch"``), or after the switch but before the link (``"link"``)."""
-    from train import checkpoints
+    (``"switch"``), or after the switch but before the link (``"link"``); or at the
+    ``nth`` evaluation, once its row is in ``evaluations.json`` but before the best
+    model is chosen and saved (``"evaluations.json"``)."""
+    from train import checkpoints, run
 
     what, nth = fault
     seen = {"n": 0}
@@ -96,6 +99,17 @@ def _install_fault(fault: tuple[str, int]) -> None:
             os._exit(9)
         point_link(run_dir, folder)
 
+    write_json = run.write_json_atomic
+    evaluated = {"n": 0}
+
+    def faulty_json(path, data):
+        write_json(path, data)
+        if what == "evaluations.json" and Path(path).name == what:
+            evaluated["n"] += 1
+            if evaluated["n"] == nth:
+                os._exit(9)
+
+    run.write_json_atomic = faulty_json
     checkpoints._write_file = faulty_write
     checkpoints._fsync_dir = faulty_fsync
     checkpoints._point_link = faulty_link
@@ -143,32 +157,81 @@ def _wait(pid: int, kill_after: float | None = None) -> int:
         time.sleep(0.01)
 
 
+def _done(pid: int) -> bool:
+    """Whether the child has exited (then reaped)."""
+    return os.waitpid(pid, os.WNOHANG)[0] != 0
+
+
+def _step(out: Path) -> int:
+    """The step of the run's latest complete checkpoint."""
+    return json.loads((latest_checkpoint(out) / "state.json").read_text())["num_timesteps"]
+
+
 # --- what a finished run holds --------------------------------------------------------
+def _weights(path: Path) -> str:
+    """A digest of every tensor of a model file (the policy's and the optimizers')."""
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    _, params, _ = load_from_zip_file(path)
+    h = hashlib.sha256()
+    for name in sorted(params):
+        for key, value in sorted(_tensors(params[name])):
+            h.update(f"{name}.{key}".encode())
+            h.update(value.numpy().tobytes())
+    return h.hexdigest()
+
+
+def _tensors(tree, prefix=""):
+    """The (key, tensor) leaves of a state dict (optimizers' nest lists and dicts)."""
+    import torch
+
+    if isinstance(tree, torch.Tensor):
+        yield prefix, tree
+    elif isinstance(tree, dict):
+        for k, v in tree.items():
+            yield from _tensors(v, f"{prefix}/{k}")
+    elif isinstance(tree, (list, tuple)):
+        for i, v in enumerate(tree):
+            yield from _tensors(v, f"{prefix}/{i}")
+
+
 def _outcome(out: Path) -> dict:
-    """What must not depend on interruptions: the step counts, the buffer, the
-    evaluation steps (the live timeline) and each env's Monitor timeline."""
+    """What must not depend on interruptions: the step counts, the buffer and its
+    contents, the evaluations (the live timeline, every value but the wall-clock
+    time), each env's Monitor timeline with its returns, and the final and best
+    models' weights."""
     from stable_baselines3.common.save_util import load_from_zip_file
 
     ckpt = latest_checkpoint(out)
     state = json.loads((ckpt / "state.json").read_text())
     data, _, _ = load_from_zip_file(ckpt / "model.zip")
-    with open(ckpt / "replay_buffer.pkl", "rb") as f:
-        buffer = pickle.load(f)
+    buffer = None
+    if (ckpt / "replay_buffer.pkl").exists():
+        with open(ckpt / "replay_buffer.pkl", "rb") as f:
+            b = pickle.load(f)
+        content = hashlib.sha256(b.observations.tobytes() + b.actions.tobytes()).hexdigest()
+        buffer = (b.size(), b.pos, b.full, content)
     summary = json.loads((out / "summary.json").read_text())
     rows = json.loads((out / "evaluations.json").read_text())
     monitor = {}
     for path in sorted((out / "monitor").glob("*.monitor.csv")):
         lines = path.read_text().splitlines()[2:]
-        monitor[path.name] = [tuple(r.split(",")[i] for i in (1, 3)) for r in lines]
+        monitor[path.name] = [tuple(r.split(",")[i] for i in (0, 1, 3)) for r in lines]
     return {
         "summary_steps": summary["num_timesteps"],
         "stopped": summary["stopped"],
         "state_steps": state["num_timesteps"],
         "model_steps": data["num_timesteps"],
         "updates": data["_n_updates"],
-        "buffer": (buffer.size(), buffer.pos, buffer.full),
-        "evaluations": [r["num_timesteps"] for r in rows if not r.get("superseded")],
+        "buffer": buffer,
+        "evaluations": [
+            {k: v for k, v in r.items() if k != "wall_time_s"}
+            for r in rows
+            if not r.get("superseded")
+        ],
         "monitor": monitor,
+        "final_weights": _weights(out / "final_model.zip"),
+        "best_weights": _weights(out / "best_model.zip"),
     }
 
 
@@ -185,7 +248,8 @@ def _leftovers(out: Path) -> list[str]:
 
 def test_a_run_killed_at_any_moment_resumes_to_the_uninterrupted_run(warm, tmp_path):
     """Killed inside each checkpoint file's write, between the files and the switch,
-    between the switch and the link, and at 8 seeded random moments (some before the
+    between the switch and the link, between an evaluation's row and its best
+    model, and at 8 seeded random moments (some before the
     first checkpoint, some before config.yml), resumed each time: the final step
     count, model, buffer, evaluation steps and Monitor timelines are those of the
     uninterrupted run, and no partial file is left."""
@@ -198,7 +262,9 @@ def test_a_run_killed_at_any_moment_resumes_to_the_uninterrupted_run(warm, tmp_p
         ("replay_buffer.pkl", 1),
         ("state.json", 2),
         ("switch", 1),
+        ("evaluations.json", 1),
         ("link", 2),
+        ("evaluations.json", 1),
     ]
     codes = [_wait(_fork_cli(killed, ARGS, fault, log)) for fault in faults]
     assert codes == [9] * len(faults), log.read_text()[-3000:]
@@ -213,9 +279,49 @@ def test_a_run_killed_at_any_moment_resumes_to_the_uninterrupted_run(warm, tmp_p
     assert _wait(reference) == 0, log.read_text()[-3000:]
     expected = _outcome(straight)
     assert expected["summary_steps"] == 1200 and expected["buffer"][0] == 600
-    assert expected["evaluations"] == [0, 300, 600, 900, 1200]
+    assert [r["num_timesteps"] for r in expected["evaluations"]] == [0, 300, 600, 900, 1200]
     assert _outcome(killed) == expected
     assert _leftovers(killed) == []
+
+
+# TD3 with Gaussian action noise and PPO, one env step in 5 a checkpoint's: episodes
+# of 50 steps are in progress at every checkpoint (128 run steps of 2 envs apart).
+MID_EPISODE = {
+    "td3": ["learning_starts=100", "batch_size=32", "buffer_size=4000", "action_noise=0.1"],
+    "ppo": ["n_steps=64", "batch_size=32", "n_epochs=2"],
+}
+
+
+@pytest.mark.parametrize("algo", sorted(MID_EPISODE))
+def test_killed_mid_episode_the_resumed_run_ends_with_the_uninterrupted_weights(
+    warm, tmp_path, algo
+):
+    """TD3 and PPO, one torch thread, killed once each of 3 checkpoints taken
+    mid-episode is written, resumed each time: the final and best weights, the
+    buffer, the evaluations and the Monitor returns are the uninterrupted run's, bit
+    for bit (the checkpoint keeps the random generators and the envs' episodes in
+    progress, :mod:`train.live_state`)."""
+    argv = ["--env", ENV, "--algo", algo, "--timesteps", "768", "--no-progress", "--hp"]
+    argv += ["n_envs=2", "checkpoint_freq=128", "eval_freq=256", "eval_episodes=1"]
+    argv += ["normalize=true", "env_kwargs={dt: 0.01, episode_time: 0.5}"]
+    argv += ["policy_kwargs={net_arch: [16]}", *MID_EPISODE[algo]]
+    straight, killed = tmp_path / "straight", tmp_path / "killed"
+    log = tmp_path / "children.log"
+    reference = _fork_cli(straight, argv, log=log)
+    for step in (128, 384, 640):
+        pid = _fork_cli(killed, argv, log=log)
+        while latest_checkpoint(killed) is None or _step(killed) < step:
+            assert not _done(pid), log.read_text()[-3000:]  # it was to be killed first
+            time.sleep(0.005)
+        os.kill(pid, signal.SIGKILL)
+        assert _wait(pid) == -signal.SIGKILL, log.read_text()[-3000:]
+        assert _step(killed) >= step
+    assert _wait(_fork_cli(killed, argv, log=log)) == 0, log.read_text()[-3000:]
+    assert _wait(reference) == 0, log.read_text()[-3000:]
+    expected = _outcome(straight)
+    assert expected["summary_steps"] == 768
+    assert [r["num_timesteps"] for r in expected["evaluations"]] == [0, 256, 512, 768]
+    assert _outcome(killed) == expected
 
 
 # --- the lock -------------------------------------------------------------------------
@@ -334,7 +440,7 @@ def test_a_run_killed_before_its_first_checkpoint_starts_again(warm, tmp_path):
     assert _wait(_fork_cli(out, ARGS, log=log)) == 0, log.read_text()[-2000:]
     ok = _outcome(out)
     assert ok["summary_steps"] == 1200 and ok["buffer"][0] == 600
-    assert ok["evaluations"] == [0, 300, 600, 900, 1200]
+    assert [r["num_timesteps"] for r in ok["evaluations"]] == [0, 300, 600, 900, 1200]
 
 
 def test_an_algorithm_value_stable_baselines3_would_train_to_nan_on_is_refused(tmp_path):

@@ -83,9 +83,12 @@ def selection_key(config: dict) -> str:
 
 
 def best_row(evaluations: list[dict], config: dict) -> dict | None:
-    """The evaluation row that picked the run's ``best_model.zip`` (``select_by``)."""
+    """The evaluation row that picked the run's ``best_model.zip`` (``select_by``): the
+    first of the largest value among the rows not superseded (a resume puts back the
+    checkpoint's best model, so the file is always the best of the live timeline's)."""
     key = selection_key(config)
-    return max((e for e in evaluations if key in e), key=lambda e: e[key], default=None)
+    live = (e for e in evaluations if key in e and not e.get("superseded"))
+    return max(live, key=lambda e: e[key], default=None)
 
 
 def read_evaluations(run_dir: Path) -> list[dict]:
@@ -97,8 +100,8 @@ def read_evaluations(run_dir: Path) -> list[dict]:
 def mark_superseded(evaluations: list[dict], step: int, path: Path) -> None:
     """A run killed without its stop checkpoint (SIGKILL, a crash) resumes from an
     earlier checkpoint, at ``step``, and evaluates its later steps again. Its rows past
-    ``step`` stay (``best_model.zip`` may be one of their models) and get
-    ``"superseded": true``; the rows without it are one timeline, a row per step."""
+    ``step`` stay and get ``"superseded": true``; the rows without it are one
+    timeline, a row per step."""
     late = [e for e in evaluations if e["num_timesteps"] > step and not e.get("superseded")]
     if late:
         logger.warning(

@@ -18,9 +18,13 @@ A run folder holds::
     checkpoints/<step>/ the checkpoint, one unit (:mod:`train.checkpoints`): model.zip,
                         replay_buffer.pkl (off-policy: the whole buffer as allocated,
                         about 64 MB for buffer_size 1M of the swing-up),
-                        vecnormalize.pkl, and state.json (the step count, the step of
-                        the last evaluation, each file's size and SHA-256), written
-                        into a partial folder renamed to its step once complete
+                        vecnormalize.pkl, live_state.pkl (the random generators and
+                        the training envs mid-episode, :mod:`train.live_state`), a
+                        copy of the best model so far (``best_model.zip``,
+                        ``best_vecnormalize.pkl``, put back by a resume), and
+                        state.json (the step count, the step of the last evaluation,
+                        each file's size and SHA-256), written into a partial folder
+                        renamed to its step once complete
     checkpoint          a link to that folder (``checkpoint/model.zip`` reads the model)
     .lock               the lock a running run holds (:mod:`train.lock`)
     best_model.zip      the best evaluated model (``select_by``);  final_model.zip  the last one
@@ -33,10 +37,10 @@ as a whole. One run at a time writes a folder (a second is refused). SIGINT and
 SIGTERM make the run write a checkpoint at the current step and stop, so
 ``--resume`` continues without losing a completed step. A run killed otherwise
 (SIGKILL, a crash, a full disk) resumes from its last complete checkpoint with the
-step count, buffer and evaluation schedule of that step, its later Monitor rows and
-evaluations set aside (superseded), so it ends as an uninterrupted run would in
-steps, buffer size, evaluation steps and Monitor timeline (an episode in progress
-at the checkpoint is played anew); one killed before its first checkpoint starts
+step count, buffer, evaluation schedule, random generators and training envs of
+that step, its later Monitor rows and evaluations set aside (superseded), so it ends
+as the uninterrupted run would: on CPU with one torch thread, SAC, TD3 and PPO end
+with the same weights, bit for bit. One killed before its first checkpoint starts
 again. stable-baselines3, torch and YAML are imported only by the methods that
 need them.
 """
@@ -59,6 +63,7 @@ import numpy as np
 
 import pendubot_gym
 from pendubot_gym.io import atomic_path, write_json_atomic
+from train import live_state
 from train.actor import zero_output_layer
 from train.checkpoints import LINK, clean, latest_checkpoint, read_state, verify, write_checkpoint
 from train.config import RunConfig, algorithm_class, algorithm_kwargs, load_config
@@ -73,7 +78,10 @@ from train.lock import RunLock
 from train.make_env import make_env, make_vec_env
 from train.monitor import supersede_episodes
 
-__all__ = ["Run", "run_contents", "save_model", "versions"]
+__all__ = ["BEST_FILES", "Run", "run_contents", "save_model", "versions"]
+
+#: The best model's files, copied into every checkpoint.
+BEST_FILES = ("best_model.zip", "best_vecnormalize.pkl")
 
 logger = logging.getLogger(__name__)
 
@@ -100,6 +108,8 @@ class Run:
         self.argv = argv or []
         #: Set by SIGINT or SIGTERM during training: checkpoint and stop.
         self.stop_requested = False
+        #: The checkpoint's live state (:mod:`train.live_state`), put back before learning.
+        self._live: dict | None = None
         # Training wall-clock time (s): before this process, and when this one started.
         self._wall_prior, self._wall_start = 0.0, time.perf_counter()
 
@@ -180,6 +190,7 @@ class Run:
         state = self.checkpoint_state() if resume else None
         if resume:
             mark_superseded(evaluations, model.num_timesteps, evals_path)
+            self._restore_best()
         self._wall_start = time.perf_counter()
         self._wall_prior = state.get("wall_time", 0.0) if state else 0.0
 
@@ -268,6 +279,9 @@ class Run:
         old = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
         try:
             remaining = total - model.num_timesteps
+            if self._live is not None:  # last: nothing may draw from the generators after it
+                live_state.restore(model, self._live)
+                self._live = None
             if remaining > 0:
                 model.learn(
                     total_timesteps=remaining,
@@ -361,6 +375,7 @@ class Run:
             model = self._load_checkpoint(
                 cls, env, {k: v for k, v in kwargs.items() if k not in fixed}
             )
+            self._live = live_state.read(self.checkpoint_dir)
         elif init:
             model = self._init_from(cls, Path(init), env, kwargs)
         else:
@@ -449,6 +464,11 @@ class Run:
             files["vecnormalize.pkl"] = lambda p: venv.save(str(p))
         if getattr(model, "replay_buffer", None) is not None:
             files["replay_buffer.pkl"] = lambda p: model.save_replay_buffer(str(p))
+        live = live_state.capture(model)
+        files[live_state.FILE] = lambda p: live_state.write(p, live)
+        for name in BEST_FILES:  # the best model so far, put back by a resume
+            if (self.out / name).is_file():
+                files[name] = lambda p, src=self.out / name: shutil.copyfile(src, p)
         state = {
             "time": time.time(),
             "wall_time": self._wall_prior + time.perf_counter() - self._wall_start,
@@ -456,6 +476,17 @@ class Run:
         if last_evaluation is not None:
             state["last_evaluation"] = int(last_evaluation)
         write_checkpoint(self.out, int(model.num_timesteps), files, state)
+
+    def _restore_best(self) -> None:
+        """On a resume, put back the checkpoint's copies of ``best_model.zip`` (and its
+        statistics): the best model of the evaluations up to the checkpoint's step.
+        The killed run may have replaced it after that step (by a model of a row now
+        superseded), or died between an evaluation's row and its model."""
+        for name in BEST_FILES:
+            src = self.checkpoint_dir / name
+            if src.is_file():
+                with atomic_path(self.out / name) as tmp:
+                    shutil.copyfile(src, tmp)
 
     def _evaluate(self, model, eval_envs: dict, n, evaluations: list[dict], path: Path) -> None:
         """Append the evaluation row of step ``n`` (:func:`train.eval_records.evaluation_row`)
