@@ -60,7 +60,7 @@ def capture(model) -> dict:
         envs.append({"env": pickle.dumps(inner), "monitor": monitor})
     venv = model.get_vec_normalize_env()
     return {
-        "numpy": np.random.get_state(),
+        "numpy": np.random.get_state(),  # noqa: NPY002 - stable-baselines3 draws from it
         "python": random.getstate(),
         "torch": torch.get_rng_state(),
         "action_space": model.action_space.np_random.bit_generator.state,
@@ -100,7 +100,7 @@ def restore(model, state: dict) -> None:
     venv = model.get_vec_normalize_env()
     if venv is not None and state["vecnormalize_returns"] is not None:
         venv.returns = state["vecnormalize_returns"].copy()
-    np.random.set_state(state["numpy"])
+    np.random.set_state(state["numpy"])  # noqa: NPY002 - stable-baselines3 draws from it
     random.setstate(state["python"])
     torch.set_rng_state(state["torch"])
     model.action_space.np_random.bit_generator.state = state["action_space"]
