@@ -516,3 +516,26 @@ def test_a_monitor_row_cut_by_a_kill_is_dropped_on_resume(tmp_path):
     log.write_text(header + "1.0,50,0.1,100\n2.0,5")  # nothing after the checkpoint
     supersede_episodes(tmp_path, 200)
     assert log.read_text() == header + "1.0,50,0.1,100\n"
+
+
+def test_a_resume_of_another_kind_of_run_and_an_out_that_is_a_file_are_refused(tmp_path, capsys):
+    """Found by tests/test_train_cli_fuzz.py: a resume with another --residual or
+    --seed fed the folder's model to other envs (a ValueError over several lines
+    from stable-baselines3); an --out that is a file was a FileExistsError, exit 1."""
+    from train.run import Run
+
+    out = tmp_path / "run"
+    Run(out, ENV, "sac", config=_config()).train(progress=False)
+    hp = ["--hp", "learning_starts=32", "batch_size=16", "buffer_size=500", "eval_episodes=1"]
+    hp += ["policy_kwargs={net_arch: [8]}", "env_kwargs={dt: 0.01, episode_time: 0.3}"]
+    base = ["--env", ENV, "--algo", "sac", "--no-progress", "--timesteps", "192", *hp]
+    err = _cli_error(capsys, [*base, "--residual", "--out", str(out), "--resume"])
+    assert "holds a run of residual False, not residual True" in err
+    err = _cli_error(capsys, [*base, "--seed", "3", "--out", str(out), "--resume"])
+    assert "holds a run of seed 0, not seed 3" in err
+    assert json.loads((out / "summary.json").read_text())["num_timesteps"] == 96
+    (tmp_path / "file").write_text("x")
+    err = _cli_error(capsys, [*base, "--out", str(tmp_path / "file")])
+    assert "is a file, not a run folder" in err
+    err = _cli_error(capsys, [*base, "env_kwargs={dt: 0.01", "--out", str(tmp_path / "b")])
+    assert "the value is not YAML" in err

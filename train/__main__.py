@@ -74,8 +74,9 @@ def parse(argv: list[str]) -> tuple[argparse.ArgumentParser, argparse.Namespace,
 
 
 def usage_error(ap: argparse.ArgumentParser, error: Exception) -> None:
-    """Exit with code 2 and one line: what is wrong with the command and what to do."""
-    ap.exit(2, f"{ap.prog}: error: {error}\n")
+    """Exit with code 2 and one line: what is wrong with the command and what to do
+    (a message over several lines, e.g. with an array in it, joined into one)."""
+    ap.exit(2, f"{ap.prog}: error: {' '.join(str(error).split())}\n")
 
 
 def main(argv=None) -> int:

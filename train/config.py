@@ -333,7 +333,14 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
         k, sep, value = item.partition("=")
         if not sep or not k:
             raise ValueError(f"a hyperparameter override must read key=value, got {item!r}")
-        parsed = yaml.safe_load(value)
+        try:
+            parsed = yaml.safe_load(value)
+        except yaml.YAMLError as e:
+            problem = getattr(e, "problem", None) or type(e).__name__
+            raise ValueError(
+                f"--hp {item!r}: the value is not YAML ({problem}); quote a string, "
+                "e.g. key='a b', and close every bracket"
+            ) from None
         if isinstance(parsed, str):  # YAML 1.1 reads 1e-4 as a string
             try:
                 parsed = float(parsed)

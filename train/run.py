@@ -126,6 +126,8 @@ class Run:
         the summary, also written to ``summary.json``. The run holds the folder's lock
         (:class:`train.lock.RunLock`) throughout: a second run into it is refused."""
         settings = self.settings()  # a bad key is named before the folder is touched
+        if self.out.exists() and not self.out.is_dir():
+            raise ValueError(f"--out {self.out} is a file, not a run folder: give a folder")
         if resume and not (self.out / "config.yml").is_file():
             raise ValueError(
                 f"--resume: {self.out} holds no run to resume; start it without --resume"
@@ -147,6 +149,7 @@ class Run:
                     f"{self.out} holds a run already: continue it with --resume "
                     "or give another --out"
                 )
+            self._check_same_run()
             return True
         if resume:
             logger.warning(
@@ -156,6 +159,26 @@ class Run:
             )
         self._remove_unfinished()
         return False
+
+    def _check_same_run(self) -> None:
+        """A resume continues the run in the folder: its env, algorithm, residual flag
+        and seed are the command's, else a ValueError names what differs."""
+        import yaml
+
+        path = self.out / "config.yml"
+        if not path.is_file():
+            return
+        old = yaml.safe_load(path.read_text()) or {}
+        ours = {"env_id": self.env_id, "algo": self.algo, "residual": self.residual}
+        ours["seed"] = self.seed
+        differ = [f"{k} {old.get(k)!r}" for k in ours if k in old and old[k] != ours[k]]
+        if differ:
+            given = ", ".join(f"{k} {ours[k]!r}" for k in ours if f"{k} {old.get(k)!r}" in differ)
+            raise ValueError(
+                f"--resume: {self.out} holds a run of {', '.join(differ)}, not {given}: "
+                "resume it with its own --env, --algo, --residual and --seed, "
+                "or give another --out"
+            )
 
     def _remove_unfinished(self) -> None:
         """Remove the files of a run that ended before its first checkpoint (its

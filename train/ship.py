@@ -46,6 +46,12 @@ def ship(
     :func:`pendubot_gym.agents.models_dir`). An agent shipped already under that
     name is a ValueError unless ``replace``."""
     run_dir = Path(run_dir)
+    for needed in ("config.yml", "summary.json"):
+        if not (run_dir / needed).is_file():
+            raise ValueError(
+                f"{run_dir} is not a finished run folder (it has no {needed}): "
+                "give the --out of a python -m train run that ended"
+            )
     cfg = yaml.safe_load((run_dir / "config.yml").read_text())
     summary = json.loads((run_dir / "summary.json").read_text())
     kept = model.endswith(".zip")
@@ -174,6 +180,8 @@ def main(argv=None) -> int:
         )
     except (ValueError, FileNotFoundError) as e:
         ap.error(str(e))
+    except OSError as e:  # a models folder it may not write: nothing shipped
+        ap.exit(1, f"{ap.prog}: error: {e}; nothing was shipped\n")
     for p in paths:
         print(f"wrote {p}")
     return 0
