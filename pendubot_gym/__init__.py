@@ -11,7 +11,7 @@ Importing the package registers its environments with Gymnasium::
 
 from gymnasium.envs.registration import register, registry
 
-from pendubot_gym.registration import ENTRY_POINTS
+from pendubot_gym.registration import ENTRY_POINTS, VECTOR_ENTRY_POINTS
 
 __version__ = "0.1.0"
 
@@ -20,7 +20,11 @@ ENV_IDS = tuple(ENTRY_POINTS)
 
 for _env_id, _entry_point in ENTRY_POINTS.items():
     if _env_id not in registry:
-        register(id=_env_id, entry_point=_entry_point)
+        register(
+            id=_env_id,
+            entry_point=_entry_point,
+            vector_entry_point=VECTOR_ENTRY_POINTS.get(_env_id),
+        )
 
 from pendubot_gym.control.reference import reference_policy  # noqa: E402
 from pendubot_gym.episodes import evaluate_policy  # noqa: E402

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import importlib
 
-__all__ = ["ENTRY_POINTS", "REFERENCES", "env_id_of", "resolve"]
+__all__ = ["ENTRY_POINTS", "REFERENCES", "VECTOR_ENTRY_POINTS", "env_id_of", "resolve"]
 
 #: The package's environments and their classes. None sets a step budget: each
 #: env ends its episodes itself after its ``episode_time`` at any control period
@@ -26,6 +26,13 @@ ENTRY_POINTS = {
 
 #: The source paper's controller of each env: a function ``(env, **kwargs) ->
 #: policy`` that reads the env's nominal model (``env.unwrapped``).
+#: The native vector envs (:mod:`pendubot_gym.vector`), each registered as its env's
+#: ``vector_entry_point`` (``gym.make_vec(id, num_envs=N,
+#: vectorization_mode="vector_entry_point")``).
+VECTOR_ENTRY_POINTS = {
+    "PendubotSwingUp-v0": "pendubot_gym.vector.swingup:PendubotSwingUpVectorEnv",
+}
+
 REFERENCES = {
     "PendubotSwingUp-v0": "pendubot_gym.control.reference:swingup_policy",
     "PendubotThrow-v0": "pendubot_gym.control.reference:throw_policy",

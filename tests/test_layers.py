@@ -21,6 +21,7 @@ LAYERS = (
     ("pendubot_gym.control",),
     ("pendubot_gym.analysis",),
     ("pendubot_gym.wrappers",),
+    ("pendubot_gym.vector",),  # native vector envs: the envs' kernels, batched
     ("pendubot_gym.agents",),
     ("pendubot_gym.realaigym",),
     ("pendubot_gym.compare",),

@@ -1,0 +1,419 @@
+"""PendubotSwingUp-v0 as a native Gymnasium vector env: N arms advanced in one
+compiled call.
+
+``gym.make_vec("PendubotSwingUp-v0", num_envs=N, vectorization_mode="vector_entry_point",
+**kwargs)`` builds :class:`PendubotSwingUpVectorEnv`. One numba kernel
+(:func:`_step_batch`) steps every env: the action's clip, the RK4 substeps of the
+same model kernel the single env integrates (:func:`pendubot_gym.models.pendubot.state_derivative`
+and its Coulomb impulse, through :func:`pendubot_gym.sim.rk4_integrator`), the
+divergence check, the balancing region, the reward and the observation, in the
+single env's order of operations, so that a vector env of N and N single envs
+seeded alike give the same numbers bit for bit (``tests/test_vector_swingup.py``).
+Python runs only per episode: the start states of the envs that reset, drawn from
+each env's own generator as the single env draws them.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numba
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from pendubot_gym.checks import finite_vector
+from pendubot_gym.envs import swingup as su
+from pendubot_gym.models import pendubot as pb
+from pendubot_gym.sim import rk4_integrator
+
+__all__ = ["PendubotSwingUpVectorEnv"]
+
+_INTEGRATE = rk4_integrator(pb.state_derivative)
+#: The single env's info keys.
+_INFO_KEYS = (
+    "state", "time", "torque", "torque_command", "in_region", "is_success", "swingup_time",
+    "diverged",
+)  # fmt: skip
+_TWO_PI_SQ = 2.0 * math.pi**2
+
+
+@numba.njit
+def _wrap(a):  # pragma: no cover - compiled
+    """:func:`pendubot_gym.models.pendubot.wrap_angle` of a float: [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@numba.njit
+def _observe(x, obs, v1, v2):  # pragma: no cover - compiled
+    """The single env's ``_obs``: (cos q1, sin q1, cos q2, sin q2, dq1, dq2) (float32),
+    the velocities clipped to (v1, v2)."""
+    obs[0] = math.cos(x[0])
+    obs[1] = math.sin(x[0])
+    obs[2] = math.cos(x[1])
+    obs[3] = math.sin(x[1])
+    obs[4] = min(max(x[2], -v1), v1)
+    obs[5] = min(max(x[3], -v2), v2)
+
+
+@numba.njit
+def _in_region(x, target):  # pragma: no cover - compiled
+    e1 = _wrap(x[0] - target[0])
+    e2 = _wrap(x[1] - target[1])
+    return (
+        abs(e1) < su.REGION_Q1
+        and abs(e2) < su.REGION_Q2
+        and abs(x[2]) < su.REGION_DQ
+        and abs(x[3]) < su.REGION_DQ
+    )
+
+
+@numba.njit
+def _step_batch(
+    X, P, actions, active, h, n_sub, target, limit, max_steps, v1, v2,
+    steps, entered, torque, obs, rewards, terminated, truncated, in_region, work,
+):  # pragma: no cover - compiled  # fmt: skip
+    """Advance every env ``i`` with ``active[i]`` by one control period.
+
+    ``X`` (N, 4) states (rad, rad/s), ``P`` (N, p) each env's model parameters
+    (:attr:`~pendubot_gym.models.pendubot.PendubotParams.vector`), ``actions`` (N,)
+    normalised torques (float64, finite), ``h`` the RK4 step (s) and ``n_sub`` the
+    substeps per period, ``target`` (4,) the target state, ``limit`` the torque limit,
+    ``max_steps`` the episode's steps, ``(v1, v2)`` the observation's velocity bounds.
+    Updates ``steps``, ``entered`` (the step the current stay in the region began,
+    -1 outside) and ``torque`` (N,), and writes ``obs`` (N, 6) float32, ``rewards``,
+    ``terminated`` (diverged), ``truncated`` and ``in_region`` (N,). ``work`` (5, 4)
+    is the integrator's scratch. The single env's ``step``, term for term.
+    """
+    speed = su.DIVERGENCE_SPEED
+    for i in range(X.shape[0]):
+        if not active[i]:
+            continue
+        x = X[i]
+        a = min(max(actions[i], -1.0), 1.0)
+        u = a * limit
+        torque[i] = u
+        _INTEGRATE(x, u, P[i], h, n_sub, work)
+        steps[i] += 1
+        diverged = not (
+            math.isfinite(x[0])
+            and math.isfinite(x[1])
+            and abs(x[2]) <= speed
+            and abs(x[3]) <= speed
+        )
+        if diverged:  # stop the arm where it is, at the speed bound (finite observations)
+            for k in range(4):
+                if math.isnan(x[k]):
+                    x[k] = 0.0
+                elif x[k] == math.inf:
+                    x[k] = speed
+                elif x[k] == -math.inf:
+                    x[k] = -speed
+            for k in range(2, 4):
+                x[k] = min(max(x[k], -speed), speed)
+        e1 = _wrap(x[0] - target[0])
+        e2 = _wrap(x[1] - target[1])
+        inside = (
+            abs(e1) < su.REGION_Q1
+            and abs(e2) < su.REGION_Q2
+            and abs(x[2]) < su.REGION_DQ
+            and abs(x[3]) < su.REGION_DQ
+        )
+        if not inside:
+            entered[i] = -1
+        elif entered[i] < 0:
+            entered[i] = steps[i]
+        rewards[i] = (
+            -(e1 * e1 + e2 * e2) / _TWO_PI_SQ
+            - 0.001 * (x[2] * x[2] + x[3] * x[3])
+            - 0.01 * a * a
+            + (1.0 if inside else 0.0)
+        )
+        _observe(x, obs[i], v1, v2)
+        terminated[i] = diverged
+        truncated[i] = not diverged and steps[i] >= max_steps
+        in_region[i] = inside
+
+
+@numba.njit
+def _start_batch(X, mask, target, entered, steps, torque, obs, in_region, v1, v2):
+    """The start of an episode for every env ``i`` with ``mask[i]`` (its state set in
+    ``X`` already): the counters, the region and the observation."""
+    for i in range(X.shape[0]):
+        if not mask[i]:
+            continue
+        steps[i] = 0
+        torque[i] = 0.0
+        inside = _in_region(X[i], target)
+        in_region[i] = inside
+        entered[i] = 0 if inside else -1
+        _observe(X[i], obs[i], v1, v2)
+
+
+class PendubotSwingUpVectorEnv(VectorEnv):
+    """``num_envs`` PendubotSwingUp-v0 envs stepped together in compiled code.
+
+    The kwargs are the single env's (:class:`~pendubot_gym.envs.swingup.PendubotSwingUpEnv`,
+    checked by building one), for every env of the batch; not yet in the batch (a
+    ValueError that says to use ``vectorization_mode="sync"``): ``sensor="encoder"``,
+    ``torque_delay``, ``torque_noise`` and ``render_mode``.
+
+    Args:
+        num_envs: the number of envs N, a positive integer.
+        autoreset_mode: Gymnasium's :class:`~gymnasium.vector.AutoresetMode` (or its
+            value): ``NEXT_STEP`` (default; the step after an episode's end resets that
+            env, its action ignored, reward 0), ``SAME_STEP`` (the ending step resets it
+            and returns the start's observation, the last one in
+            ``info["final_obs"]`` and its info in ``info["final_info"]``) or
+            ``DISABLED`` (reset envs yourself, ``reset(options={"reset_mask": m})``).
+        **kwargs: the single env's.
+
+    Spaces: ``single_observation_space`` (6,) and ``single_action_space`` (1,) are
+    the single env's; ``observation_space`` (N, 6), ``action_space`` (N, 1).
+
+    ``reset(seed=s)`` seeds env ``i`` with ``s + i`` (a list seeds each), as
+    Gymnasium's ``SyncVectorEnv`` does; ``options={"state": x0}`` starts every env
+    (x0 of shape (4,)) or each (N, 4) from exactly that state.
+
+    ``info`` after every step and reset, each an array over the envs with its
+    ``_key`` mask: ``state`` (N, 4) float64 copies of the true states, ``time`` (s),
+    ``torque``, ``torque_command``, ``in_region``, ``is_success``, ``swingup_time``
+    (s; NaN where the single env's is None), ``diverged``.
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        **kwargs: Any,
+    ) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        try:
+            mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            choices = ", ".join(m.value for m in AutoresetMode)
+            raise ValueError(
+                f"autoreset_mode must be one of {choices}, got {autoreset_mode!r}"
+            ) from None
+        kwargs.pop("max_episode_steps", None)  # gym.make_vec passes the spec's (none)
+        for name, off in (("sensor", "ideal"), ("torque_delay", 0), ("torque_noise", 0.0)):
+            if name in kwargs and kwargs[name] != off:
+                raise ValueError(
+                    f"{name}={kwargs[name]!r} is not in the native vector env yet: use "
+                    'gym.make_vec(..., vectorization_mode="sync")'
+                )
+        if kwargs.get("render_mode") is not None:
+            raise ValueError(
+                "render_mode: the native vector env does not render; render a single env"
+            )
+        #: One single env, built from the kwargs: their checks, its constants and spaces.
+        self.template = su.PendubotSwingUpEnv(**kwargs)
+        t = self.template
+        self.num_envs = int(num_envs)
+        self.metadata = {**self.metadata, "autoreset_mode": mode}
+        self.autoreset_mode = mode
+        self.single_observation_space = t.observation_space
+        self.single_action_space = t.action_space
+        self.observation_space = batch_space(t.observation_space, self.num_envs)
+        self.action_space = batch_space(t.action_space, self.num_envs)
+        self.dt, self.substeps, self.torque_limit = t.dt, t.substeps, t.torque_limit
+        self._h = t.dt / t.substeps
+        self._target = np.array(t.target_state, dtype=np.float64)
+        self._max_steps, self._hold_steps = t._max_steps, t._hold_steps
+        self._v1, self._v2 = su.VELOCITY_BOUNDS
+        n = self.num_envs
+        #: The true states (N, 4) (rad, rad/s) and each env's model parameters (N, p).
+        self.states = np.zeros((n, 4))
+        self.plant_params = np.tile(t.params.vector, (n, 1))
+        self._steps = np.zeros(n, dtype=np.int64)
+        self._entered = np.full(n, -1, dtype=np.int64)
+        self._torque = np.zeros(n)
+        self._obs = np.zeros((n, 6), dtype=np.float32)
+        self._rewards = np.zeros(n)
+        self._terminated = np.zeros(n, dtype=bool)
+        self._truncated = np.zeros(n, dtype=bool)
+        self._in_region = np.zeros(n, dtype=bool)
+        self._autoreset = np.zeros(n, dtype=bool)
+        self._work = np.zeros((5, 4))
+        self._rngs: list[np.random.Generator] = [None] * n  # type: ignore[list-item]
+        self._needs_reset = True
+
+    # --- seeding and starts ------------------------------------------------------------
+    def _seed(self, seed) -> None:
+        """Each env's generator, as the single env's ``reset(seed=...)`` makes it."""
+        n = self.num_envs
+        if seed is None:
+            seeds = [None] * n
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(n)]
+        elif isinstance(seed, (list, tuple)) and len(seed) == n:
+            seeds = list(seed)
+        else:
+            raise ValueError(f"seed must be None, an int or a list of {n} seeds, got {seed!r}")
+        for i, s in enumerate(seeds):
+            if s is not None or self._rngs[i] is None:
+                self._rngs[i], _ = seeding.np_random(s)
+
+    def _start(self, mask: np.ndarray, state=None) -> None:
+        """Start a new episode in every env of ``mask``: from ``state`` ((4,) or (N, 4)),
+        else hanging plus the single env's start noise from each env's generator."""
+        idx = np.flatnonzero(mask)
+        if state is not None:
+            self.states[idx] = state if state.ndim == 1 else state[idx]
+        else:
+            hanging = np.array(su.HANGING_STATE)
+            for i in idx:
+                self.states[i] = hanging + self._rngs[i].uniform(-0.05, 0.05, size=4)
+        _start_batch(
+            self.states, mask, self._target, self._entered, self._steps, self._torque,
+            self._obs, self._in_region, self._v1, self._v2,
+        )  # fmt: skip
+
+    def _reset_state_option(self, options: dict | None):
+        """``options["state"]`` as (4,) or (N, 4) float64, None if not given; the
+        option ``reset_mask`` too (N,) bool, None if not given."""
+        if options is not None and not isinstance(options, dict):
+            raise ValueError(f"reset options must be a dict, got {options!r}")
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        unknown = set(options) - {"state"}
+        if unknown:
+            raise ValueError(
+                f"unknown reset option(s) {sorted(map(str, unknown))}; "
+                "supported: 'state', 'reset_mask'"
+            )
+        state = options.get("state")
+        if state is not None:
+            arr = np.asarray(state, dtype=np.float64)
+            if arr.ndim == 2:
+                if arr.shape != (self.num_envs, 4) or not np.all(np.isfinite(arr)):
+                    raise ValueError(
+                        f'options["state"] must be 4 finite numbers or ({self.num_envs}, 4), '
+                        f"got shape {arr.shape}"
+                    )
+                state = arr
+            else:
+                state = finite_vector('options["state"]', state, 4)
+        if mask is not None:
+            mask = np.asarray(mask)
+            if mask.dtype != np.bool_ or mask.shape != (self.num_envs,):
+                raise ValueError(
+                    f'options["reset_mask"] must be a bool array of shape ({self.num_envs},), '
+                    f"got {mask!r}"
+                )
+        return state, mask
+
+    # --- the VectorEnv API ---------------------------------------------------------------
+    def reset(self, *, seed=None, options: dict | None = None):
+        state, mask = self._reset_state_option(options)
+        if mask is not None and self.autoreset_mode != AutoresetMode.DISABLED and not (mask.all()):
+            raise ValueError(
+                'options["reset_mask"] resets some envs only with autoreset_mode DISABLED'
+            )
+        self._seed(seed)
+        mask = np.ones(self.num_envs, dtype=bool) if mask is None else mask
+        self._start(mask, state)
+        self._autoreset[mask] = False
+        self._terminated[mask] = self._truncated[mask] = False
+        self._needs_reset = False
+        return self._obs.copy(), self._info(mask)
+
+    def step(self, actions):
+        if self._needs_reset:
+            raise RuntimeError(f"{type(self).__name__}: call reset() before step()")
+        a = self._actions(actions)
+        active = ~self._autoreset
+        if self.autoreset_mode == AutoresetMode.DISABLED and self._terminated.any():
+            i = int(np.flatnonzero(self._terminated)[0])
+            raise RuntimeError(
+                f"{type(self).__name__}: step() after env {i} terminated (diverged) with "
+                'autoreset_mode DISABLED; reset it: reset(options={"reset_mask": mask})'
+            )
+        _step_batch(
+            self.states, self.plant_params, a, active, self._h, self.substeps, self._target,
+            self.torque_limit, self._max_steps, self._v1, self._v2, self._steps, self._entered,
+            self._torque, self._obs, self._rewards, self._terminated, self._truncated,
+            self._in_region, self._work,
+        )  # fmt: skip
+        command = np.where(active, self._torque, 0.0)
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP and self._autoreset.any():
+            restart = self._autoreset.copy()
+            self._start(restart)
+            self._rewards[restart] = 0.0
+            self._terminated[restart] = self._truncated[restart] = False
+            command[restart] = 0.0
+        infos = self._info(np.ones(self.num_envs, dtype=bool), command)
+        obs = self._obs.copy()
+        done = self._terminated | self._truncated
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
+            infos["final_obs"] = np.full(self.num_envs, None, dtype=object)
+            for i in np.flatnonzero(done):
+                infos["final_obs"][i] = obs[i].copy()
+            infos["_final_obs"] = done.copy()
+            infos["final_info"] = _masked(infos, done)
+            infos["_final_info"] = done.copy()
+            self._start(done)
+            obs = self._obs.copy()
+            fresh = self._info(done)
+            for key in _INFO_KEYS:  # the ended envs' infos are their starts'
+                infos[key][done] = fresh[key][done]
+        rewards = self._rewards.copy()
+        terminated, truncated = self._terminated.copy(), self._truncated.copy()
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            self._autoreset = done
+        return obs, rewards, terminated, truncated, infos
+
+    def _actions(self, actions) -> np.ndarray:
+        """The actions as (N,) float64, a ValueError for a wrong shape or a non-finite one."""
+        try:
+            a = np.asarray(actions, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"actions must be numbers of shape ({self.num_envs}, 1), got {actions!r}"
+            ) from None
+        if a.shape not in ((self.num_envs, 1), (self.num_envs,)):
+            raise ValueError(f"actions must have shape ({self.num_envs}, 1), got {a.shape}")
+        a = a.reshape(self.num_envs)
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"actions must be finite, got {actions!r}")
+        return np.ascontiguousarray(a)
+
+    def _info(self, mask: np.ndarray, command=None) -> dict[str, np.ndarray]:
+        """The info arrays of every env (their masks ``mask``), the single env's keys."""
+        entered = self._entered
+        success = (entered >= 0) & (self._steps - entered >= self._hold_steps)
+        up = np.where(entered >= 0, entered * self.dt, np.nan)
+        info = {
+            "state": self.states.copy(),
+            "time": self._steps * self.dt,
+            "torque": self._torque.copy(),
+            "torque_command": self._torque.copy() if command is None else command,
+            "in_region": self._in_region.copy(),
+            "is_success": success,
+            "swingup_time": up,
+            "diverged": self._terminated.copy(),
+        }
+        if command is None:  # at a start: no torque yet
+            info["torque"] = np.where(mask, 0.0, info["torque"])
+            info["torque_command"] = info["torque"].copy()
+        for key in list(info):
+            info[f"_{key}"] = mask.copy()
+        return info
+
+
+def _masked(infos: dict, mask: np.ndarray) -> dict:
+    """Copies of the info arrays (not the masks), their masks ``mask``: ``final_info``."""
+    out = {}
+    for key, value in infos.items():
+        if key.startswith("_") or key == "final_obs":
+            continue
+        out[key] = np.array(value, copy=True)
+        out[f"_{key}"] = mask.copy()
+    return out
