@@ -24,8 +24,12 @@ def main(argv=None) -> int:
         print("\n".join(usage))
         return 0
     if argv[0] not in STUDIES:
-        print(f"unknown command {argv[0]!r}\n", file=sys.stderr)
-        print("\n".join(usage), file=sys.stderr)
+        print("\n".join(usage) + "\n", file=sys.stderr)
+        print(
+            f"python -m pendubot_gym.realaigym: error: unknown command {argv[0]!r}; choose "
+            f"one of {', '.join(STUDIES)}",
+            file=sys.stderr,
+        )
         return 2
     return STUDIES[argv[0]][0](argv[1:])
 

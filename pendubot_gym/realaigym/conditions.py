@@ -23,7 +23,7 @@ import numpy as np
 from tqdm import tqdm
 
 from pendubot_gym.agents import baselines_dir, load_agent, models_dir
-from pendubot_gym.io import write_json_atomic
+from pendubot_gym.io import check_writable, write_json_atomic
 from pendubot_gym.metrics import wilson_interval
 from pendubot_gym.realaigym import protocol as ra
 from pendubot_gym.realaigym.policies import POLICIES
@@ -58,9 +58,10 @@ def policies(models: Path) -> list[tuple[str, object, object]]:
     return out
 
 
-def run(episodes: int, seed: int, models: Path) -> list[dict]:
+def run(episodes: int, seed: int, compared: list[tuple[str, object, object]]) -> list[dict]:
+    """Rows of ``compared`` (:func:`policies`) under every condition."""
     rows = []
-    todo = [(p, c) for p in policies(models) for c in CONDITIONS]
+    todo = [(p, c) for p in compared for c in CONDITIONS]
     for (name, make_env, make_pol), condition in tqdm(todo, desc="policy x condition"):
         env = make_env(condition)
         try:
@@ -113,8 +114,20 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.episodes < 1:
         ap.error("--episodes must be at least 1")
-    rows = run(args.episodes, args.seed, models_dir(args.models))
-    out = args.out or baselines_dir() / "realaigym_conditions.json"
+    if args.seed < 0:
+        ap.error(f"--seed must be >= 0, got {args.seed}")
+    if args.models is not None and not Path(args.models).is_dir():
+        ap.error(f"--models {args.models}: no such folder")
+    out = Path(args.out) if args.out is not None else baselines_dir() / "realaigym_conditions.json"
+    try:
+        check_writable(out, ".json")
+    except ValueError as e:
+        ap.error(f"--out: {e}; choose another path")
+    try:
+        compared = policies(models_dir(args.models))
+    except ValueError as e:  # a shipped agent that does not load
+        ap.error(f"--models: {e}")
+    rows = run(args.episodes, args.seed, compared)
     path = write_json_atomic(
         out, {"episodes": args.episodes, "seed": args.seed, "env_kwargs": ra.ENV_KWARGS,
                    "rows": rows}

@@ -44,6 +44,8 @@ def main(argv=None) -> int:
     )
     parser.add_argument("--draws", type=int, default=20, help="random draws per row")
     args = parser.parse_args(argv)
+    if args.draws < 1:
+        parser.error(f"--draws must be at least 1, got {args.draws}")
     out = profile_scored()
     c = out["criteria"]
     print(f"profile: score {out['score']:.4f} " + ", ".join(f"{k} {c[k]:.4g}" for k in ra.CRITERIA))

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import csv
 import gzip
+import zlib
 from pathlib import Path
 from typing import Any
 
@@ -175,14 +176,18 @@ def read_trajectory_csv(path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
     Reads what :func:`write_trajectory_csv` writes and the leaderboard's files
     (column names in :data:`CSV_COLUMNS`; other columns are ignored); a path ending
-    in ``.gz`` is read through gzip. ValueError naming the file if a column is
-    missing, a value is not a finite number, there are fewer than 3 rows or the
-    times do not increase.
+    in ``.gz`` is read through gzip. ValueError naming the file if it is not UTF-8
+    CSV (a ``.gz`` one: not gzip, corrupt or cut short), a column is missing, a value
+    is not a finite number, there are fewer than 3 rows or the times do not increase.
     """
     path = Path(path)
     opener = gzip.open if path.suffix == ".gz" else open
-    with opener(path, "rt", newline="", encoding="utf-8") as f:
-        rows = list(csv.reader(f))
+    try:
+        with opener(path, "rt", newline="", encoding="utf-8") as f:
+            rows = list(csv.reader(f))
+    except (EOFError, zlib.error, gzip.BadGzipFile, UnicodeDecodeError, csv.Error) as e:
+        kind = "gzip-compressed UTF-8 CSV" if path.suffix == ".gz" else "UTF-8 CSV"
+        raise ValueError(f"{path}: not a {kind} file ({e})") from None
     if not rows:
         raise ValueError(f"{path}: empty file, expected a header {list(CSV_COLUMNS)}")
     header = [h.strip() for h in rows[0]]
