@@ -9,7 +9,7 @@ from pendubot_gym.analysis.balance import block_spong_rows
 from pendubot_gym.analysis.pivot import cyclic_variable_rows
 from pendubot_gym.analysis.published import Row
 from pendubot_gym.analysis.throw import zero_dynamics_rows
-from pendubot_gym.io import write_json_atomic
+from pendubot_gym.io import check_writable, write_json_atomic
 
 
 def reproduction_table() -> list[Row]:
@@ -45,9 +45,14 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m pendubot_gym.reproduce", description=__doc__)
     ap.add_argument("--json", metavar="PATH", help="also write the table as JSON to PATH")
     args = ap.parse_args(argv)
+    if args.json is not None:
+        try:
+            check_writable(args.json, ".json")
+        except ValueError as e:
+            ap.error(f"--json: {e}; choose another path")
     rows = reproduction_table()
     print(format_table(rows))
-    if args.json:
+    if args.json is not None:
         path = write_json_atomic(args.json, [r.as_dict() for r in rows])
         print(f"wrote {path}")
     return 0 if all(r.as_expected for r in rows) else 1
