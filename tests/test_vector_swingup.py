@@ -9,6 +9,7 @@ from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
 import pendubot_gym  # noqa: F401 - registers the envs
 from pendubot_gym.vector import PendubotSwingUpVectorEnv
+from pendubot_gym.wrappers import CONDITIONS, make_condition_env
 
 ID = "PendubotSwingUp-v0"
 #: Short episodes (many resets), friction (the Coulomb impulse), other targets and periods.
@@ -16,6 +17,7 @@ KWARGS = [
     {"episode_time": 0.3},
     {"episode_time": 0.25, "params": {"fc1": 0.2, "fc2": 0.1, "b1": 0.05}, "target": "mid"},
     {"episode_time": 0.5, "dt": 0.01, "substeps": 3, "params": "realaigym"},
+    {"episode_time": 0.3, "sensor": "encoder", "torque_delay": 2, "torque_noise": 0.5},
 ]
 
 
@@ -25,8 +27,11 @@ def native(n, mode=AutoresetMode.NEXT_STEP, **kwargs):
     )
 
 
-def sync(n, mode=AutoresetMode.NEXT_STEP, **kwargs):
-    return SyncVectorEnv([lambda: gym.make(ID, **kwargs) for _ in range(n)], autoreset_mode=mode)
+def sync(n, mode=AutoresetMode.NEXT_STEP, condition="nominal", **kwargs):
+    return SyncVectorEnv(
+        [lambda: make_condition_env(ID, condition, **kwargs) for _ in range(n)],
+        autoreset_mode=mode,
+    )
 
 
 def assert_same(a, b, what):
@@ -34,13 +39,28 @@ def assert_same(a, b, what):
 
 
 @pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
-@pytest.mark.parametrize("kwargs", KWARGS, ids=["short", "friction-mid", "realaigym-dt"])
+@pytest.mark.parametrize(
+    "kwargs", KWARGS, ids=["short", "friction-mid", "realaigym-dt", "encoder-lag-noise"]
+)
 def test_the_native_vector_env_is_gymnasiums_sync_vector_env_bit_for_bit(mode, kwargs):
     """7 envs, 3 seeds, 150 steps of random actions each (several episodes per env,
     resets inside the batch): observations, rewards, terminations, truncations,
     info["state"] (and SAME_STEP's final observations) identical to the last bit."""
+    _same_as_sync(mode, kwargs)
+
+
+@pytest.mark.parametrize("condition", CONDITIONS)
+def test_every_condition_is_drawn_per_env_and_episode_as_its_wrappers_draw_it(condition):
+    """The batch under a model-error condition against SyncVectorEnv of
+    make_condition_env envs: each env's plant, delay and noise drawn per episode from
+    its own generators, bit for bit."""
+    kwargs = {"episode_time": 0.2, "condition": condition}
+    _same_as_sync(AutoresetMode.NEXT_STEP, kwargs, seeds=(0, 7))
+
+
+def _same_as_sync(mode, kwargs, seeds=(0, 1, 12345)):
     n = 7
-    for seed in (0, 1, 12345):
+    for seed in seeds:
         ours, theirs = native(n, mode, **kwargs), sync(n, mode, **kwargs)
         o1, i1 = ours.reset(seed=seed)
         o2, i2 = theirs.reset(seed=seed)
@@ -54,7 +74,11 @@ def test_the_native_vector_env_is_gymnasiums_sync_vector_env_bit_for_bit(mode, k
             for k, name in enumerate(("obs", "reward", "terminated", "truncated")):
                 assert_same(r1[k], r2[k], f"{name} at step {t}, seed {seed}")
             assert_same(r1[4]["state"], r2[4]["state"], f"state at step {t}")
-            assert_same(r1[4]["time"], r2[4]["time"], f"time at step {t}")
+            for key in ("time", "torque", "torque_command", "in_region", "diverged"):
+                assert_same(r1[4][key], r2[4][key], f"info {key} at step {t}")
+            if "plant" in r2[4]:
+                assert_same(r1[4]["plant_mass"], r2[4]["plant"]["mass"], "plant mass")
+                assert_same(r1[4]["plant_length"], r2[4]["plant"]["length"], "plant length")
             if mode == AutoresetMode.SAME_STEP and "final_obs" in r2[4]:
                 mask = r2[4]["_final_obs"]
                 assert_same(r1[4]["_final_obs"], mask, "final_obs mask")
@@ -123,11 +147,9 @@ def test_seeding_and_spaces():
         ({"num_envs": 0}, "num_envs must be a positive integer"),
         ({"num_envs": 2.5}, "num_envs must be a positive integer"),
         ({"autoreset_mode": "later"}, "autoreset_mode must be one of"),
-        (
-            {"torque_noise": 0.1},
-            'torque_noise=0.1 is not in the native vector env yet: use gym.make_vec\\(..., vectorization_mode="sync"\\)',
-        ),  # noqa: E501
-        ({"sensor": "encoder"}, "sensor='encoder' is not in the native vector env yet"),
+        ({"torque_noise": -0.1}, "torque_noise"),
+        ({"sensor": "sonar"}, "sensor must be"),
+        ({"condition": "storm"}, "unknown condition 'storm'"),
         ({"render_mode": "rgb_array"}, "render_mode"),
         ({"dt": -1.0}, "dt"),
         ({"target": "side"}, "target must be"),

@@ -26,17 +26,16 @@ from gymnasium.vector.utils import batch_space
 
 from pendubot_gym.checks import finite_vector
 from pendubot_gym.envs import swingup as su
+from pendubot_gym.envs.hardware import EncoderSensor
 from pendubot_gym.models import pendubot as pb
 from pendubot_gym.sim import rk4_integrator
+from pendubot_gym.vector.streams import NormalStreams
+from pendubot_gym.wrappers import ActionDelay, ActionNoise, PlantPerturbation, make_condition_env
 
 __all__ = ["PendubotSwingUpVectorEnv"]
 
+ID = "PendubotSwingUp-v0"
 _INTEGRATE = rk4_integrator(pb.state_derivative)
-#: The single env's info keys.
-_INFO_KEYS = (
-    "state", "time", "torque", "torque_command", "in_region", "is_success", "swingup_time",
-    "diverged",
-)  # fmt: skip
 _TWO_PI_SQ = 2.0 * math.pi**2
 
 
@@ -71,9 +70,67 @@ def _in_region(x, target):  # pragma: no cover - compiled
 
 
 @numba.njit
+def _action(i, a, noise_on, noise, delay_on, delay, queue, queue_k):  # pragma: no cover
+    """The action env ``i`` acts on: through the condition's ActionNoise (``a + noise``
+    clipped, as float32) and ActionDelay (clipped, as float32, ``delay[i]`` steps
+    late from the ring ``queue[i]``), as :mod:`pendubot_gym.wrappers.model_error`
+    passes it on."""
+    if noise_on:
+        a = np.float32(min(max(a + noise[i], -1.0), 1.0))
+    if delay_on:
+        a = np.float32(min(max(a, -1.0), 1.0))
+        d = delay[i]
+        if d > 0:
+            j = queue_k[i] % d
+            late = queue[i, j]
+            queue[i, j] = a
+            queue_k[i] += 1
+            a = late
+    return min(max(float(a), -1.0), 1.0)
+
+
+@numba.njit
+def _actuate(i, command, limit, lag, lag_queue, lag_k, sigma, z):  # pragma: no cover
+    """The applied torque: :class:`~pendubot_gym.envs.hardware.TorqueActuator`'s
+    ``apply`` (the command ``lag`` steps late, plus ``sigma z``, clipped)."""
+    u = command
+    if lag > 0:
+        j = lag_k[i] % lag
+        u = lag_queue[i, j]
+        lag_queue[i, j] = command
+    lag_k[i] += 1
+    if sigma != 0.0:
+        u += sigma * z[i]
+    return min(max(u, -limit), limit)
+
+
+@numba.njit
+def _measure(i, x, dt, step, last, diffs, k, out):  # pragma: no cover - compiled
+    """:class:`~pendubot_gym.envs.hardware.EncoderSensor`'s ``measure`` of env ``i``'s
+    state ``x``: quantised angles and the mean of the last finite differences, into
+    ``out`` (4,)."""
+    n = diffs.shape[1]
+    row = k[i] % n
+    for j in range(2):
+        q = step * np.rint(x[j] / step)
+        diffs[i, row, j] = (q - last[i, j]) / dt
+        last[i, j] = q
+        out[j] = q
+    k[i] += 1
+    for j in range(2):
+        total = 0.0
+        for r in range(n):
+            total += diffs[i, r, j]
+        out[2 + j] = total / n
+
+
+@numba.njit
 def _step_batch(
     X, P, actions, active, h, n_sub, target, limit, max_steps, v1, v2,
-    steps, entered, torque, obs, rewards, terminated, truncated, in_region, work,
+    steps, entered, torque, command, obs, rewards, terminated, truncated, in_region, work,
+    noise_on, noise, delay_on, delay, queue, queue_k,
+    ideal_io, lag, lag_queue, lag_k, sigma, z,
+    encoder, dt, enc_step, enc_last, enc_diffs, enc_k, measured,
 ):  # pragma: no cover - compiled  # fmt: skip
     """Advance every env ``i`` with ``active[i]`` by one control period.
 
@@ -83,19 +140,27 @@ def _step_batch(
     substeps per period, ``target`` (4,) the target state, ``limit`` the torque limit,
     ``max_steps`` the episode's steps, ``(v1, v2)`` the observation's velocity bounds.
     Updates ``steps``, ``entered`` (the step the current stay in the region began,
-    -1 outside) and ``torque`` (N,), and writes ``obs`` (N, 6) float32, ``rewards``,
-    ``terminated`` (diverged), ``truncated`` and ``in_region`` (N,). ``work`` (5, 4)
-    is the integrator's scratch. The single env's ``step``, term for term.
+    -1 outside), ``torque`` and ``command`` (N,), and writes ``obs`` (N, 6) float32,
+    ``rewards``, ``terminated`` (diverged), ``truncated`` and ``in_region`` (N,).
+    ``work`` (5, 4) is the integrator's scratch. The condition's action path
+    (:func:`_action`: ``noise`` (N,) this step's, ``delay`` (N,) steps with the rings
+    ``queue`` (N, D) float32), the actuator's unless ``ideal_io`` (:func:`_actuate`:
+    ``lag`` steps, ``sigma z`` noise) and, with ``encoder``, the measured state
+    (:func:`_measure`, ``measured`` (4,) scratch) the observation is of. The single
+    env's ``step``, term for term.
     """
     speed = su.DIVERGENCE_SPEED
     for i in range(X.shape[0]):
         if not active[i]:
             continue
         x = X[i]
-        a = min(max(actions[i], -1.0), 1.0)
-        u = a * limit
-        torque[i] = u
-        _INTEGRATE(x, u, P[i], h, n_sub, work)
+        a = _action(i, actions[i], noise_on, noise, delay_on, delay, queue, queue_k)
+        command[i] = a * limit
+        if ideal_io:
+            torque[i] = command[i]
+        else:
+            torque[i] = _actuate(i, command[i], limit, lag, lag_queue, lag_k, sigma, z)
+        _INTEGRATE(x, torque[i], P[i], h, n_sub, work)
         steps[i] += 1
         diverged = not (
             math.isfinite(x[0])
@@ -131,34 +196,59 @@ def _step_batch(
             - 0.01 * a * a
             + (1.0 if inside else 0.0)
         )
-        _observe(x, obs[i], v1, v2)
+        if encoder:
+            _measure(i, x, dt, enc_step, enc_last, enc_diffs, enc_k, measured)
+            _observe(measured, obs[i], v1, v2)
+        else:
+            _observe(x, obs[i], v1, v2)
         terminated[i] = diverged
         truncated[i] = not diverged and steps[i] >= max_steps
         in_region[i] = inside
 
 
 @numba.njit
-def _start_batch(X, mask, target, entered, steps, torque, obs, in_region, v1, v2):
+def _start_batch(
+    X, mask, target, entered, steps, torque, command, obs, in_region, v1, v2,
+    queue, queue_k, lag_queue, lag_k, encoder, enc_step, enc_last, enc_diffs, enc_k,
+):  # pragma: no cover - compiled  # fmt: skip
     """The start of an episode for every env ``i`` with ``mask[i]`` (its state set in
-    ``X`` already): the counters, the region and the observation."""
+    ``X`` already): the counters, the rings of the delays, the encoders' reading, the
+    region and the observation (of the quantised angles and zero velocities with
+    ``encoder``)."""
     for i in range(X.shape[0]):
         if not mask[i]:
             continue
         steps[i] = 0
-        torque[i] = 0.0
+        torque[i] = command[i] = 0.0
+        queue[i, :] = 0.0
+        queue_k[i] = 0
+        lag_queue[i, :] = 0.0
+        lag_k[i] = 0
         inside = _in_region(X[i], target)
         in_region[i] = inside
         entered[i] = 0 if inside else -1
-        _observe(X[i], obs[i], v1, v2)
+        if encoder:
+            enc_diffs[i, :, :] = 0.0
+            enc_k[i] = 0
+            for j in range(2):
+                enc_last[i, j] = enc_step * np.rint(X[i, j] / enc_step)
+            o = obs[i]
+            o[0] = math.cos(enc_last[i, 0])
+            o[1] = math.sin(enc_last[i, 0])
+            o[2] = math.cos(enc_last[i, 1])
+            o[3] = math.sin(enc_last[i, 1])
+            o[4] = 0.0
+            o[5] = 0.0
+        else:
+            _observe(X[i], obs[i], v1, v2)
 
 
 class PendubotSwingUpVectorEnv(VectorEnv):
     """``num_envs`` PendubotSwingUp-v0 envs stepped together in compiled code.
 
     The kwargs are the single env's (:class:`~pendubot_gym.envs.swingup.PendubotSwingUpEnv`,
-    checked by building one), for every env of the batch; not yet in the batch (a
-    ValueError that says to use ``vectorization_mode="sync"``): ``sensor="encoder"``,
-    ``torque_delay``, ``torque_noise`` and ``render_mode``.
+    checked by building one), for every env of the batch, but ``render_mode`` (the
+    batch does not render: render a single env).
 
     Args:
         num_envs: the number of envs N, a positive integer.
@@ -168,19 +258,25 @@ class PendubotSwingUpVectorEnv(VectorEnv):
             and returns the start's observation, the last one in
             ``info["final_obs"]`` and its info in ``info["final_info"]``) or
             ``DISABLED`` (reset envs yourself, ``reset(options={"reset_mask": m})``).
+        condition: a model-error condition of :data:`pendubot_gym.wrappers.CONDITIONS`,
+            each env drawing its own per episode: the batch of N
+            :func:`~pendubot_gym.wrappers.make_condition_env` envs (default ``"nominal"``).
         **kwargs: the single env's.
 
     Spaces: ``single_observation_space`` (6,) and ``single_action_space`` (1,) are
     the single env's; ``observation_space`` (N, 6), ``action_space`` (N, 1).
 
     ``reset(seed=s)`` seeds env ``i`` with ``s + i`` (a list seeds each), as
-    Gymnasium's ``SyncVectorEnv`` does; ``options={"state": x0}`` starts every env
-    (x0 of shape (4,)) or each (N, 4) from exactly that state.
+    Gymnasium's ``SyncVectorEnv`` does, its condition's generators too;
+    ``options={"state": x0}`` starts every env (x0 of shape (4,)) or each (N, 4) from
+    exactly that state.
 
     ``info`` after every step and reset, each an array over the envs with its
     ``_key`` mask: ``state`` (N, 4) float64 copies of the true states, ``time`` (s),
     ``torque``, ``torque_command``, ``in_region``, ``is_success``, ``swingup_time``
-    (s; NaN where the single env's is None), ``diverged``.
+    (s; NaN where the single env's is None), ``diverged``; under a condition that
+    changes the plant, ``plant_mass``, ``plant_length`` (scales) and
+    ``plant_friction`` (N, 2) (the single env's ``info["plant"]``).
     """
 
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
@@ -189,6 +285,7 @@ class PendubotSwingUpVectorEnv(VectorEnv):
         self,
         num_envs: int = 1,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        condition: str = "nominal",
         **kwargs: Any,
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
@@ -203,38 +300,43 @@ class PendubotSwingUpVectorEnv(VectorEnv):
                 f"autoreset_mode must be one of {choices}, got {autoreset_mode!r}"
             ) from None
         kwargs.pop("max_episode_steps", None)  # gym.make_vec passes the spec's (none)
-        for name, off in (("sensor", "ideal"), ("torque_delay", 0), ("torque_noise", 0.0)):
-            if name in kwargs and kwargs[name] != off:
-                raise ValueError(
-                    f"{name}={kwargs[name]!r} is not in the native vector env yet: use "
-                    'gym.make_vec(..., vectorization_mode="sync")'
-                )
         if kwargs.get("render_mode") is not None:
             raise ValueError(
                 "render_mode: the native vector env does not render; render a single env"
             )
-        #: One single env, built from the kwargs: their checks, its constants and spaces.
-        self.template = su.PendubotSwingUpEnv(**kwargs)
-        t = self.template
-        self.num_envs = int(num_envs)
+        #: One env under the condition, built from the kwargs: their checks, the
+        #: constants, the spaces and the condition's wrappers (what each env draws).
+        self.template = make_condition_env(ID, condition, **kwargs)
+        self.condition = condition
+        wrappers = _wrappers(self.template)
+        self._plant = wrappers.get(PlantPerturbation)
+        self._delayer = wrappers.get(ActionDelay)
+        self._noiser = wrappers.get(ActionNoise)
+        t: su.PendubotSwingUpEnv = self.template.unwrapped
+        self.num_envs = n = int(num_envs)
         self.metadata = {**self.metadata, "autoreset_mode": mode}
         self.autoreset_mode = mode
         self.single_observation_space = t.observation_space
         self.single_action_space = t.action_space
-        self.observation_space = batch_space(t.observation_space, self.num_envs)
-        self.action_space = batch_space(t.action_space, self.num_envs)
+        self.observation_space = batch_space(t.observation_space, n)
+        self.action_space = batch_space(t.action_space, n)
         self.dt, self.substeps, self.torque_limit = t.dt, t.substeps, t.torque_limit
+        self.nominal_params = t.nominal_params
         self._h = t.dt / t.substeps
         self._target = np.array(t.target_state, dtype=np.float64)
         self._max_steps, self._hold_steps = t._max_steps, t._hold_steps
         self._v1, self._v2 = su.VELOCITY_BOUNDS
-        n = self.num_envs
         #: The true states (N, 4) (rad, rad/s) and each env's model parameters (N, p).
         self.states = np.zeros((n, 4))
         self.plant_params = np.tile(t.params.vector, (n, 1))
+        self._plants = {
+            "plant_mass": np.ones(n),
+            "plant_length": np.ones(n),
+            "plant_friction": np.zeros((n, 2)),
+        }
         self._steps = np.zeros(n, dtype=np.int64)
         self._entered = np.full(n, -1, dtype=np.int64)
-        self._torque = np.zeros(n)
+        self._torque, self._command = np.zeros(n), np.zeros(n)
         self._obs = np.zeros((n, 6), dtype=np.float32)
         self._rewards = np.zeros(n)
         self._terminated = np.zeros(n, dtype=bool)
@@ -242,12 +344,40 @@ class PendubotSwingUpVectorEnv(VectorEnv):
         self._in_region = np.zeros(n, dtype=bool)
         self._autoreset = np.zeros(n, dtype=bool)
         self._work = np.zeros((5, 4))
-        self._rngs: list[np.random.Generator] = [None] * n  # type: ignore[list-item]
+        # The condition's action path: noise levels per episode, delays per episode.
+        self._sigma = np.zeros(n)
+        self._delay = np.zeros(n, dtype=np.int64)
+        longest = 0
+        if self._delayer is not None:
+            spec = self._delayer.delay_spec
+            longest = int(max(spec) if isinstance(spec, (tuple, list)) else spec)
+        self._queue = np.zeros((n, max(longest, 1)), dtype=np.float32)
+        self._queue_k = np.zeros(n, dtype=np.int64)
+        # The env's actuator (torque_delay, torque_noise) and sensor (encoder).
+        act = t.actuator
+        self._ideal_io = t._ideal_io
+        self._lag, self._torque_noise = act.delay_steps, act.noise_std
+        self._lag_queue = np.zeros((n, max(self._lag, 1)))
+        self._lag_k = np.zeros(n, dtype=np.int64)
+        self._encoder = isinstance(t.sensor, EncoderSensor)
+        sensor = t.sensor if self._encoder else EncoderSensor(t.dt)
+        self._enc_step, n_average = sensor.step, sensor.n_average
+        self._enc_last = np.zeros((n, 2))
+        self._enc_diffs = np.zeros((n, n_average, 2))
+        self._enc_k = np.zeros(n, dtype=np.int64)
+        self._measured = np.zeros(4)
+        # Each env's generators: the env's own (start states, torque noise) and its
+        # condition's (plants, delays, action noise), as the single env's wrappers hold.
+        self._env_rng = NormalStreams(n)
+        self._noise_rng = NormalStreams(n)
+        self._plant_rng: list = [None] * n
+        self._delay_rng: list = [None] * n
         self._needs_reset = True
 
     # --- seeding and starts ------------------------------------------------------------
     def _seed(self, seed) -> None:
-        """Each env's generator, as the single env's ``reset(seed=...)`` makes it."""
+        """Each env's generators, as the single env's ``reset(seed=...)`` and its
+        condition's wrappers make them."""
         n = self.num_envs
         if seed is None:
             seeds = [None] * n
@@ -258,22 +388,41 @@ class PendubotSwingUpVectorEnv(VectorEnv):
         else:
             raise ValueError(f"seed must be None, an int or a list of {n} seeds, got {seed!r}")
         for i, s in enumerate(seeds):
-            if s is not None or self._rngs[i] is None:
-                self._rngs[i], _ = seeding.np_random(s)
+            if s is None and self._env_rng.rngs[i] is not None:
+                continue  # no seed: every generator goes on
+            self._env_rng.set(i, seeding.np_random(s)[0])
+            self._noise_rng.set(i, ActionNoise.generator(s))
+            self._plant_rng[i] = PlantPerturbation.generator(s)
+            self._delay_rng[i] = ActionDelay.generator(s)
 
     def _start(self, mask: np.ndarray, state=None) -> None:
-        """Start a new episode in every env of ``mask``: from ``state`` ((4,) or (N, 4)),
-        else hanging plus the single env's start noise from each env's generator."""
+        """Start a new episode in every env of ``mask``: its condition's draws (plant,
+        delay, noise level), then its state: ``state`` ((4,) or (N, 4)), else hanging
+        plus the single env's start noise from the env's generator."""
         idx = np.flatnonzero(mask)
+        hanging = np.array(su.HANGING_STATE)
+        for i in idx:
+            if self._plant is not None:
+                plant = self._plant.draw(self._plant_rng[i])
+                params = pb.scaled(self.nominal_params, **plant)
+                self.plant_params[i] = params.vector
+                self._plants["plant_mass"][i] = plant["mass"]
+                self._plants["plant_length"][i] = plant["length"]
+                self._plants["plant_friction"][i] = plant["friction"]
+            if state is None:
+                rng = self._env_rng.sync(i)
+                self.states[i] = hanging + rng.uniform(-0.05, 0.05, size=4)
+            if self._delayer is not None:
+                self._delay[i] = self._delayer.draw(self._delay_rng[i])
+            if self._noiser is not None:
+                self._sigma[i] = self._noiser.draw(self._noise_rng.sync(i))
         if state is not None:
             self.states[idx] = state if state.ndim == 1 else state[idx]
-        else:
-            hanging = np.array(su.HANGING_STATE)
-            for i in idx:
-                self.states[i] = hanging + self._rngs[i].uniform(-0.05, 0.05, size=4)
         _start_batch(
             self.states, mask, self._target, self._entered, self._steps, self._torque,
-            self._obs, self._in_region, self._v1, self._v2,
+            self._command, self._obs, self._in_region, self._v1, self._v2, self._queue,
+            self._queue_k, self._lag_queue, self._lag_k, self._encoder, self._enc_step,
+            self._enc_last, self._enc_diffs, self._enc_k,
         )  # fmt: skip
 
     def _reset_state_option(self, options: dict | None):
@@ -336,20 +485,25 @@ class PendubotSwingUpVectorEnv(VectorEnv):
                 f"{type(self).__name__}: step() after env {i} terminated (diverged) with "
                 'autoreset_mode DISABLED; reset it: reset(options={"reset_mask": mask})'
             )
+        noise = self._noise_rng.take(active & (self._sigma != 0.0)) * self._sigma
+        z = self._env_rng.take(active) if self._torque_noise else self._sigma * 0.0
         _step_batch(
             self.states, self.plant_params, a, active, self._h, self.substeps, self._target,
             self.torque_limit, self._max_steps, self._v1, self._v2, self._steps, self._entered,
-            self._torque, self._obs, self._rewards, self._terminated, self._truncated,
-            self._in_region, self._work,
+            self._torque, self._command, self._obs, self._rewards, self._terminated,
+            self._truncated, self._in_region, self._work,
+            self._noiser is not None, noise, self._delayer is not None, self._delay,
+            self._queue, self._queue_k,
+            self._ideal_io, self._lag, self._lag_queue, self._lag_k, self._torque_noise, z,
+            self._encoder, self.dt, self._enc_step, self._enc_last, self._enc_diffs,
+            self._enc_k, self._measured,
         )  # fmt: skip
-        command = np.where(active, self._torque, 0.0)
         if self.autoreset_mode == AutoresetMode.NEXT_STEP and self._autoreset.any():
             restart = self._autoreset.copy()
             self._start(restart)
             self._rewards[restart] = 0.0
             self._terminated[restart] = self._truncated[restart] = False
-            command[restart] = 0.0
-        infos = self._info(np.ones(self.num_envs, dtype=bool), command)
+        infos = self._info(np.ones(self.num_envs, dtype=bool))
         obs = self._obs.copy()
         done = self._terminated | self._truncated
         if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
@@ -362,8 +516,9 @@ class PendubotSwingUpVectorEnv(VectorEnv):
             self._start(done)
             obs = self._obs.copy()
             fresh = self._info(done)
-            for key in _INFO_KEYS:  # the ended envs' infos are their starts'
-                infos[key][done] = fresh[key][done]
+            for key in fresh:  # the ended envs' infos are their starts'
+                if not key.startswith("_"):
+                    infos[key][done] = fresh[key][done]
         rewards = self._rewards.copy()
         terminated, truncated = self._terminated.copy(), self._truncated.copy()
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
@@ -385,27 +540,33 @@ class PendubotSwingUpVectorEnv(VectorEnv):
             raise ValueError(f"actions must be finite, got {actions!r}")
         return np.ascontiguousarray(a)
 
-    def _info(self, mask: np.ndarray, command=None) -> dict[str, np.ndarray]:
+    def _info(self, mask: np.ndarray) -> dict[str, np.ndarray]:
         """The info arrays of every env (their masks ``mask``), the single env's keys."""
         entered = self._entered
-        success = (entered >= 0) & (self._steps - entered >= self._hold_steps)
-        up = np.where(entered >= 0, entered * self.dt, np.nan)
         info = {
             "state": self.states.copy(),
             "time": self._steps * self.dt,
             "torque": self._torque.copy(),
-            "torque_command": self._torque.copy() if command is None else command,
+            "torque_command": self._command.copy(),
             "in_region": self._in_region.copy(),
-            "is_success": success,
-            "swingup_time": up,
+            "is_success": (entered >= 0) & (self._steps - entered >= self._hold_steps),
+            "swingup_time": np.where(entered >= 0, entered * self.dt, np.nan),
             "diverged": self._terminated.copy(),
         }
-        if command is None:  # at a start: no torque yet
-            info["torque"] = np.where(mask, 0.0, info["torque"])
-            info["torque_command"] = info["torque"].copy()
+        if self._plant is not None:
+            info.update({k: v.copy() for k, v in self._plants.items()})
         for key in list(info):
             info[f"_{key}"] = mask.copy()
         return info
+
+
+def _wrappers(env) -> dict[type, object]:
+    """The wrappers of ``env`` by type, outermost first."""
+    found = {}
+    while hasattr(env, "env"):
+        found.setdefault(type(env), env)
+        env = env.env
+    return found
 
 
 def _masked(infos: dict, mask: np.ndarray) -> dict:

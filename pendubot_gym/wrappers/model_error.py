@@ -73,7 +73,12 @@ class _Seeded(gym.Wrapper):
 
     def _reseed(self, seed) -> None:
         if seed is not None:
-            self._rng = np.random.default_rng((int(seed), self.salt))
+            self._rng = self.generator(seed)
+
+    @classmethod
+    def generator(cls, seed) -> np.random.Generator:
+        """The wrapper's generator after ``reset(seed=seed)`` (an int; None: fresh entropy)."""
+        return np.random.default_rng(None if seed is None else (int(seed), cls.salt))
 
 
 class PlantPerturbation(_Seeded):
@@ -109,15 +114,20 @@ class PlantPerturbation(_Seeded):
             return float(rng.uniform(spec[0], spec[1]))
         return float(spec)
 
-    def reset(self, *, seed=None, options=None):
-        self._reseed(seed)
-        base, rng = self.env.unwrapped, self._rng
+    def draw(self, rng: np.random.Generator) -> dict:
+        """An episode's plant from ``rng``: ``mass`` and ``length`` scales, and
+        ``friction`` ``(b, fc)`` in the torque unit (the native vector env draws each
+        of its envs' plants with it too)."""
         mass, length = self._draw(rng, self.mass), self._draw(rng, self.length)
         k = float(rng.uniform()) if self.random_friction else 1.0
-        limit = base.torque_limit
+        limit = self.env.unwrapped.torque_limit
         friction = (k * self.friction[0] * limit, k * self.friction[1] * limit)
-        base.set_plant(mass, length, friction)
-        self.plant = {"mass": mass, "length": length, "friction": friction}
+        return {"mass": mass, "length": length, "friction": friction}
+
+    def reset(self, *, seed=None, options=None):
+        self._reseed(seed)
+        self.plant = self.draw(self._rng)
+        self.env.unwrapped.set_plant(**self.plant)
         obs, info = self.env.reset(seed=seed, options=options)
         return obs, dict(info, plant=self.plant)
 
@@ -139,14 +149,17 @@ class ActionDelay(_Seeded):
         self.delay = 0
         self._queue: deque = deque()
 
+    def draw(self, rng: np.random.Generator) -> int:
+        """An episode's delay (steps) from ``rng``."""
+        if isinstance(self.delay_spec, (tuple, list)):
+            lo, hi = self.delay_spec
+            return int(rng.integers(lo, hi + 1))
+        return int(self.delay_spec)
+
     def reset(self, *, seed=None, options=None):
         self._reseed(seed)
         obs, info = self.env.reset(seed=seed, options=options)
-        if isinstance(self.delay_spec, (tuple, list)):
-            lo, hi = self.delay_spec
-            self.delay = int(self._rng.integers(lo, hi + 1))
-        else:
-            self.delay = int(self.delay_spec)
+        self.delay = self.draw(self._rng)
         zero = np.zeros(self.action_space.shape, dtype=np.float32)
         self._queue = deque([zero] * self.delay)
         return obs, info
@@ -175,12 +188,15 @@ class ActionNoise(_Seeded):
         self.sigma_spec = sigma
         self.sigma = 0.0
 
+    def draw(self, rng: np.random.Generator) -> float:
+        """An episode's noise level (a fraction of the torque limit) from ``rng``."""
+        spec = self.sigma_spec
+        return float(rng.uniform(*spec)) if isinstance(spec, (tuple, list)) else spec
+
     def reset(self, *, seed=None, options=None):
         self._reseed(seed)
         obs, info = self.env.reset(seed=seed, options=options)
-        spec = self.sigma_spec
-        rng = self._rng
-        self.sigma = float(rng.uniform(*spec)) if isinstance(spec, (tuple, list)) else spec
+        self.sigma = self.draw(self._rng)
         return obs, info
 
     def step(self, action):
