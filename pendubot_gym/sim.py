@@ -2,12 +2,13 @@
 
 One implementation for every env: :func:`rk4_integrator` compiles, once per
 model, a numba kernel around the model's element-wise ``state_derivative(x, u,
-p, out)`` (see :func:`pendubot_gym.models.pendubot.state_derivative`) and, if
-the kernel carries one as its ``impulse`` attribute, ``impulse(x, p, h)`` after
-each step (the Pendubot's Coulomb friction,
-:func:`pendubot_gym.models.pendubot.coulomb_impulse`). The
-kernel advances the state in place and allocates nothing; the caller owns a
-work array of shape (5, n).
+p, out)`` (see :func:`pendubot_gym.models.pendubot.state_derivative` and, for
+the point-mass chains, :func:`pendubot_gym.models.chain_kernel.state_derivative`)
+and, if the kernel carries one as its ``impulse`` attribute, ``impulse(x, p, h)``
+after each step (the Pendubot's Coulomb friction,
+:func:`pendubot_gym.models.pendubot.coulomb_impulse`). The kernel advances the
+state in place and allocates nothing; the caller owns a work array of shape
+(5, n).
 """
 
 from __future__ import annotations
@@ -25,7 +26,8 @@ def rk4(deriv: Callable[[np.ndarray], np.ndarray], x, h: float, n_sub: int = 1) 
     """``n_sub`` classical RK4 steps of length ``h`` (s) of ``dx/dt = deriv(x)`` from ``x``.
 
     The plain-numpy counterpart of :func:`rk4_integrator`, for models written
-    with numpy arrays (:mod:`pendubot_gym.models.chains`); returns a new array.
+    with numpy arrays (e.g. :func:`pendubot_gym.models.chains.dynamics`, in the
+    tests and analyses); returns a new array.
     """
     x = np.array(x, dtype=np.float64)
     for _ in range(n_sub):
@@ -42,8 +44,11 @@ def rk4_integrator(state_derivative: Callable) -> Callable:
     """A compiled ``integrate(x, u, p, h, n_sub, work)``.
 
     Advances ``x`` (n,) in place by ``n_sub`` classical RK4 steps of length ``h``
-    (s) with the input ``u`` held constant (zero-order hold). ``p`` is the
-    model's parameter vector, ``work`` a float64 scratch array (5, n).
+    (s) with the input ``u`` held constant (zero-order hold). ``u`` is whatever the
+    model's kernel reads: a float (the Pendubot's torque) or a float64 array (the
+    chains' ``n - 1`` joint torques); numba compiles one specialisation per type,
+    so neither slows the other. ``p`` is the model's parameter vector, ``work`` a
+    float64 scratch array (5, n).
     ``state_derivative.impulse(x, p, h)``, if the kernel has that attribute, acts
     on ``x`` in place after each RK4 step: forces that the step cannot integrate,
     such as the Pendubot's Coulomb friction

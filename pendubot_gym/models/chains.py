@@ -30,7 +30,9 @@ position ``q_0 = 0`` (IV-B, horizontal plane, ``g = 0``). A free chain admits no
 spring to the world.
 
 Every function takes the :class:`ChainParams` first and works on arrays of any
-leading shape.
+leading shape. The simulators step the compiled kernel of the same equations,
+:func:`pendubot_gym.models.chain_kernel.state_derivative` (on
+:attr:`ChainParams.vector`); ``tests/test_chain_kernel.py`` keeps the two equal.
 """
 
 from __future__ import annotations
@@ -44,6 +46,7 @@ from typing import Any
 import numpy as np
 
 from pendubot_gym.checks import known_fields, named
+from pendubot_gym.models import chain_kernel
 
 __all__ = [
     "PRESETS",
@@ -172,6 +175,8 @@ class ChainParams:
         L = np.array(lengths)
         L.setflags(write=False)
         object.__setattr__(self, "_lengths", L)
+        small = self.n_dof <= chain_kernel.MAX_DOF
+        object.__setattr__(self, "_vector", chain_kernel.parameter_vector(self) if small else None)
 
     @property
     def n_links(self) -> int:
@@ -192,6 +197,15 @@ class ChainParams:
     def point_masses(self) -> np.ndarray:
         """Read-only array of the masses in the order of :func:`positions` (kg)."""
         return self._point_masses  # type: ignore[attr-defined]
+
+    @property
+    def vector(self) -> np.ndarray:
+        """Read-only float64 ``(n, base, g, Ks, L_1..L_n, m_0, m_1..m_n)`` (5 + 2 n,) for
+        the compiled kernels (:mod:`pendubot_gym.models.chain_kernel` has the layout);
+        ValueError for a chain of more than ``chain_kernel.MAX_DOF`` coordinates."""
+        if self._vector is None:  # type: ignore[attr-defined]
+            chain_kernel.parameter_vector(self)  # raises
+        return self._vector  # type: ignore[attr-defined]
 
     @property
     def total_mass(self) -> float:
@@ -509,7 +523,12 @@ def forward_dynamics(params: ChainParams, x, u=None) -> np.ndarray:
 
 
 def dynamics(params: ChainParams, x, u=None) -> np.ndarray:
-    """State derivative ``dx/dt = (dq, ddq)``, shape (..., 2 N)."""
+    """State derivative ``dx/dt = (dq, ddq)``, shape (..., 2 N), of the paper's (2).
+
+    The batch form; the simulators use the compiled single-state kernel
+    :func:`pendubot_gym.models.chain_kernel.state_derivative` of the same
+    formulas, which ``tests/test_chain_kernel.py`` keeps equal to this one.
+    """
     x = np.asarray(x, dtype=np.float64)
     ddq = forward_dynamics(params, x, u)
     return np.concatenate([np.broadcast_to(x[..., params.n_dof :], ddq.shape), ddq], -1)
