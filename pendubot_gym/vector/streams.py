@@ -59,6 +59,8 @@ class NormalStreams:
 
     def take(self, mask: np.ndarray) -> np.ndarray:
         """The next standard normal of every env in ``mask`` (N,) bool; 0 elsewhere."""
+        if not mask.any():
+            return np.zeros(mask.shape[0])
         size = self._block.shape[1]
         for i in np.flatnonzero(mask & (self._used >= size)):
             rng = self.rngs[i]

@@ -486,7 +486,7 @@ class PendubotSwingUpVectorEnv(VectorEnv):
                 'autoreset_mode DISABLED; reset it: reset(options={"reset_mask": mask})'
             )
         noise = self._noise_rng.take(active & (self._sigma != 0.0)) * self._sigma
-        z = self._env_rng.take(active) if self._torque_noise else self._sigma * 0.0
+        z = self._env_rng.take(active) if self._torque_noise else noise
         _step_batch(
             self.states, self.plant_params, a, active, self._h, self.substeps, self._target,
             self.torque_limit, self._max_steps, self._v1, self._v2, self._steps, self._entered,
@@ -536,7 +536,8 @@ class PendubotSwingUpVectorEnv(VectorEnv):
         if a.shape not in ((self.num_envs, 1), (self.num_envs,)):
             raise ValueError(f"actions must have shape ({self.num_envs}, 1), got {a.shape}")
         a = a.reshape(self.num_envs)
-        if not np.all(np.isfinite(a)):
+        # A finite sum says every action is finite (an overflow of large ones is checked)
+        if not math.isfinite(a.sum()) and not np.isfinite(a).all():
             raise ValueError(f"actions must be finite, got {actions!r}")
         return np.ascontiguousarray(a)
 
@@ -555,8 +556,10 @@ class PendubotSwingUpVectorEnv(VectorEnv):
         }
         if self._plant is not None:
             info.update({k: v.copy() for k, v in self._plants.items()})
+        mask = mask.copy()
+        mask.flags.writeable = False  # one mask for every key: read only
         for key in list(info):
-            info[f"_{key}"] = mask.copy()
+            info[f"_{key}"] = mask
         return info
 
 
