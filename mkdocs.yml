@@ -40,6 +40,7 @@ validation:
 nav:
   - Home: index.md
   - Environments: environments.md
+  - Vector envs: vector.md
   - The model: model.md
   - Reference controllers: controllers.md
   - The Pendubot lab: lab.md
