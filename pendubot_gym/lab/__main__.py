@@ -33,8 +33,12 @@ def main(argv=None) -> int:
         lines = ["usage: python -m pendubot_gym.lab <experiment> [options]", "", "experiments:"]
         lines += [f"  {name:<18} {desc}" for name, (_, desc) in EXPERIMENTS.items()]
         if argv and argv[0] not in ("-h", "--help"):
-            print(f"unknown experiment {argv[0]!r}\n", file=sys.stderr)
-            print("\n".join(lines), file=sys.stderr)
+            print("\n".join(lines) + "\n", file=sys.stderr)
+            print(
+                f"python -m pendubot_gym.lab: error: unknown experiment {argv[0]!r}; choose "
+                f"one of {', '.join(EXPERIMENTS)}",
+                file=sys.stderr,
+            )
             return 2
         print("\n".join(lines))
         return 0

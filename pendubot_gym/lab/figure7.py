@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -23,14 +24,30 @@ from pendubot_gym.analysis.controllability import controllability_profile
 from pendubot_gym.control.balance import SteppedBalance
 from pendubot_gym.control.reference import swingup_reference
 from pendubot_gym.episodes import run_episode
-from pendubot_gym.io import atomic_path, write_json_atomic
+from pendubot_gym.io import atomic_path, check_writable, write_json_atomic
 from pendubot_gym.models import pendubot as pb
+
+#: The longest run the command accepts (s of simulated time, each direction).
+MAX_DURATION = 3600.0
+#: What the command writes into ``--out``.
+OUTPUTS = ("figure7.png", "controllability.png", "figure7.json")
+
+
+def pose_steps(distance: float, step: float) -> int:
+    """Poses stepped to, ``step`` (rad) at a time, over ``distance`` (rad) from the mid position."""
+    return int(math.floor(abs(distance) / step + 1e-9))
+
+
+def run_time(distance: float, step: float, period: float) -> float:
+    """Length (s) of a run over ``distance`` (rad): 6 s to swing up and catch, then
+    ``period`` per pose."""
+    return 6.0 + (pose_steps(distance, step) + 1) * period
 
 
 def run_direction(preset: str, q1_end: float, step: float, period: float) -> dict:
     """One Figure 7 run from the mid position to ``q1_end``; returns the recorded signals."""
-    n_steps = int(math.floor(abs(q1_end + math.pi / 2) / step + 1e-9))
-    duration = 6.0 + (n_steps + 1) * period
+    n_steps = pose_steps(q1_end + math.pi / 2, step)
+    duration = run_time(q1_end + math.pi / 2, step, period)
     env = gym.make(
         "PendubotSwingUp-v0",
         params=preset,
@@ -82,7 +99,10 @@ def run_direction(preset: str, q1_end: float, step: float, period: float) -> dic
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m pendubot_gym.lab figure7", description=__doc__)
     ap.add_argument(
-        "--preset", default="block_spong", help="parameter preset (default block_spong)"
+        "--preset",
+        default="block_spong",
+        choices=sorted(pb.PRESETS),
+        help="parameter preset (default block_spong)",
     )
     ap.add_argument("--step-deg", type=float, default=5.0, help="pose step in degrees (default 5)")
     ap.add_argument("--period", type=float, default=2.0, help="seconds per pose (default 2)")
@@ -94,8 +114,22 @@ def main(argv=None) -> int:
     )
     ap.add_argument("--out", default="runs/figure7", help="output folder (default runs/figure7)")
     args = ap.parse_args(argv)
-    if not (0 < args.step_deg <= args.max_deg <= 180) or args.period <= 0:
-        ap.error("need 0 < --step-deg <= --max-deg <= 180 and --period > 0")
+    step_ok = 0 < math.radians(args.step_deg) and args.step_deg <= args.max_deg <= 180
+    if not step_ok or not (0 < args.period < math.inf):
+        ap.error("need 0 < --step-deg <= --max-deg <= 180 and a finite --period > 0")
+    duration = run_time(math.radians(args.max_deg), math.radians(args.step_deg), args.period)
+    if duration > MAX_DURATION:
+        ap.error(
+            f"each run would last {duration:.6g} s (6 s, then --period per pose): at most "
+            f"{MAX_DURATION:g} s; take a larger --step-deg or a shorter --period"
+        )
+    if not args.out:
+        ap.error("--out must name a folder")
+    for name in OUTPUTS:
+        try:
+            check_writable(Path(args.out) / name, Path(name).suffix)
+        except ValueError as e:
+            ap.error(f"--out: {e}; choose another folder")
 
     import matplotlib
 

@@ -24,10 +24,12 @@ from pendubot_gym.analysis.identification import (
     record_trajectory,
     torque_unit,
 )
-from pendubot_gym.io import write_json_atomic
+from pendubot_gym.io import check_writable, write_json_atomic
 from pendubot_gym.models import pendubot as pb
 
 ENV_ID = "PendubotSwingUp-v0"
+#: The longest run the command accepts (s): 720 000 samples at the env's 5 ms.
+MAX_DURATION = 3600.0
 
 
 def make_env(preset: str, sensor: str, duration: float) -> gym.Env:
@@ -145,11 +147,24 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--width", type=float, default=PULSE_WIDTH, help="length of the pulse in s (default 0.6)"
     )
-    ap.add_argument("--duration", type=float, default=10.0, help="length of the run in s")
+    ap.add_argument(
+        "--duration", type=float, default=10.0, help="length of the run in s (10; at most 3600)"
+    )
     ap.add_argument("--seed", type=int, default=0, help="seed of the env's start (near hanging)")
     ap.add_argument("--skip", type=int, default=10, help="samples dropped at the start (10)")
     ap.add_argument("--json", metavar="PATH", help="also write the result as JSON to PATH")
     args = ap.parse_args(argv)
+    if not (0 < args.duration <= MAX_DURATION):  # not NaN either
+        ap.error(f"--duration must be a number of seconds > 0 and at most {MAX_DURATION:g}")
+    if args.seed < 0:
+        ap.error(f"--seed must be >= 0, got {args.seed}")
+    if args.skip < 1:
+        ap.error(f"--skip must be a positive number of samples, got {args.skip}")
+    if args.json is not None:
+        try:
+            check_writable(args.json, ".json")
+        except ValueError as e:
+            ap.error(f"--json: {e}; choose another path")
     try:
         result = run_identification(
             preset=args.preset,
@@ -162,10 +177,10 @@ def main(argv=None) -> int:
             skip=args.skip,
         )
     except ValueError as e:
-        print(f"error: {e}", file=sys.stderr)
+        print(f"{ap.prog}: error: {e}", file=sys.stderr)
         return 2
     print(format_report(result))
-    if args.json:
+    if args.json is not None:
         path = write_json_atomic(args.json, result)
         print(f"wrote {path}")
     return 0

@@ -85,7 +85,7 @@ import pendubot_gym  # noqa: F401  (registers the envs)
 from pendubot_gym.control.joint_pd import JointPD, JointPDGravity
 from pendubot_gym.envs.swingup import HANGING_STATE
 from pendubot_gym.episodes import run_episode
-from pendubot_gym.io import atomic_path, write_json_atomic
+from pendubot_gym.io import atomic_path, check_writable, write_json_atomic
 from pendubot_gym.metrics import step_response_metrics
 from pendubot_gym.models import pendubot as pb
 
@@ -110,6 +110,20 @@ DEFAULT_TIP_MASSES = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5)
 DT = 0.005
 HANGING = np.array(HANGING_STATE)
 CONTROLLERS = ("pd", "pd+g")
+#: The longest run the command accepts (s): 720 000 control steps.
+MAX_DURATION = 3600.0
+#: What the command writes into ``--out``.
+OUTPUTS = (
+    "optimal_path.csv",
+    "grid.csv",
+    "tip_mass.csv",
+    "pd_study.md",
+    "summary.json",
+    "optimal_path.png",
+    "vs_kp.png",
+    "tip_mass.png",
+    "step_responses.png",
+)
 #: A run chatters if the mean |u_k - u_(k-1)| over its last second exceeds this
 #: fraction of the torque limit (the actuator switching between its limits).
 CHATTER = 0.25
@@ -690,18 +704,30 @@ def main(argv=None) -> int:
 
     if not (0 < abs(args.step_deg) < 180):
         ap.error("--step-deg must be non-zero and within (-180, 180)")
-    if not (args.duration >= 1.5):
-        ap.error("--duration must be at least 1.5 s (the final value is the last second)")
+    if not (1.5 <= args.duration <= MAX_DURATION):
+        ap.error(
+            f"--duration must be at least 1.5 s (the final value is the last second) and at "
+            f"most {MAX_DURATION:g} s"
+        )
     if any(k <= 0 for k in args.kp):
         ap.error("--kp values must be > 0")
-    if not (0 < args.kv_min < args.kv_max) or args.kv_points < 1 or args.refine < 0:
-        ap.error("need 0 < --kv-min < --kv-max, --kv-points >= 1 and --refine >= 0")
-    if args.mass_kp <= 0:
-        ap.error("--mass-kp must be > 0")
-    if not (args.mass_duration >= 1.5):
-        ap.error("--mass-duration must be at least 1.5 s")
+    if not (0 < args.kv_min < args.kv_max < math.inf) or args.kv_points < 1 or args.refine < 0:
+        ap.error("need 0 < --kv-min < --kv-max (finite), --kv-points >= 1 and --refine >= 0")
+    if not (0 <= args.tol < math.inf):
+        ap.error("--tol must be a finite number of percentage points >= 0")
+    if not (0 < args.mass_kp < math.inf):
+        ap.error("--mass-kp must be a finite number > 0")
+    if not (1.5 <= args.mass_duration <= MAX_DURATION):
+        ap.error(f"--mass-duration must be at least 1.5 s and at most {MAX_DURATION:g} s")
     if any(m < 0 for m in args.tip_masses):
         ap.error("--tip-masses must be >= 0")
+    if not args.out:
+        ap.error("--out must name a folder")
+    for name in OUTPUTS:
+        try:
+            check_writable(Path(args.out) / name, Path(name).suffix)
+        except ValueError as e:
+            ap.error(f"--out: {e}; choose another folder")
     try:
         import matplotlib  # noqa: F401
     except ImportError:

@@ -38,7 +38,7 @@ from pendubot_gym.agents import AGENTS, baselines_dir, load_agent, models_dir, s
 from pendubot_gym.control.balance import LQRBalance, StictionBalance
 from pendubot_gym.control.reference import reference_policy
 from pendubot_gym.episodes import run_episode
-from pendubot_gym.io import atomic_path
+from pendubot_gym.io import atomic_path, check_writable
 from pendubot_gym.wrappers.model_error import FRICTION, PlantPerturbation, make_condition_env
 
 ENV_ID = "PendubotSwingUp-v0"
@@ -175,6 +175,18 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.episodes < 1:
         ap.error(f"--episodes must be >= 1, got {args.episodes}")
+    if args.models is not None and not Path(args.models).is_dir():
+        ap.error(f"--models {args.models}: no such folder")
+    for name in AGENTS:  # an agent that does not load: before the episodes, not after
+        try:
+            load_agent(models_dir(args.models), ENV_ID, name)
+        except ValueError as e:
+            ap.error(f"--models: {e}")
+    out = Path(args.out) if args.out is not None else baselines_dir() / "randomized_balance.json"
+    try:
+        check_writable(out, ".json")
+    except ValueError as e:
+        ap.error(f"--out: {e}; choose another path")
     n = args.episodes
     result = {
         "episodes": n,
@@ -192,7 +204,6 @@ def main(argv=None) -> int:
     for name, k in result["agents_randomized"].items():
         print(f"randomized, the shipped agent {name}: {k} of {n}")
     print(f"(k = 1: viscous {FRICTION[0] * limit:g} V s/rad and Coulomb {FRICTION[1] * limit:g} V)")
-    out = Path(args.out) if args.out else baselines_dir() / "randomized_balance.json"
     with atomic_path(out) as tmp:
         tmp.write_text(json.dumps(result, indent=2) + "\n")
     print(f"wrote {out}")

@@ -21,9 +21,11 @@ import sys
 import numpy as np
 
 from pendubot_gym.analysis import throw as zd
-from pendubot_gym.io import atomic_path
+from pendubot_gym.io import atomic_path, check_writable
 from pendubot_gym.models import pendubot as pb
 
+#: The widest window of theta1 the command draws (rad): 20 periods of the potential.
+MAX_WIDTH = 40 * math.pi
 _PI_RE = re.compile(r"^([+-]?)(\d*\.?\d*)\*?pi(?:/(\d*\.?\d+))?$")
 
 
@@ -37,6 +39,8 @@ def parse_angle(text: str) -> float:
         if m is None:
             raise argparse.ArgumentTypeError(f"not an angle: {text!r}") from None
         sign, coef, den = m.groups()
+        if den is not None and float(den) == 0:
+            raise argparse.ArgumentTypeError(f"not an angle (divided by 0): {text!r}") from None
         value = (-1.0 if sign == "-" else 1.0) * float(coef or 1.0) * math.pi / float(den or 1.0)
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"angle must be finite, got {text!r}")
@@ -127,6 +131,15 @@ def main(argv=None) -> int:
     dzmax = args.dzmax if args.dzmax is not None else (3 * vs if math.isfinite(vs) else 25.0)
     if not (zmax > zmin and dzmax > 0 and math.isfinite(dzmax)) or args.dpi <= 0:
         ap.error("need --zmax > --zmin, a finite --dzmax > 0 and --dpi > 0")
+    if zmax - zmin > MAX_WIDTH:
+        ap.error(
+            f"--zmax - --zmin is {zmax - zmin:.6g} rad: at most 40 pi ({MAX_WIDTH:.6g} rad, 20 "
+            "periods of the potential; each saddle in the window is one more contour)"
+        )
+    try:
+        check_writable(args.out, ".png")
+    except ValueError as e:
+        ap.error(f"--out: {e}; choose another path")
     if args.start is not None:
         starts = args.start
     else:

@@ -18,6 +18,7 @@ import argparse
 import csv
 import math
 import sys
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -26,9 +27,13 @@ from tqdm import tqdm
 import pendubot_gym  # noqa: F401  (registers the envs)
 from pendubot_gym.control.reference import reference_policy
 from pendubot_gym.episodes import run_episode
-from pendubot_gym.io import atomic_path, write_json_atomic
+from pendubot_gym.io import atomic_path, check_writable, write_json_atomic
 from pendubot_gym.models import pendubot as pb
 
+#: The most points of a grid axis the command accepts (2 N_theta2d N_z0 throws).
+MAX_POINTS = 1000
+#: What the command writes into ``--out``.
+OUTPUTS = ("throw_study.csv", "throw_study.png", "throw_study.json")
 #: A throw "holds the elbow" when |theta2 - theta2d| stays below this (rad) until the release.
 HELD = 0.05
 
@@ -86,8 +91,20 @@ def main(argv=None) -> int:
     ap.add_argument("--torque-limit", type=float, default=20.0)
     ap.add_argument("--out", default="runs/throw_study", help="output folder")
     args = ap.parse_args(argv)
-    if args.theta2d[2] < 1 or args.z0[2] < 1 or not args.torque_limit > 0:
-        ap.error("grids need N >= 1 and the torque limit must be positive")
+    for flag, (lo, hi, n) in (("--theta2d", args.theta2d), ("--z0", args.z0)):
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            ap.error(f"{flag}: MIN and MAX must be finite angles (rad), got {lo:g} and {hi:g}")
+        if not (1 <= n <= MAX_POINTS and n == int(n)):
+            ap.error(f"{flag}: N must be a whole number from 1 to {MAX_POINTS}, got {n:g}")
+    if not (0 < args.torque_limit < math.inf):
+        ap.error("--torque-limit must be a finite number > 0 (N m)")
+    if not args.out:
+        ap.error("--out must name a folder")
+    for name in OUTPUTS:
+        try:
+            check_writable(Path(args.out) / name, Path(name).suffix)
+        except ValueError as e:
+            ap.error(f"--out: {e}; choose another folder")
     import matplotlib
 
     matplotlib.use("Agg")
