@@ -23,9 +23,9 @@ from pendubot_gym.checks import (
 from pendubot_gym.envs.common import ChainPlant, EpisodeGuard, env_limit
 from pendubot_gym.envs.rendering import RenderedChain
 from pendubot_gym.metrics import peak_magnitude
-from pendubot_gym.models import chains
+from pendubot_gym.models import chain_kernel, chains
 from pendubot_gym.models.flight import LIFTOFF, TARGET, flight_time, liftoff_state
-from pendubot_gym.sim import rk4
+from pendubot_gym.sim import rk4_integrator
 
 __all__ = ["TwoLinkFlipEnv"]
 
@@ -252,26 +252,41 @@ class TwoLinkFlipEnv(EpisodeGuard, ChainPlant, RenderedChain, gym.Env):
         self._trail: list[np.ndarray] = []
         self._ghost = None
         self._end: dict[str, Any] = {}
+        # The compiled RK4 of the chain kernel, its scratch and torque (an array, as
+        # the pivots': one compiled specialisation), the masses' positions, and the
+        # observation's bounds in float64 (the clip is done before the cast).
+        self._integrate = rk4_integrator(chain_kernel.state_derivative)
+        self._work = np.zeros((5, 8))
+        self._u = np.zeros(1)
+        self._positions = np.zeros((3, 2))
+        self._obs_low = self.observation_space.low.astype(np.float64)
+        self._obs_high = self.observation_space.high.astype(np.float64)
 
     # ------------------------------------------------------------------
     def _obs(self, x: np.ndarray) -> np.ndarray:
-        o = np.array([x[0], x[1], x[4], x[5], x[3], x[7], self._t])
-        return np.clip(o, self.observation_space.low, self.observation_space.high).astype(
-            np.float32
-        )
+        q0, q1, _, yc, dq0, dq1, _, dyc = x.tolist()
+        o = np.array([q0, q1, dq0, dq1, yc, dyc, self._t])
+        return np.minimum(np.maximum(o, self._obs_low), self._obs_high).astype(np.float32)
 
-    def _deriv(self, u: float):
-        return lambda z: chains.dynamics(self.params, z, u)
+    def _advance(self, x_start: np.ndarray, u: float, h: float, n_sub: int) -> np.ndarray:
+        """The state after ``n_sub`` RK4 steps of ``h`` (s) from ``x_start`` (a new array)
+        with the torque ``u`` (N m) held (the compiled kernel of the chain)."""
+        x = x_start.copy()
+        self._u[0] = u
+        self._integrate(x, self._u, self.params.vector, h, n_sub, self._work)
+        return x
 
-    def _heights(self, x: np.ndarray) -> np.ndarray:
-        return chains.positions(self.params, x)[:, 1]
+    def _heights(self, x: np.ndarray) -> list[float]:
+        """Heights of m0, m1, m2 (m)."""
+        chain_kernel.positions(x, self.params.vector, self._positions)
+        return self._positions[:, 1].tolist()
 
     def _info(self, x: np.ndarray) -> dict[str, Any]:
         info = {
             "state": x.copy(),
             "time": self._t,
             "torque": self._torque,
-            "momentum": float(chains.momentum(self.params, x)),
+            "momentum": chain_kernel.momentum(x, self.params.vector),
             "touchdown": False,
             "contact": None,
             "touchdown_error": None,
@@ -293,7 +308,7 @@ class TwoLinkFlipEnv(EpisodeGuard, ChainPlant, RenderedChain, gym.Env):
                 )
             lift = finite_vector('options["liftoff"] (q0, q1, dq0, dq1)', lift, 4)
             x0 = liftoff_state(self.params, *lift)
-        self._x = x0
+        self._x = np.array(x0, dtype=np.float64)
         self._begin_episode()
         self._t = 0.0
         self._steps = 0
@@ -317,16 +332,15 @@ class TwoLinkFlipEnv(EpisodeGuard, ChainPlant, RenderedChain, gym.Env):
         a = float(action_vector(action, 1)[0])
         a = min(max(a, -1.0), 1.0)
         u = self._torque = a * self.torque_limit
-        f = self._deriv(u)
         x_start = self._x
-        h = self.dt / self.substeps
-        x = rk4(f, x_start, h, self.substeps)
+        x = self._advance(x_start, u, self.dt / self.substeps, self.substeps)
         tau = self.dt
         heights = self._heights(x)
         crossed = [i for i in range(3) if heights[i] < (0.0 if i == 2 else -CONTACT_SLACK)]
         reward = -0.001 * a * a
         terminated = False
-        if not np.all(np.isfinite(x)) or np.any(np.abs(x[4:6]) > MAX_SPEED):
+        xs = x.tolist()
+        if not all(map(math.isfinite, xs)) or max(abs(xs[4]), abs(xs[5])) > MAX_SPEED:
             x = np.nan_to_num(x_start)
             self._end = {"diverged": True}
             terminated = True
@@ -335,13 +349,13 @@ class TwoLinkFlipEnv(EpisodeGuard, ChainPlant, RenderedChain, gym.Env):
             # Cut the step at the first contact: the crossing time of each mass.
             def first_contact(i):
                 level = 0.0 if i == 2 else -CONTACT_SLACK
-                g = lambda s: self._heights(rk4(f, x_start, s))[i] - level  # noqa: E731
+                g = lambda s: self._heights(self._advance(x_start, u, s, 1))[i] - level  # noqa: E731
                 return brentq(g, 0.0, self.dt, xtol=1e-14) if g(0.0) > 0 else 0.0
 
             times = {i: first_contact(i) for i in crossed}
             i = min(times, key=times.get)
             tau = times[i]
-            x = rk4(f, x_start, tau)
+            x = self._advance(x_start, u, tau, 1)
             terminated = True
             if i == 2:
                 err = (x[0] - TARGET[0], x[1] - TARGET[1], x[5] - TARGET[2])

@@ -27,8 +27,8 @@ from pendubot_gym.checks import (
 from pendubot_gym.envs.common import ChainPlant, EpisodeGuard, env_limit
 from pendubot_gym.envs.rendering import RenderedChain
 from pendubot_gym.metrics import peak_magnitude, settling_time
-from pendubot_gym.models import chains
-from pendubot_gym.sim import rk4
+from pendubot_gym.models import chain_kernel, chains
+from pendubot_gym.sim import rk4_integrator
 
 __all__ = [
     "KNEE_BENDS",
@@ -99,6 +99,11 @@ class PivotBalanceEnv(EpisodeGuard, ChainPlant, RenderedChain, gym.Env):
         params = chains.as_chain_params(params, default=self.default_params)
         if params.base != "pivot":
             raise ValueError(f"{self.env_id} needs a chain on a pivot, got base={params.base!r}")
+        if params.n_dof > chain_kernel.MAX_DOF:
+            raise ValueError(
+                f"{self.env_id} simulates at most {chain_kernel.MAX_DOF} links, got params "
+                f"with {params.n_links}"
+            )
         positive_quantity("torque_limit", torque_limit, "N m")
         env_limit(self.env_id, params)
         half_width("start_noise", start_noise, "rad, rad/s")
@@ -128,50 +133,56 @@ class PivotBalanceEnv(EpisodeGuard, ChainPlant, RenderedChain, gym.Env):
         self._steps = 0
         self._torque = np.zeros(params.n_inputs)
         self._renderer = None
+        # The compiled RK4 of the chain kernel steps self._x in place; the bounds the
+        # state is clipped to in the observation (float64, as the state).
+        self._integrate = rk4_integrator(chain_kernel.state_derivative)
+        self._work = np.zeros((5, 2 * n))
+        self._clip_high = np.concatenate([np.full(n, 2 * np.pi), np.full(n, MAX_SPEED)])
+        self._clip_low = -self._clip_high
 
     # --- hooks -----------------------------------------------------------
     def _extra_high(self) -> np.ndarray:
         return np.zeros(0)
 
-    def _extra_obs(self, t: float) -> np.ndarray:
-        return np.zeros(0)
+    def _extra_obs(self, t: float) -> np.ndarray | None:
+        """Entries appended to the observation at time ``t`` (s), or None for none."""
+        return None
 
     def _cost(self, x: np.ndarray, t: float) -> float:
-        e = x[: self._n] - self.q_e
-        return float(e @ e + 0.01 * x[self._n :] @ x[self._n :])
+        xs, n = x.tolist(), self._n
+        e = [q - r for q, r in zip(xs, self.q_e.tolist(), strict=False)]
+        # d * d overflows to inf (as numpy's dot did), where d ** 2 would raise.
+        return sum(d * d for d in e) + 0.01 * sum(v * v for v in xs[n:])
 
     def _fallen(self, x: np.ndarray) -> bool:
-        return bool(np.any(np.abs(x[: self._n] - self.q_e) > np.pi))
+        return max(self._errors(x)) > np.pi
 
     # ---------------------------------------------------------------------
+    def _errors(self, x: np.ndarray) -> list[float]:
+        """``|q_i - q^e_i|`` (rad), as floats (the per-step checks run on floats)."""
+        return [abs(q - r) for q, r in zip(x.tolist(), self.q_e.tolist(), strict=False)]
+
     def _obs(self, x: np.ndarray) -> np.ndarray:
-        n = self._n
-        obs = np.concatenate(
-            [
-                np.clip(x[:n], -2 * np.pi, 2 * np.pi),
-                np.clip(x[n:], -MAX_SPEED, MAX_SPEED),
-                self._extra_obs(self._steps * self.dt),
-            ]
-        )
+        obs = np.minimum(np.maximum(x, self._clip_low), self._clip_high)
+        extra = self._extra_obs(self._steps * self.dt)
+        if extra is not None:
+            obs = np.concatenate([obs, extra])
         return obs.astype(np.float32)
 
-    def _converged(self, x: np.ndarray) -> bool:
-        n = self._n
-        return bool(
-            np.all(np.abs(x[:n] - self.q_e) < SUCCESS_ANGLE)
-            and np.all(np.abs(x[n:]) < SUCCESS_SPEED)
-        )
+    def _converged(self, x: np.ndarray, errors: list[float]) -> bool:
+        return max(errors) < SUCCESS_ANGLE and max(map(abs, x.tolist()[self._n :])) < SUCCESS_SPEED
 
     def _info(self, x: np.ndarray, failed: bool = False, diverged: bool = False) -> dict[str, Any]:
+        errors = self._errors(x)
         return {
             "state": x.copy(),
             "time": self._steps * self.dt,
             "torque": self._torque.copy(),
-            "error": float(np.abs(x[: self._n] - self.q_e).max()),
-            "momentum": float(chains.momentum(self.params, x)),
+            "error": max(errors),
+            "momentum": chain_kernel.momentum(x, self.params.vector),
             "fallen": failed,
             "diverged": diverged,
-            "is_success": (not failed) and self._converged(x),
+            "is_success": (not failed) and self._converged(x, errors),
         }
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -180,7 +191,7 @@ class PivotBalanceEnv(EpisodeGuard, ChainPlant, RenderedChain, gym.Env):
         if x0 is None:
             noise = self.np_random.uniform(-self.start_noise, self.start_noise, 2 * self._n)
             x0 = self.start + noise
-        self._x = x0
+        self._x = np.array(x0, dtype=np.float64)  # the integrator's, stepped in place
         self._begin_episode()
         self._steps = 0
         self._torque = np.zeros(self.params.n_inputs)
@@ -190,19 +201,17 @@ class PivotBalanceEnv(EpisodeGuard, ChainPlant, RenderedChain, gym.Env):
 
     def step(self, action):
         self._check_running()
-        a = np.clip(action_vector(action, self.params.n_inputs), -1.0, 1.0)
+        a = np.minimum(np.maximum(action_vector(action, self.params.n_inputs), -1.0), 1.0)
         self._torque = a * self.torque_limit
-        u = self._torque
-        x = rk4(
-            lambda z: chains.dynamics(self.params, z, u),
-            self._x,
-            self.dt / self.substeps,
-            self.substeps,
+        x = self._x
+        self._integrate(
+            x, self._torque, self.params.vector, self.dt / self.substeps, self.substeps, self._work
         )
         self._steps += 1
         t = self._steps * self.dt
         n = self._n
-        diverged = not (np.all(np.isfinite(x)) and np.all(np.abs(x[n:]) <= MAX_SPEED))
+        xs = x.tolist()
+        diverged = not (all(map(math.isfinite, xs)) and max(map(abs, xs[n:])) <= MAX_SPEED)
         if diverged:
             x = np.nan_to_num(x, nan=0.0, posinf=MAX_SPEED, neginf=-MAX_SPEED)
             x[n:] = np.clip(x[n:], -MAX_SPEED, MAX_SPEED)
@@ -530,6 +539,7 @@ class ThreeLinkBalanceEnv(PivotBalanceEnv):
         if p.base != "pivot":
             raise ValueError(f"{self.env_id} needs a chain on a pivot, got base={p.base!r}")
         q_e, _ = chains.three_link_equilibrium(p)
+        self._reference_memo: tuple[float, np.ndarray] = (math.nan, np.zeros((2, 4)))
         if episode_time is None:
             episode_time = 40.0 if task == "balance" else 80.0
         super().__init__(
@@ -554,22 +564,30 @@ class ThreeLinkBalanceEnv(PivotBalanceEnv):
         a, w = KNEE_BENDS["amplitude"], 2 * np.pi / KNEE_BENDS["period"]
         return np.array([a, a * w])
 
+    def _reference_now(self, t: float) -> np.ndarray:
+        """:meth:`reference` at ``t``, computed once per step (read-only use)."""
+        if self._reference_memo[0] != t:
+            self._reference_memo = (t, self.reference(t))
+        return self._reference_memo[1]
+
     def _extra_obs(self, t: float) -> np.ndarray:
-        return self.reference(t)[1, :2]
+        return self._reference_now(t)[1, :2]
 
     def _cost(self, x: np.ndarray, t: float) -> float:
-        R = self.reference(t)
-        if self.task == "balance" or not R.any():
+        if self.task == "balance":
             return super()._cost(x, t)
-        xc = float(chains.center_of_mass(self.params, x)[0])
+        R = self._reference_now(t)
+        if not R.any():
+            return super()._cost(x, t)
+        xc = chain_kernel.center_of_mass(x, self.params.vector)[0]
         e2 = x[2] - self.q_e[2] - R[1, 0]
         return float(e2 * e2 + (xc / 0.1) ** 2 + 0.01 * x[3:] @ x[3:])
 
     def _fallen(self, x: np.ndarray) -> bool:
-        height = float(chains.center_of_mass(self.params, x)[1])
+        height = chain_kernel.center_of_mass(x, self.params.vector)[1]
         return bool(height < self.FALL_HEIGHT or not 0.0 < x[0] < np.pi)
 
     def _info(self, x: np.ndarray, failed: bool = False, diverged: bool = False) -> dict[str, Any]:
         info = super()._info(x, failed, diverged)
-        info["reference"] = float(self.reference(self._steps * self.dt)[1, 0])
+        info["reference"] = float(self._reference_now(self._steps * self.dt)[1, 0])
         return info
