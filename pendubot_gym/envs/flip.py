@@ -1,4 +1,9 @@
-"""TwoLinkFlip-v0: the flight phase of a flip, from lift-off to touchdown (IV-D)."""
+"""TwoLinkFlip-v0: the flight phase of a flip, from lift-off to touchdown (IV-D).
+
+The model is :mod:`pendubot_gym.models.chains`, stepped by its compiled kernel
+(:mod:`pendubot_gym.models.chain_kernel`) in :func:`pendubot_gym.sim.rk4_integrator`,
+the touchdown's root finding included.
+"""
 
 from __future__ import annotations
 

@@ -3,7 +3,9 @@
 The two examples of Grizzle, Moog & Chevallereau (IV-B and IV-C) where the
 momentum conjugate to the pivot angle is not conserved: a chain of point masses
 on a frictionless, unactuated pivot, every other joint driven. Both envs share
-:class:`PivotBalanceEnv`; the model is :mod:`pendubot_gym.models.chains`.
+:class:`PivotBalanceEnv`; the model is :mod:`pendubot_gym.models.chains`, stepped
+by its compiled kernel (:mod:`pendubot_gym.models.chain_kernel`) in
+:func:`pendubot_gym.sim.rk4_integrator`.
 """
 
 from __future__ import annotations
