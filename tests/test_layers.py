@@ -128,8 +128,8 @@ def test_the_check_finds_an_upward_import_and_a_cycle(tmp_path):
 
 
 TRAIN = PACKAGE.parent / "train"
-#: train's module that subclasses stable-baselines3's BaseCallback: an extra itself.
-TRAIN_LAZY = ("train.callbacks",)
+#: train's modules that subclass stable-baselines3's classes: extras themselves.
+TRAIN_LAZY = ("train.callbacks", "train.native")
 
 
 def train_imports():

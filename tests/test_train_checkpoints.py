@@ -289,6 +289,9 @@ def test_a_run_killed_at_any_moment_resumes_to_the_uninterrupted_run(warm, tmp_p
 MID_EPISODE = {
     "td3": ["learning_starts=100", "batch_size=32", "buffer_size=4000", "action_noise=0.1"],
     "ppo": ["n_steps=64", "batch_size=32", "n_epochs=2"],
+    # Nothing per env: one native batch (train.native), its state pickled whole.
+    "ppo-batch": ["n_steps=64", "batch_size=32", "n_epochs=2", "random_starts=0"]
+    + ["target_starts=0", "balance_first=0", "top_bonus=0"],
 }
 
 
@@ -301,7 +304,8 @@ def test_killed_mid_episode_the_resumed_run_ends_with_the_uninterrupted_weights(
     buffer, the evaluations and the Monitor returns are the uninterrupted run's, bit
     for bit (the checkpoint keeps the random generators and the envs' episodes in
     progress, :mod:`train.live_state`)."""
-    argv = ["--env", ENV, "--algo", algo, "--timesteps", "768", "--no-progress", "--hp"]
+    argv = ["--env", ENV, "--algo", algo.split("-")[0], "--timesteps", "768", "--no-progress"]
+    argv.append("--hp")
     argv += ["n_envs=2", "checkpoint_freq=128", "eval_freq=256", "eval_episodes=1"]
     argv += ["normalize=true", "env_kwargs={dt: 0.01, episode_time: 0.5}"]
     argv += ["policy_kwargs={net_arch: [16]}", *MID_EPISODE[algo]]
@@ -322,6 +326,8 @@ def test_killed_mid_episode_the_resumed_run_ends_with_the_uninterrupted_weights(
     assert expected["summary_steps"] == 768
     assert [r["num_timesteps"] for r in expected["evaluations"]] == [0, 256, 512, 768]
     assert _outcome(killed) == expected
+    batch = (killed / "monitor" / "batch.monitor.csv").exists()
+    assert batch == algo.endswith("-batch")
 
 
 # --- the lock -------------------------------------------------------------------------
@@ -539,3 +545,42 @@ def test_a_resume_of_another_kind_of_run_and_an_out_that_is_a_file_are_refused(t
     assert "is a file, not a run folder" in err
     err = _cli_error(capsys, [*base, "env_kwargs={dt: 0.01", "--out", str(tmp_path / "b")])
     assert "the value is not YAML" in err
+
+
+@pytest.mark.parametrize("algo", ["sac", "ppo"])
+def test_a_run_on_the_native_batch_is_the_run_on_dummy_vec_env(tmp_path, monkeypatch, algo):
+    """Issue 28: with several training envs and nothing per env, a run trains on one
+    native batch (train.native); its final weights, evaluations and Monitor episodes
+    are those of the same run on a DummyVecEnv of single envs, bit for bit."""
+    from train import run as run_module
+    from train.config import load_config
+    from train.run import Run
+
+    over = {"n_envs": 3, "n_timesteps": 240, "eval_freq": 120, "normalize": True}
+    over |= {"eval_episodes": 1, "checkpoint_freq": 10**9, "random_starts": 0.0}
+    over |= {"target_starts": 0.0, "balance_first": 0, "top_bonus": 0.0}
+    over |= {"env_kwargs": {"dt": 0.01, "episode_time": 0.3}, "policy_kwargs": {"net_arch": [8]}}
+    if algo == "ppo":
+        over |= {"n_steps": 40, "batch_size": 40, "n_epochs": 2}
+    else:
+        over |= {"learning_starts": 32, "batch_size": 16, "buffer_size": 500}
+    config = load_config(ENV, algo, overrides=over)
+    native = Run(tmp_path / "native", ENV, algo, config=config)
+    native.train(progress=False)
+    assert (tmp_path / "native" / "monitor" / "batch.monitor.csv").exists()
+    monkeypatch.setattr(run_module, "native_blocker", lambda *a: "forced off by the test")
+    Run(tmp_path / "dummy", ENV, algo, config=config).train(progress=False)
+    assert not (tmp_path / "dummy" / "monitor" / "batch.monitor.csv").exists()
+
+    def episodes(out):
+        rows = []
+        for path in sorted((out / "monitor").glob("*.monitor.csv")):
+            rows += [
+                tuple(r.split(",")[i] for i in (0, 1, 3)) for r in path.read_text().splitlines()[2:]
+            ]  # noqa: E501
+        return sorted(rows, key=lambda r: (int(r[2]), r))
+
+    a, b = _outcome(tmp_path / "native"), _outcome(tmp_path / "dummy")
+    assert sorted(episodes(tmp_path / "native")) == sorted(episodes(tmp_path / "dummy"))
+    a.pop("monitor"), b.pop("monitor")
+    assert a == b

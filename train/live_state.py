@@ -11,6 +11,7 @@ That is ``live_state.pkl`` of a checkpoint (:mod:`train.checkpoints`):
 * every training env as it is mid-episode: the wrappers below the Monitor, pickled
   whole (the plant's state, its random generator, the step counters, a residual's
   reference, the shaping wrappers' memory), and the Monitor's episode in progress;
+  or a native batch (:mod:`train.native`) pickled whole, with its Monitor's running figures;
 * the model's last observation and episode-start flags, and VecNormalize's running
   discounted returns (which its own file does not keep).
 
@@ -27,10 +28,12 @@ Imported by :mod:`train.run` only; torch is imported by the functions that use i
 
 from __future__ import annotations
 
+import copy
 import pickle
 import random
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 
 __all__ = ["FILE", "capture", "read", "restore", "write"]
@@ -41,20 +44,60 @@ FILE = "live_state.pkl"
 _MONITOR_FIELDS = ("rewards", "needs_reset", "current_reset_info", "total_steps")
 
 
+#: The fields of the VecEnv wrappers of a native batch (:mod:`train.native`) that
+#: change as it runs.
+_WRAPPER_FIELDS = {"BatchMonitor": ("run_step", "returns", "lengths")}
+
+
+def _chain(model) -> list:
+    """The model's VecEnv and its wrappers, outermost first, down to the DummyVecEnv
+    (it has ``envs``) or the native batch's adapter (its ``venv`` is a Gymnasium
+    vector env)."""
+    venv, chain = model.get_env(), []
+    while True:
+        chain.append(venv)
+        if hasattr(venv, "envs") or isinstance(venv.venv, gym.vector.VectorEnv):
+            return chain
+        venv = venv.venv
+
+
 def _dummy_vec_env(model):
     """The model's DummyVecEnv, under its VecEnv wrappers (VecNormalize)."""
-    venv = model.get_env()
-    while not hasattr(venv, "envs"):
-        venv = venv.venv
-    return venv
+    return _chain(model)[-1]
+
+
+def _batch_state(chain: list) -> dict | None:
+    """A native batch's own state: the batch pickled whole (states, counters, each
+    env's generators), the adapter's pending seed and its wrappers' counters; None
+    for a DummyVecEnv."""
+    adapter = chain[-1]
+    if hasattr(adapter, "envs"):
+        return None
+    wrappers = {
+        type(w).__name__: {k: copy.deepcopy(getattr(w, k)) for k in fields}
+        for w in chain
+        for name, fields in _WRAPPER_FIELDS.items()
+        if type(w).__name__ == name
+    }
+    return {"venv": pickle.dumps(adapter.venv), "seed": adapter._seed, "wrappers": wrappers}
+
+
+def _restore_batch(chain: list, saved: dict) -> None:
+    adapter = chain[-1]
+    adapter.venv = pickle.loads(saved["venv"])
+    adapter._seed = saved["seed"]
+    for w in chain:
+        for k, v in saved["wrappers"].get(type(w).__name__, {}).items():
+            setattr(w, k, copy.deepcopy(v))
 
 
 def capture(model) -> dict:
     """The live state of ``model``'s data collection now (see the module docstring)."""
     import torch
 
+    chain = _chain(model)
     envs = []
-    for env in _dummy_vec_env(model).envs:
+    for env in getattr(chain[-1], "envs", ()):
         monitor = {k: getattr(env, k) for k in _MONITOR_FIELDS if hasattr(env, k)}
         inner = env.env if monitor else env
         envs.append({"env": pickle.dumps(inner), "monitor": monitor})
@@ -65,6 +108,7 @@ def capture(model) -> dict:
         "torch": torch.get_rng_state(),
         "action_space": model.action_space.np_random.bit_generator.state,
         "envs": envs,
+        "batch": _batch_state(chain),
         "last_obs": model._last_obs,
         "last_episode_starts": model._last_episode_starts,
         "last_original_obs": getattr(model, "_last_original_obs", None),
@@ -78,11 +122,22 @@ def restore(model, state: dict) -> None:
     number from the checkpoint's (``n_envs`` changed on resume)."""
     import torch
 
-    vec = _dummy_vec_env(model)
-    if len(state["envs"]) != len(vec.envs):
+    chain = _chain(model)
+    vec = chain[-1]
+    batch = state.get("batch")
+    if batch is not None:
+        if hasattr(vec, "envs"):
+            raise ValueError("--resume: the checkpoint is of a native batch, the run's envs not")
+        _restore_batch(chain, batch)
+        if vec.venv.num_envs != vec.num_envs:
+            raise ValueError(
+                f"--resume: the checkpoint has {vec.venv.num_envs} training envs, the run "
+                f"now {vec.num_envs} (n_envs): resume with the checkpoint's n_envs"
+            )
+    elif len(state["envs"]) != len(getattr(vec, "envs", ())):
         raise ValueError(
             f"--resume: the checkpoint has {len(state['envs'])} training envs, the run "
-            f"now {len(vec.envs)} (n_envs): resume with the checkpoint's n_envs"
+            f"now {vec.num_envs} (n_envs): resume with the checkpoint's n_envs"
         )
     for i, saved in enumerate(state["envs"]):
         inner = pickle.loads(saved["env"])

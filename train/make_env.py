@@ -10,6 +10,7 @@ from typing import Any
 
 import gymnasium as gym
 
+from pendubot_gym.registration import VECTOR_ENTRY_POINTS
 from pendubot_gym.wrappers import make_agent_env
 from train.config import RunConfig
 from train.monitor import monitored
@@ -22,7 +23,41 @@ from train.shaping import (
     TopBonus,
 )
 
-__all__ = ["make_env", "make_vec_env"]
+__all__ = ["make_env", "make_vec_env", "native_blocker"]
+
+#: The run keys that make something per env (a start or a reward wrapper), which a
+#: native batch does not do.
+_PER_ENV_KEYS = (
+    "top_bonus",
+    "energy_shaping",
+    "action_rate_penalty",
+    "success_bonus",
+    "fixed_start",
+    "random_starts",
+    "target_starts",
+    "balance_first",
+    "env_wrapper",
+)
+
+
+def native_blocker(env_id: str, config: Mapping[str, Any], residual: bool) -> str | None:
+    """Why the run's training envs cannot be one native batch
+    (:mod:`train.native`), None if they can: the env has a native vector env, the run
+    several training envs, no residual, nothing per env (``env_wrapper``, start and
+    reward shaping) and one condition for all."""
+    run = RunConfig.from_dict(config)
+    if env_id not in VECTOR_ENTRY_POINTS:
+        return f"{env_id} has no native vector env"
+    if run.n_envs < 2:
+        return "one training env"
+    if residual:
+        return "a residual run (its reference acts per env)"
+    for key in _PER_ENV_KEYS:
+        if getattr(run, key) not in (None, 0, 0.0):
+            return f"{key} acts per env"
+    if len(set(run.conditions)) > 1:
+        return "a condition per env"
+    return None
 
 
 def make_env(
@@ -85,12 +120,20 @@ def make_vec_env(
     monitor_dir: Path | None = None,
     resume: bool = False,
     start_step: int = 0,
+    native: bool = False,
 ):
-    """The training envs of a run (``n_envs`` of :func:`make_env`) in a DummyVecEnv,
-    env ``i`` reset with seed ``seed + i`` (its action space seeded alike) and, with
-    ``monitor_dir``, logged to ``monitor_dir/env<i>.monitor.csv``
-    (:func:`train.monitor.monitored`; appended to with ``resume``)."""
+    """The training envs of a run: with ``native``, one native batch
+    (:func:`train.native.native_vec_env`, for a run that :func:`train.native.blocker`
+    allows); else ``n_envs`` of :func:`make_env` in a DummyVecEnv, env ``i`` reset
+    with seed ``seed + i`` (its action space seeded alike) and, with ``monitor_dir``,
+    logged to ``monitor_dir/env<i>.monitor.csv`` (:func:`train.monitor.monitored`;
+    appended to with ``resume``). The two give the same numbers."""
     from stable_baselines3.common.vec_env import DummyVecEnv
+
+    if native:
+        from train.native import native_vec_env
+
+        return native_vec_env(env_id, dict(config), seed, monitor_dir, resume, start_step)
 
     n_envs = RunConfig.from_dict(config).n_envs
 

@@ -75,7 +75,7 @@ from train.eval_records import (
     selection_key,
 )
 from train.lock import RunLock
-from train.make_env import make_env, make_vec_env
+from train.make_env import make_env, make_vec_env, native_blocker
 from train.monitor import supersede_episodes
 
 __all__ = ["BEST_FILES", "Run", "run_contents", "save_model", "versions"]
@@ -372,6 +372,7 @@ class Run:
             monitor_dir=self.out / "monitor",
             resume=resume,
             start_step=offset,
+            native=self._native(state),
         )
         if settings.normalize:
             from stable_baselines3.common.vec_env import VecNormalize
@@ -409,6 +410,16 @@ class Run:
             if self.residual:
                 zero_output_layer(model)
         return model
+
+    def _native(self, state: dict | None) -> bool:
+        """Whether the run trains on one native batch (:mod:`train.native`): a new run
+        where it can, a resumed one as its checkpoint did (``vec_env`` in its state)."""
+        if state is not None:
+            return state.get("vec_env") == "native"
+        reason = native_blocker(self.env_id, self.config, self.residual)
+        if reason is not None and self.settings().n_envs > 1:
+            logger.info("training envs in a DummyVecEnv, not one native batch: %s", reason)
+        return reason is None
 
     def _load_checkpoint(self, cls, env, kwargs: dict):
         """The checkpoint's model on ``env`` with ``kwargs``, and its replay buffer; a
@@ -495,6 +506,7 @@ class Run:
         state = {
             "time": time.time(),
             "wall_time": self._wall_prior + time.perf_counter() - self._wall_start,
+            "vec_env": "native" if live["batch"] is not None else "dummy",
         }
         if last_evaluation is not None:
             state["last_evaluation"] = int(last_evaluation)

@@ -51,6 +51,8 @@ class NativeVecEnv(VecEnv):
 
     def step_wait(self):
         obs, rewards, terminated, truncated, info = self.venv.step(self._actions)
+        #: This step's rewards in float64 (what a single env returns; SB3 gets float32).
+        self.rewards64 = rewards
         dones = terminated | truncated
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         if dones.any():
