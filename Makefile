@@ -41,6 +41,7 @@ reproduce: $(VENV)/.demo
 benchmark: $(VENV)/.demo
 	$(BIN)/python benchmarks/step_throughput.py
 	OMP_NUM_THREADS=1 $(BIN)/python benchmarks/train_throughput.py
+	OMP_NUM_THREADS=1 $(BIN)/python benchmarks/vector_throughput.py
 
 lint: $(VENV)/.test
 	$(BIN)/ruff check .
