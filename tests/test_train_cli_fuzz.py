@@ -165,10 +165,12 @@ _SETTINGS = dict(
 @given(case=train_argvs())
 def test_train_runs_or_answers_in_one_line_never_a_traceback(case, made, tmp_path, capsys):
     argv, folder, yaml_text = case
-    if folder in ("run", "file", "empty"):
+    if folder in ("run", "file"):
         out = made / folder
     else:  # a folder of this example's own (hypothesis shares tmp_path)
         out = tmp_path / f"{next(_EXAMPLE)}" / folder
+        if folder == "empty":
+            out.mkdir(parents=True)
     argv = [*argv, "--out", str(out)]
     if yaml_text is not None:
         (tmp_path / "hp.yml").write_text(yaml_text)
@@ -224,3 +226,11 @@ def test_distill_answers_bad_input_in_one_line_never_a_traceback(data, made, cap
     code, err = _code_and_err(argv, capsys)
     assert code == 2, (argv, code, err)
     _check(argv, code, err)
+
+
+def test_distill_with_a_history_of_one_is_a_usage_error(made, capsys):
+    """Found by the test above in CI (a run folder and --history 1): the
+    ObservationHistory's ValueError was a traceback after the teacher was loaded."""
+    argv = ["distill", str(made / "run"), "--history", "1", "--iterations", "1"]
+    code, err = _code_and_err(argv, capsys)
+    assert code == 2 and "--history must be >= 2" in err.splitlines()[-1], err

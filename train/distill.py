@@ -277,8 +277,10 @@ def main(argv=None) -> int:
         ap.error(f"{args.run} has no complete checkpoint")
     if args.out and not args.switch:
         ap.error("--out writes a SwitchResidual agent: it needs --switch")
-    if min(args.history, args.iterations, args.episodes) < 1 or args.hanging_episodes < 0:
-        ap.error("--history, --iterations and --episodes must be positive, --hanging-episodes >= 0")
+    if args.history < 2:  # the env's own observation and at least one before it
+        ap.error(f"--history must be >= 2 (observations the student sees), got {args.history}")
+    if min(args.iterations, args.episodes) < 1 or args.hanging_episodes < 0:
+        ap.error("--iterations and --episodes must be positive, --hanging-episodes >= 0")
     torch.set_num_threads(1)
     switch = {"open_above": -0.5, "latch": True} if args.switch else None
     teacher, rng, t0 = Teacher(args.run, args.history), np.random.default_rng(0), time.time()
