@@ -2,6 +2,9 @@
 give what Gymnasium's own SyncVectorEnv of N single envs gives, bit for bit, in every
 autoreset mode; bad input is a ValueError naming it."""
 
+import platform
+import re
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -9,6 +12,7 @@ from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
 import pendubot_gym  # noqa: F401 - registers the envs
 from pendubot_gym.vector import PendubotSwingUpVectorEnv
+from pendubot_gym.vector import swingup as vswingup
 from pendubot_gym.wrappers import CONDITIONS, make_condition_env
 
 ID = "PendubotSwingUp-v0"
@@ -176,3 +180,107 @@ def test_bad_actions_and_options_are_value_errors():
         v.reset(options={"reset_mask": np.array([True, False, True])})
     with pytest.raises(ValueError, match=r'options\["state"\]'):
         v.reset(options={"state": np.zeros((2, 4))})
+
+
+def bits(a):
+    """The float64 values' bit patterns (the sign of a zero and NaN payloads count)."""
+    return np.asarray(a, dtype=np.float64).view(np.uint64)
+
+
+def _same_as_singles(ours, singles, steps, seed, start=None):
+    """``ours`` against ``singles`` (single envs seeded seed + i) over ``steps`` steps of
+    random actions within one episode: states bit for bit, observations and rewards
+    equal."""
+    n = len(singles)
+    ours.reset(seed=seed, options=None if start is None else {"state": start})
+    for i, env in enumerate(singles):
+        env.reset(seed=seed + i, options=None if start is None else {"state": start[i]})
+    rng = np.random.default_rng(seed)
+    for t in range(steps):
+        a = rng.uniform(-1.0, 1.0, (n, 1)).astype(np.float32)
+        obs, rew, term, trunc, info = ours.step(a)
+        for i, env in enumerate(singles):
+            o, r, te, tr, inf = env.step(a[i])
+            assert np.array_equal(bits(inf["state"]), bits(info["state"][i])), (t, i)
+            assert np.array_equal(o, obs[i]) and r == rew[i], (t, i)
+            assert not (te or tr or term[i] or trunc[i]), (t, i)
+
+
+def test_chunks_vector_lanes_and_mixed_friction_are_the_single_envs_bit_for_bit():
+    """70 envs: a full chunk of 64 lanes (the vectorised loops) and one of 6 (their
+    scalar remainder), some with Coulomb friction (the impulse, per env, inside a
+    chunk of envs without it): every state bit for bit the single env's."""
+    n, kw = 70, {"episode_time": 1.0}
+    rough = {"fc1": 0.3, "fc2": 0.1, "b1": 0.05}
+    friction = {3, 40, 63, 64, 69}
+    ours = native(n, **kw)
+    singles = []
+    for i in range(n):
+        env = gym.make(ID, **kw, params=rough) if i in friction else gym.make(ID, **kw)
+        singles.append(env)
+        ours.plant_params[i] = env.unwrapped.params.vector
+    _same_as_singles(ours, singles, 60, seed=4)
+
+
+def test_angles_beyond_the_vectorised_range_take_the_single_envs_path():
+    """Arms wound far: at 2e6, 3e8 and 5e10 rad (beyond TRIG_BOUND: the single env's sin
+    and cos are libm's, which the branch-free reduction is not at 3e8), 9e5 rad (within
+    it, but 20 evaluations' |q| sum beyond: the batch steps the env with the single
+    env's integrator), 3e4 rad (vectorised) and near hanging, with q1 + q2 crossing the
+    bound too: bit for bit the single envs."""
+    start = np.array(
+        [
+            [2.0e6, 0.1, 3.0, -2.0],
+            [-9.0e5, -0.2, 0.0, 1.0],
+            [3.0e4, 1.0, 5.0, 0.0],
+            [-1.5, 0.0, 0.0, 0.0],
+            [6.0e5, 5.0e5, 1.0, 1.0],
+            [-1.0e6, 2.0, -4.0, 8.0],
+            [3.0e8, 0.3, 1.0, 0.0],
+            [0.1, -5.0e10, 0.0, -1.0],
+        ]
+    )
+    n = len(start)
+    kw = {"episode_time": 1.0}
+    _same_as_singles(native(n, **kw), [gym.make(ID, **kw) for _ in range(n)], 40, 9, start)
+
+
+def test_two_threads_give_the_same_bits_as_one():
+    """num_threads=2 splits the chunks over numba's threads: 150 envs under the
+    randomized condition (plants with friction, delays, noise), 40 steps, identical
+    observations, rewards and states."""
+    kw = {"episode_time": 0.1, "condition": "randomized"}
+    one, two = native(150, **kw), native(150, num_threads=2, **kw)
+    assert two.num_threads == 2 and one.num_threads == 1
+    o1, _ = one.reset(seed=2)
+    o2, _ = two.reset(seed=2)
+    assert np.array_equal(o1, o2)
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        a = rng.uniform(-1, 1, (150, 1)).astype(np.float32)
+        r1, r2 = one.step(a), two.step(a)
+        for k in range(4):
+            assert np.array_equal(r1[k], r2[k])
+        assert np.array_equal(bits(r1[4]["state"]), bits(r2[4]["state"]))
+
+
+@pytest.mark.parametrize("threads", [0, -1, 1.5, True, "2", 10_000])
+def test_bad_num_threads_is_a_value_error(threads):
+    with pytest.raises(ValueError, match="num_threads must be an integer from 1 to"):
+        native(2, num_threads=threads)
+
+
+@pytest.mark.skipif(platform.machine() not in ("x86_64", "AMD64"), reason="x86 assembly")
+def test_the_batch_derivative_loop_is_vectorised_without_libm_or_fma():
+    """The kernel's derivative loop over a chunk's lanes compiles to packed float64
+    arithmetic (divisions too), with no call to libm's sin or cos and no FMA: the
+    lanes compute the single env's operations, one for one."""
+    venv = native(4)
+    venv.reset(seed=0)
+    venv.step(np.zeros((4, 1), dtype=np.float32))
+    kernel = vswingup._derive_chunk
+    asm = kernel.inspect_asm(kernel.signatures[0])
+    assert len(re.findall(r"\bv?(mul|add|sub)pd\b", asm)) > 50
+    assert re.search(r"\bv?divpd\b", asm)
+    assert not re.search(r"\$(sin|cos)\b", asm)
+    assert not re.search(r"\bvf(n?m)(add|sub)\w*(pd|sd)\b", asm)

@@ -21,10 +21,14 @@ Conventions (Block & Spong; DESIGN.md):
   ``tau_friction_i = -b_i dq_i - fc_i sign(dq_i)``; the simulator applies the
   Coulomb part as an impulse with stiction (:func:`coulomb_impulse`).
 
-Every formula exists once, in the ``_*_terms`` / :func:`accelerations` helpers
-below. They are written element-wise so that the same code runs on numpy
-arrays of any leading shape (the public, batch-friendly functions) and is
-compiled by numba inside the simulator's RK4 kernel (:mod:`pendubot_gym.sim`).
+Every formula exists once, in the ``_*_entries`` helpers below (of the joint
+angles' sines and cosines) and :func:`_accelerations_of` (eq. 4). They are written
+element-wise so that the same code runs on numpy arrays of any leading shape (the
+public, batch-friendly functions, with numpy's sin and cos: ``_*_terms``,
+:func:`accelerations`) and is compiled by numba inside the simulator's RK4 kernel
+(:mod:`pendubot_gym.sim`; :func:`state_derivative` and :func:`coulomb_impulse`, with
+the sin and cos of :mod:`pendubot_gym.models.trig`, plain arithmetic that the native
+vector env vectorises over its envs with the same bits).
 """
 
 from __future__ import annotations
@@ -38,6 +42,7 @@ import numpy as np
 from numba.extending import register_jitable
 
 from pendubot_gym.checks import known_fields, named
+from pendubot_gym.models import trig
 
 __all__ = [
     "PAPER_ORDER",
@@ -51,6 +56,7 @@ __all__ = [
     "forward_dynamics",
     "gravity_vector",
     "holding_torque",
+    "kernel_accelerations",
     "kinetic_energy",
     "linearize",
     "mass_matrix",
@@ -473,24 +479,41 @@ def as_params(
 
 
 @register_jitable
+def _mass_entries(t1, t2, t3, c2):
+    """Entries d11, d12 (= d21), d22 of D(q), Block & Spong eq. (3), of ``c2 = cos q2``."""
+    return t1 + t2 + 2.0 * t3 * c2, t2 + t3 * c2, t2 + 0.0 * c2
+
+
+@register_jitable
+def _bias_entries(t3, s2, dq1, dq2):
+    """Entries of C(q, dq) dq, Block & Spong eq. (3), of ``s2 = sin q2``."""
+    h = t3 * s2
+    return -h * (2.0 * dq1 * dq2 + dq2 * dq2), h * dq1 * dq1
+
+
+@register_jitable
+def _gravity_entries(t4, t5, g, c1, c12):
+    """Entries of G(q), Block & Spong eq. (3), of ``c1 = cos q1``, ``c12 = cos(q1 + q2)``."""
+    phi2 = t5 * g * c12
+    return t4 * g * c1 + phi2, phi2
+
+
+@register_jitable
 def _mass_terms(t1, t2, t3, q2):
     """Entries d11, d12 (= d21), d22 of D(q), Block & Spong eq. (3)."""
-    c2 = np.cos(q2)
-    return t1 + t2 + 2.0 * t3 * c2, t2 + t3 * c2, t2 + 0.0 * c2
+    return _mass_entries(t1, t2, t3, np.cos(q2))
 
 
 @register_jitable
 def _bias_terms(t3, q2, dq1, dq2):
     """Entries of C(q, dq) dq, Block & Spong eq. (3)."""
-    h = t3 * np.sin(q2)
-    return -h * (2.0 * dq1 * dq2 + dq2 * dq2), h * dq1 * dq1
+    return _bias_entries(t3, np.sin(q2), dq1, dq2)
 
 
 @register_jitable
 def _gravity_terms(t4, t5, g, q1, q2):
     """Entries of G(q), Block & Spong eq. (3)."""
-    phi2 = t5 * g * np.cos(q1 + q2)
-    return t4 * g * np.cos(q1) + phi2, phi2
+    return _gravity_entries(t4, t5, g, np.cos(q1), np.cos(q1 + q2))
 
 
 @register_jitable
@@ -500,16 +523,32 @@ def _friction_terms(b1, b2, fc1, fc2, dq1, dq2):
 
 
 @register_jitable
-def _accelerations(p, q1, q2, dq1, dq2, tau, fc1, fc2):
-    """Joint accelerations of eq. (4) with Coulomb friction ``fc1``, ``fc2`` (torque unit)."""
-    d11, d12, d22 = _mass_terms(p[0], p[1], p[2], q2)
-    h1, h2 = _bias_terms(p[2], q2, dq1, dq2)
-    phi1, phi2 = _gravity_terms(p[3], p[4], p[5], q1, q2)
+def _accelerations_of(p, c1, c2, s2, c12, dq1, dq2, tau, fc1, fc2):
+    """Joint accelerations of eq. (4) from ``c1 = cos q1``, ``c2 = cos q2``, ``s2 = sin q2``
+    and ``c12 = cos(q1 + q2)``, with Coulomb friction ``fc1``, ``fc2`` (torque unit).
+
+    ``p`` is :attr:`PendubotParams.vector` or any sequence of its 10 numbers; the
+    rest are scalars or arrays of one shape. The one implementation of eq. (4): the
+    numpy functions give it numpy's sin and cos, the simulator's kernel
+    :func:`state_derivative` and the native vector env (:mod:`pendubot_gym.vector`)
+    those of :mod:`pendubot_gym.models.trig`, so that they vectorise.
+    """
+    d11, d12, d22 = _mass_entries(p[0], p[1], p[2], c2)
+    h1, h2 = _bias_entries(p[2], s2, dq1, dq2)
+    phi1, phi2 = _gravity_entries(p[3], p[4], p[5], c1, c12)
     f1, f2 = _friction_terms(p[6], p[7], fc1, fc2, dq1, dq2)
     r1 = tau + f1 - h1 - phi1
     r2 = f2 - h2 - phi2
     det = d11 * d22 - d12 * d12
     return (d22 * r1 - d12 * r2) / det, (d11 * r2 - d12 * r1) / det
+
+
+@register_jitable
+def _accelerations(p, q1, q2, dq1, dq2, tau, fc1, fc2):
+    """Joint accelerations of eq. (4) with Coulomb friction ``fc1``, ``fc2`` (torque unit)."""
+    return _accelerations_of(
+        p, np.cos(q1), np.cos(q2), np.sin(q2), np.cos(q1 + q2), dq1, dq2, tau, fc1, fc2
+    )
 
 
 @register_jitable
@@ -519,22 +558,37 @@ def accelerations(p, q1, q2, dq1, dq2, tau):
     ``p`` is :attr:`PendubotParams.vector`; the other arguments are scalars or
     arrays of one shape (rad, rad/s, torque unit). Coulomb friction enters as
     ``-fc sign(dq)``: the ODE away from rest (the simulator treats it as an
-    impulse, :func:`coulomb_impulse`).
+    impulse, :func:`coulomb_impulse`). numpy's sin and cos (libm's compiled).
     """
     return _accelerations(p, q1, q2, dq1, dq2, tau, p[8], p[9])
+
+
+@register_jitable
+def kernel_accelerations(p, c1, c2, s2, c12, dq1, dq2, u):
+    """The simulator's joint accelerations (ddq1, ddq2) of eq. (4): without Coulomb
+    friction (its impulse, :func:`coulomb_impulse`), from ``c1 = cos q1``,
+    ``c2 = cos q2``, ``s2 = sin q2`` and ``c12 = cos(q1 + q2)`` of
+    :mod:`pendubot_gym.models.trig`. :func:`state_derivative` computes them so, and
+    so does the native vector env, for whole vectors of envs at once (the
+    branch-free :func:`~pendubot_gym.models.trig.sincos_reduced`): the same bits."""
+    return _accelerations_of(p, c1, c2, s2, c12, dq1, dq2, u, 0.0, 0.0)
 
 
 @register_jitable
 def state_derivative(x, u, p, out):
     """Kernel form for the simulator: writes dx/dt of state ``x`` (4,) into ``out`` (4,).
 
-    Without Coulomb friction, which the simulator applies after each RK4 step as
-    an impulse (:func:`coulomb_impulse`, the kernel's ``impulse`` attribute, which
-    :func:`pendubot_gym.sim.rk4_integrator` calls): ``-fc sign(dq)`` in an explicit
-    integrator chatters about dq = 0 and, once ``fc h / D`` exceeds the speed it
-    stops, pumps energy into the arm.
+    Eq. (4) with the sines and cosines of :mod:`pendubot_gym.models.trig` (within 1
+    ulp, pure float64 arithmetic: the native vector env computes the same bits
+    vectorised, :func:`kernel_accelerations`), without Coulomb friction, which the
+    simulator applies after each RK4 step as an impulse (:func:`coulomb_impulse`,
+    the kernel's ``impulse`` attribute, which :func:`pendubot_gym.sim.rk4_integrator`
+    calls): ``-fc sign(dq)`` in an explicit integrator chatters about dq = 0 and,
+    once ``fc h / D`` exceeds the speed it stops, pumps energy into the arm.
     """
-    ddq1, ddq2 = _accelerations(p, x[0], x[1], x[2], x[3], u, 0.0, 0.0)
+    s2, c2 = trig.sincos(x[1])
+    c1, c12 = trig.cos(x[0]), trig.cos(x[0] + x[1])
+    ddq1, ddq2 = kernel_accelerations(p, c1, c2, s2, c12, x[2], x[3], u)
     out[0] = x[2]
     out[1] = x[3]
     out[2] = ddq1
@@ -560,11 +614,12 @@ def coulomb_impulse(x, p, h):
     ``fc_i h`` holds it (stiction), so friction never adds energy and a joint
     held at rest stays exactly at rest. The impulse acts uniformly over the step:
     the angles move by ``h / 2`` times the velocity change. No friction: no-op.
+    D(q) of eq. (3) with :mod:`pendubot_gym.models.trig`'s cos, as the dynamics.
     """
     c1, c2 = p[8] * h, p[9] * h
     if c1 == 0.0 and c2 == 0.0:
         return
-    d11, d12, d22 = _mass_terms(p[0], p[1], p[2], x[1])
+    d11, d12, d22 = _mass_entries(p[0], p[1], p[2], trig.cos(x[1]))
     det = d11 * d22 - d12 * d12
     w11, w12, w22 = d22 / det, -d12 / det, d11 / det
     m1 = d11 * x[2] + d12 * x[3]

@@ -4,13 +4,24 @@ compiled call.
 ``gym.make_vec("PendubotSwingUp-v0", num_envs=N, vectorization_mode="vector_entry_point",
 **kwargs)`` builds :class:`PendubotSwingUpVectorEnv`. One numba kernel
 (:func:`_step_batch`) steps every env: the action's clip, the RK4 substeps of the
-same model kernel the single env integrates (:func:`pendubot_gym.models.pendubot.state_derivative`
-and its Coulomb impulse, through :func:`pendubot_gym.sim.rk4_integrator`), the
-divergence check, the balancing region, the reward and the observation, in the
-single env's order of operations, so that a vector env of N and N single envs
-seeded alike give the same numbers bit for bit (``tests/test_vector_swingup.py``).
-Python runs only per episode: the start states of the envs that reset, drawn from
-each env's own generator as the single env draws them.
+model the single env integrates, the divergence check, the balancing region, the
+reward and the observation, in the single env's order of operations, so that a
+vector env of N and N single envs seeded alike give the same numbers bit for bit
+(``tests/test_vector_swingup.py``). Python runs only per episode: the start states
+of the envs that reset, drawn from each env's own generator as the single env
+draws them.
+
+The layout is for the CPU's vector units: the envs go in chunks of 64, whose states
+are copied into one array of rows of 64 (structure of arrays, :data:`_ROWS` rows)
+and advanced together, stage by stage, by loops over the chunk that LLVM
+vectorises (:func:`_rk4_chunk`, :func:`_derive_chunk`): the arithmetic of
+:func:`pendubot_gym.sim.rk4_integrator` on
+:func:`pendubot_gym.models.pendubot.state_derivative`, operation for operation, its
+sines and cosines by :mod:`pendubot_gym.models.trig` (no libm call, which would keep
+the loop scalar). The Coulomb impulse runs per env after each substep, only in
+chunks with friction; an env whose angles leave the range of the branch-free sin
+and cos is stepped again by the single env's integrator. ``num_threads`` spreads the
+chunks over threads.
 """
 
 from __future__ import annotations
@@ -28,6 +39,7 @@ from pendubot_gym.checks import finite_vector
 from pendubot_gym.envs import swingup as su
 from pendubot_gym.envs.hardware import EncoderSensor
 from pendubot_gym.models import pendubot as pb
+from pendubot_gym.models import trig
 from pendubot_gym.sim import rk4_integrator
 from pendubot_gym.vector.streams import NormalStreams
 from pendubot_gym.wrappers import ActionDelay, ActionNoise, PlantPerturbation, make_condition_env
@@ -124,13 +136,133 @@ def _measure(i, x, dt, step, last, diffs, k, out):  # pragma: no cover - compile
         out[2 + j] = total / n
 
 
+#: Envs per chunk of the batch kernel: the lanes its loops run over (vectorised), with
+#: their work rows of _LANES float64 each in one array of _ROWS * _LANES (13 kB, in L1).
+_LANES = 64
+_X, _T, _A = 0, 4, 8  # first rows of the state, a stage's state, the RK4 sum (4 rows each)
+_K = 12  # a stage's accelerations (2 rows)
+_U, _P, _S = 14, 15, 25  # the torque, the 10 parameter rows, the sum of |q1| + |q2|
+_ROWS = 26
+
+
+@numba.njit(error_model="numpy")
+def _derive_chunk(W, m):  # pragma: no cover - compiled
+    """The accelerations of the ``m`` lanes of a chunk's work ``W`` (:data:`_ROWS`
+    rows of :data:`_LANES`) at their stage states (rows ``_T``), into rows ``_K``: the
+    arithmetic of :func:`~pendubot_gym.models.pendubot.state_derivative`, its sines
+    and cosines by the branch-free :func:`~pendubot_gym.models.trig.sincos_reduced`,
+    so that the loop vectorises. Those are the single env's bits while
+    ``|q| <= TRIG_BOUND``: row ``_S`` sums ``|q1| + |q2|`` to tell (NaN for a NaN).
+    (numpy's error model: a division without a zero check, which the single env's
+    never takes, D(q) being positive definite.)"""
+    L = _LANES
+    for j in range(m):
+        o = _T * L + j
+        q1, q2, dq1, dq2 = W[o], W[o + L], W[o + 2 * L], W[o + 3 * L]
+        o = _P * L + j
+        p = (
+            W[o], W[o + L], W[o + 2 * L], W[o + 3 * L], W[o + 4 * L],
+            W[o + 5 * L], W[o + 6 * L], W[o + 7 * L], W[o + 8 * L], W[o + 9 * L],
+        )  # fmt: skip
+        W[_S * L + j] += abs(q1) + abs(q2)
+        s1, c1 = trig.sincos_reduced(q1)
+        s2, c2 = trig.sincos_reduced(q2)
+        s12, c12 = trig.sincos_reduced(q1 + q2)
+        ddq1, ddq2 = pb.kernel_accelerations(p, c1, c2, s2, c12, dq1, dq2, W[_U * L + j])
+        W[_K * L + j] = ddq1
+        W[(_K + 1) * L + j] = ddq2
+
+
 @numba.njit
-def _step_batch(
+def _rk4_chunk(W, m, h, n_sub, P, i0, kick, tmp):  # pragma: no cover - compiled
+    """``n_sub`` RK4 steps of ``h`` (s) of the ``m`` lanes of a chunk's work ``W``:
+    :func:`pendubot_gym.sim.rk4_integrator`'s arithmetic, stage by stage over the lanes
+    (:func:`_derive_chunk` and the stages' sums, loops that LLVM vectorises). With
+    ``kick``, each lane's Coulomb impulse after each step
+    (:func:`~pendubot_gym.models.pendubot.coulomb_impulse`, of env ``i0 + j``'s
+    parameters ``P[i0 + j]``, on the lane's state copied to ``tmp`` (4,)), as the
+    integrator applies it."""
+    L = _LANES
+    X0, X1, X2, X3 = _X * L, (_X + 1) * L, (_X + 2) * L, (_X + 3) * L
+    T0, T1, T2, T3 = _T * L, (_T + 1) * L, (_T + 2) * L, (_T + 3) * L
+    A0, A1, A2, A3 = _A * L, (_A + 1) * L, (_A + 2) * L, (_A + 3) * L
+    K0, K1 = _K * L, (_K + 1) * L
+    for _ in range(n_sub):
+        for j in range(m):  # k1 at x
+            W[T0 + j], W[T1 + j] = W[X0 + j], W[X1 + j]
+            W[T2 + j], W[T3 + j] = W[X2 + j], W[X3 + j]
+        _derive_chunk(W, m)
+        for j in range(m):
+            d0, d1, d2, d3 = W[T2 + j], W[T3 + j], W[K0 + j], W[K1 + j]
+            W[A0 + j], W[A1 + j], W[A2 + j], W[A3 + j] = d0, d1, d2, d3
+            W[T0 + j] = W[X0 + j] + 0.5 * h * d0
+            W[T1 + j] = W[X1 + j] + 0.5 * h * d1
+            W[T2 + j] = W[X2 + j] + 0.5 * h * d2
+            W[T3 + j] = W[X3 + j] + 0.5 * h * d3
+        _derive_chunk(W, m)  # k2
+        for j in range(m):
+            d0, d1, d2, d3 = W[T2 + j], W[T3 + j], W[K0 + j], W[K1 + j]
+            W[A0 + j] += 2.0 * d0
+            W[A1 + j] += 2.0 * d1
+            W[A2 + j] += 2.0 * d2
+            W[A3 + j] += 2.0 * d3
+            W[T0 + j] = W[X0 + j] + 0.5 * h * d0
+            W[T1 + j] = W[X1 + j] + 0.5 * h * d1
+            W[T2 + j] = W[X2 + j] + 0.5 * h * d2
+            W[T3 + j] = W[X3 + j] + 0.5 * h * d3
+        _derive_chunk(W, m)  # k3
+        for j in range(m):
+            d0, d1, d2, d3 = W[T2 + j], W[T3 + j], W[K0 + j], W[K1 + j]
+            W[A0 + j] += 2.0 * d0
+            W[A1 + j] += 2.0 * d1
+            W[A2 + j] += 2.0 * d2
+            W[A3 + j] += 2.0 * d3
+            W[T0 + j] = W[X0 + j] + h * d0
+            W[T1 + j] = W[X1 + j] + h * d1
+            W[T2 + j] = W[X2 + j] + h * d2
+            W[T3 + j] = W[X3 + j] + h * d3
+        _derive_chunk(W, m)  # k4
+        for j in range(m):
+            d0, d1, d2, d3 = W[T2 + j], W[T3 + j], W[K0 + j], W[K1 + j]
+            W[X0 + j] += h / 6.0 * (W[A0 + j] + d0)
+            W[X1 + j] += h / 6.0 * (W[A1 + j] + d1)
+            W[X2 + j] += h / 6.0 * (W[A2 + j] + d2)
+            W[X3 + j] += h / 6.0 * (W[A3 + j] + d3)
+        if kick:
+            for j in range(m):
+                for k in range(4):
+                    tmp[k] = W[(_X + k) * L + j]
+                pb.coulomb_impulse(tmp, P[i0 + j], h)
+                for k in range(4):
+                    W[(_X + k) * L + j] = tmp[k]
+
+
+@numba.njit
+def _load_chunk(W, X, U, P, i0, m):  # pragma: no cover - compiled
+    """Envs ``i0 .. i0 + m - 1`` into a chunk's work ``W``: states ``X`` (N, 4), torques
+    ``U`` (N,), parameters ``P`` (N, 10), the sum of angles zeroed. Returns whether any
+    of them has Coulomb friction (the impulse to apply)."""
+    L = _LANES
+    kick = False
+    for j in range(m):
+        i = i0 + j
+        for k in range(4):
+            W[(_X + k) * L + j] = X[i, k]
+        W[_U * L + j] = U[i]
+        for k in range(10):
+            W[(_P + k) * L + j] = P[i, k]
+        W[_S * L + j] = 0.0
+        kick = kick or P[i, 8] != 0.0 or P[i, 9] != 0.0
+    return kick
+
+
+def _step_batch_impl(
     X, P, actions, active, h, n_sub, target, limit, max_steps, v1, v2,
-    steps, entered, torque, command, obs, rewards, terminated, truncated, in_region, work,
+    steps, entered, torque, command, applied, obs, rewards, terminated, truncated,
+    in_region, W, tmp, work, measured,
     noise_on, noise, delay_on, delay, queue, queue_k,
     ideal_io, lag, lag_queue, lag_k, sigma, z,
-    encoder, dt, enc_step, enc_last, enc_diffs, enc_k, measured,
+    encoder, dt, enc_step, enc_last, enc_diffs, enc_k,
 ):  # pragma: no cover - compiled  # fmt: skip
     """Advance every env ``i`` with ``active[i]`` by one control period.
 
@@ -140,70 +272,101 @@ def _step_batch(
     substeps per period, ``target`` (4,) the target state, ``limit`` the torque limit,
     ``max_steps`` the episode's steps, ``(v1, v2)`` the observation's velocity bounds.
     Updates ``steps``, ``entered`` (the step the current stay in the region began,
-    -1 outside), ``torque`` and ``command`` (N,), and writes ``obs`` (N, 6) float32,
+    -1 outside), ``torque``, ``command`` and ``applied`` (the action acted on) (N,),
+    and writes ``obs`` (N, 6) float32,
     ``rewards``, ``terminated`` (diverged), ``truncated`` and ``in_region`` (N,).
-    ``work`` (5, 4) is the integrator's scratch. The condition's action path
-    (:func:`_action`: ``noise`` (N,) this step's, ``delay`` (N,) steps with the rings
-    ``queue`` (N, D) float32), the actuator's unless ``ideal_io`` (:func:`_actuate`:
-    ``lag`` steps, ``sigma z`` noise) and, with ``encoder``, the measured state
-    (:func:`_measure`, ``measured`` (4,) scratch) the observation is of. The single
-    env's ``step``, term for term.
+    The condition's action path (:func:`_action`: ``noise`` (N,) this step's,
+    ``delay`` (N,) steps with the rings ``queue`` (N, D) float32), the actuator's
+    unless ``ideal_io`` (:func:`_actuate`: ``lag`` steps, ``sigma z`` noise) and, with
+    ``encoder``, the measured state (:func:`_measure`) the observation is of. The
+    single env's ``step``, term for term.
+
+    The envs go in chunks of :data:`_LANES` (chunk ``c`` owns the scratch ``W[c]``
+    (_ROWS * _LANES), ``tmp[c]`` (4,), ``work[c]`` (5, 4), ``measured[c]`` (4,)):
+    their actions, then their RK4 substeps together (:func:`_rk4_chunk`, vectorised
+    over the chunk), then the rest env by env. An env whose angles reached
+    :data:`~pendubot_gym.models.trig.TRIG_BOUND` (or went non-finite) during the step
+    is integrated again from its start by the single env's integrator, whose sin and
+    cos fall back to libm there: the same numbers as the single env in every case.
+    Compiled twice: serial, and with the chunks over threads (``prange``).
     """
     speed = su.DIVERGENCE_SPEED
-    for i in range(X.shape[0]):
-        if not active[i]:
-            continue
-        x = X[i]
-        a = _action(i, actions[i], noise_on, noise, delay_on, delay, queue, queue_k)
-        command[i] = a * limit
-        if ideal_io:
-            torque[i] = command[i]
-        else:
-            torque[i] = _actuate(i, command[i], limit, lag, lag_queue, lag_k, sigma, z)
-        _INTEGRATE(x, torque[i], P[i], h, n_sub, work)
-        steps[i] += 1
-        diverged = not (
-            math.isfinite(x[0])
-            and math.isfinite(x[1])
-            and abs(x[2]) <= speed
-            and abs(x[3]) <= speed
-        )
-        if diverged:  # stop the arm where it is, at the speed bound (finite observations)
-            for k in range(4):
-                if math.isnan(x[k]):
-                    x[k] = 0.0
-                elif x[k] == math.inf:
-                    x[k] = speed
-                elif x[k] == -math.inf:
-                    x[k] = -speed
-            for k in range(2, 4):
-                x[k] = min(max(x[k], -speed), speed)
-        e1 = _wrap(x[0] - target[0])
-        e2 = _wrap(x[1] - target[1])
-        inside = (
-            abs(e1) < su.REGION_Q1
-            and abs(e2) < su.REGION_Q2
-            and abs(x[2]) < su.REGION_DQ
-            and abs(x[3]) < su.REGION_DQ
-        )
-        if not inside:
-            entered[i] = -1
-        elif entered[i] < 0:
-            entered[i] = steps[i]
-        rewards[i] = (
-            -(e1 * e1 + e2 * e2) / _TWO_PI_SQ
-            - 0.001 * (x[2] * x[2] + x[3] * x[3])
-            - 0.01 * a * a
-            + (1.0 if inside else 0.0)
-        )
-        if encoder:
-            _measure(i, x, dt, enc_step, enc_last, enc_diffs, enc_k, measured)
-            _observe(measured, obs[i], v1, v2)
-        else:
-            _observe(x, obs[i], v1, v2)
-        terminated[i] = diverged
-        truncated[i] = not diverged and steps[i] >= max_steps
-        in_region[i] = inside
+    n = X.shape[0]
+    L = _LANES
+    for c in numba.prange((n + L - 1) // L):
+        i0 = c * L
+        m = min(L, n - i0)
+        for i in range(i0, i0 + m):
+            if not active[i]:
+                continue
+            a = _action(i, actions[i], noise_on, noise, delay_on, delay, queue, queue_k)
+            applied[i] = a
+            command[i] = a * limit
+            if ideal_io:
+                torque[i] = command[i]
+            else:
+                torque[i] = _actuate(i, command[i], limit, lag, lag_queue, lag_k, sigma, z)
+        Wc = W[c]
+        kick = _load_chunk(Wc, X, torque, P, i0, m)
+        _rk4_chunk(Wc, m, h, n_sub, P, i0, kick, tmp[c])
+        for j in range(m):
+            i = i0 + j
+            if not active[i]:
+                continue
+            x = X[i]
+            if Wc[_S * L + j] <= trig.TRIG_BOUND:
+                for k in range(4):
+                    x[k] = Wc[(_X + k) * L + j]
+            else:  # beyond the vectorised sin and cos: the single env's integrator
+                _INTEGRATE(x, torque[i], P[i], h, n_sub, work[c])
+            steps[i] += 1
+            diverged = not (
+                math.isfinite(x[0])
+                and math.isfinite(x[1])
+                and abs(x[2]) <= speed
+                and abs(x[3]) <= speed
+            )
+            if diverged:  # stop the arm where it is, at the speed bound (finite observations)
+                for k in range(4):
+                    if math.isnan(x[k]):
+                        x[k] = 0.0
+                    elif x[k] == math.inf:
+                        x[k] = speed
+                    elif x[k] == -math.inf:
+                        x[k] = -speed
+                for k in range(2, 4):
+                    x[k] = min(max(x[k], -speed), speed)
+            e1 = _wrap(x[0] - target[0])
+            e2 = _wrap(x[1] - target[1])
+            inside = (
+                abs(e1) < su.REGION_Q1
+                and abs(e2) < su.REGION_Q2
+                and abs(x[2]) < su.REGION_DQ
+                and abs(x[3]) < su.REGION_DQ
+            )
+            if not inside:
+                entered[i] = -1
+            elif entered[i] < 0:
+                entered[i] = steps[i]
+            a = applied[i]
+            rewards[i] = (
+                -(e1 * e1 + e2 * e2) / _TWO_PI_SQ
+                - 0.001 * (x[2] * x[2] + x[3] * x[3])
+                - 0.01 * a * a
+                + (1.0 if inside else 0.0)
+            )
+            if encoder:
+                _measure(i, x, dt, enc_step, enc_last, enc_diffs, enc_k, measured[c])
+                _observe(measured[c], obs[i], v1, v2)
+            else:
+                _observe(x, obs[i], v1, v2)
+            terminated[i] = diverged
+            truncated[i] = not diverged and steps[i] >= max_steps
+            in_region[i] = inside
+
+
+_step_batch = numba.njit(_step_batch_impl)
+_step_batch_threads = numba.njit(parallel=True)(_step_batch_impl)
 
 
 @numba.njit
@@ -261,6 +424,11 @@ class PendubotSwingUpVectorEnv(VectorEnv):
         condition: a model-error condition of :data:`pendubot_gym.wrappers.CONDITIONS`,
             each env drawing its own per episode: the batch of N
             :func:`~pendubot_gym.wrappers.make_condition_env` envs (default ``"nominal"``).
+        num_threads: the threads that step the batch, 1 (default: the calling thread)
+            up to numba's ``NUMBA_NUM_THREADS``; more than 1 splits the chunks of 64
+            envs over numba's threading layer (``prange``; ``NUMBA_THREADING_LAYER``
+            chooses, e.g. ``omp`` or ``workqueue``). The numbers are the same bit for
+            bit: every env is computed by the same code whatever thread runs it.
         **kwargs: the single env's.
 
     Spaces: ``single_observation_space`` (6,) and ``single_action_space`` (1,) are
@@ -286,6 +454,7 @@ class PendubotSwingUpVectorEnv(VectorEnv):
         num_envs: int = 1,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         condition: str = "nominal",
+        num_threads: int = 1,
         **kwargs: Any,
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
@@ -299,6 +468,18 @@ class PendubotSwingUpVectorEnv(VectorEnv):
             raise ValueError(
                 f"autoreset_mode must be one of {choices}, got {autoreset_mode!r}"
             ) from None
+        most = numba.config.NUMBA_NUM_THREADS
+        if (
+            isinstance(num_threads, bool)
+            or not isinstance(num_threads, (int, np.integer))
+            or not 1 <= num_threads <= most
+        ):
+            raise ValueError(
+                f"num_threads must be an integer from 1 to {most} (numba's threads), "
+                f"got {num_threads!r}"
+            )
+        #: Threads the kernel runs on (1: the calling thread; more: numba's ``prange``).
+        self.num_threads = int(num_threads)
         kwargs.pop("max_episode_steps", None)  # gym.make_vec passes the spec's (none)
         if kwargs.get("render_mode") is not None:
             raise ValueError(
@@ -336,14 +517,20 @@ class PendubotSwingUpVectorEnv(VectorEnv):
         }
         self._steps = np.zeros(n, dtype=np.int64)
         self._entered = np.full(n, -1, dtype=np.int64)
-        self._torque, self._command = np.zeros(n), np.zeros(n)
+        self._torque, self._command, self._applied = np.zeros(n), np.zeros(n), np.zeros(n)
         self._obs = np.zeros((n, 6), dtype=np.float32)
         self._rewards = np.zeros(n)
         self._terminated = np.zeros(n, dtype=bool)
         self._truncated = np.zeros(n, dtype=bool)
         self._in_region = np.zeros(n, dtype=bool)
         self._autoreset = np.zeros(n, dtype=bool)
-        self._work = np.zeros((5, 4))
+        # The kernel's scratch, per chunk of _LANES envs: its work rows, the Coulomb
+        # impulse's state, the single env integrator's work, the measured state.
+        chunks = (n + _LANES - 1) // _LANES
+        self._chunk_work = np.zeros((chunks, _ROWS * _LANES))
+        self._kick_state = np.zeros((chunks, 4))
+        self._work = np.zeros((chunks, 5, 4))
+        self._measured = np.zeros((chunks, 4))
         # The condition's action path: noise levels per episode, delays per episode.
         self._sigma = np.zeros(n)
         self._delay = np.zeros(n, dtype=np.int64)
@@ -365,7 +552,6 @@ class PendubotSwingUpVectorEnv(VectorEnv):
         self._enc_last = np.zeros((n, 2))
         self._enc_diffs = np.zeros((n, n_average, 2))
         self._enc_k = np.zeros(n, dtype=np.int64)
-        self._measured = np.zeros(4)
         # Each env's generators: the env's own (start states, torque noise) and its
         # condition's (plants, delays, action noise), as the single env's wrappers hold.
         self._env_rng = NormalStreams(n)
@@ -487,16 +673,22 @@ class PendubotSwingUpVectorEnv(VectorEnv):
             )
         noise = self._noise_rng.take(active & (self._sigma != 0.0)) * self._sigma
         z = self._env_rng.take(active) if self._torque_noise else noise
-        _step_batch(
+        if self.num_threads > 1:
+            numba.set_num_threads(self.num_threads)
+            kernel = _step_batch_threads
+        else:
+            kernel = _step_batch
+        kernel(
             self.states, self.plant_params, a, active, self._h, self.substeps, self._target,
             self.torque_limit, self._max_steps, self._v1, self._v2, self._steps, self._entered,
-            self._torque, self._command, self._obs, self._rewards, self._terminated,
-            self._truncated, self._in_region, self._work,
+            self._torque, self._command, self._applied, self._obs, self._rewards,
+            self._terminated, self._truncated, self._in_region, self._chunk_work,
+            self._kick_state, self._work, self._measured,
             self._noiser is not None, noise, self._delayer is not None, self._delay,
             self._queue, self._queue_k,
             self._ideal_io, self._lag, self._lag_queue, self._lag_k, self._torque_noise, z,
             self._encoder, self.dt, self._enc_step, self._enc_last, self._enc_diffs,
-            self._enc_k, self._measured,
+            self._enc_k,
         )  # fmt: skip
         if self.autoreset_mode == AutoresetMode.NEXT_STEP and self._autoreset.any():
             restart = self._autoreset.copy()
