@@ -2,6 +2,7 @@
 give what Gymnasium's own SyncVectorEnv of N single envs gives, bit for bit, in every
 autoreset mode; bad input is a ValueError naming it."""
 
+import math
 import platform
 import re
 
@@ -11,6 +12,7 @@ import pytest
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
 import pendubot_gym  # noqa: F401 - registers the envs
+from pendubot_gym.models import trig
 from pendubot_gym.vector import PendubotSwingUpVectorEnv
 from pendubot_gym.vector import swingup as vswingup
 from pendubot_gym.wrappers import CONDITIONS, make_condition_env
@@ -284,3 +286,44 @@ def test_the_batch_derivative_loop_is_vectorised_without_libm_or_fma():
     assert re.search(r"\bv?divpd\b", asm)
     assert not re.search(r"\$(sin|cos)\b", asm)
     assert not re.search(r"\bvf(n?m)(add|sub)\w*(pd|sd)\b", asm)
+
+
+def test_the_observations_sines_and_cosines_are_libms_float32s():
+    """The batch takes the observation's cos and sin from the vectorised sin and cos when
+    every double within 2^-40 of the value rounds to one float32 (libm's value, the
+    single env's, is within 2 ulp), and from libm where a rounding boundary is that near
+    (angles found by search) or beyond TRIG_BOUND: the single env's float32s always."""
+    rng = np.random.default_rng(5)
+    q = rng.uniform(-50.0, 50.0, 2_000_000)
+    s, c = trig.sincos_reduced(q)
+    near = []
+    for v in (c, s):
+        e = np.abs(v) * 2.0**-40
+        near.append(np.float32(v - e) != np.float32(v + e))
+    k = 25
+    q1 = np.concatenate([q[near[0]][:k], q[near[1]][:k], [2e6, -3e8, 0.0, -0.0, 1e-30]])
+    q2 = np.concatenate([q[near[1]][:k], q[near[0]][:k], [0.5, 1e7, -0.0, 1.0, 5e-324]])
+    n = len(q1)
+    assert n == 2 * k + 5 <= vswingup._LANES  # one chunk
+    X = np.stack([q1, q2, np.linspace(-30, 30, n), np.full(n, 0.5)], axis=1)
+    obs = np.zeros((n, 6), dtype=np.float32)
+    W = np.zeros(vswingup._ROWS * vswingup._LANES)
+    vswingup._observe_chunk(W, X, 0, n)
+    row = vswingup._A * vswingup._LANES
+    libm = np.isnan(W[row : row + 4 * vswingup._LANES].reshape(4, -1)[:, :n])
+    assert libm[0, :k].all() and libm[3, :k].all()  # cos q1, sin q2 near a boundary
+    assert libm[1, k : 2 * k].all() and libm[2, k : 2 * k].all()
+    assert libm[:2, 2 * k : 2 * k + 2].all() and libm[2:, 2 * k + 1].all()  # beyond
+    assert not libm[:, 2 * k + 2 :].any()
+    for i in range(n):
+        vswingup._observe_from(obs, i, W, i, *X[i], 20.0, 40.0)
+    for i in range(n):
+        single = np.array(
+            [math.cos(q1[i]), math.sin(q1[i]), math.cos(q2[i]), math.sin(q2[i])], np.float32
+        )
+        assert np.array_equal(bits32(obs[i, :4]), bits32(single)), i
+    assert np.array_equal(obs[:, 4], np.clip(X[:, 2], -20, 20).astype(np.float32))
+
+
+def bits32(a):
+    return np.asarray(a, dtype=np.float32).view(np.uint32)

@@ -20,8 +20,10 @@ vectorises (:func:`_rk4_chunk`, :func:`_derive_chunk`): the arithmetic of
 sines and cosines by :mod:`pendubot_gym.models.trig` (no libm call, which would keep
 the loop scalar). The Coulomb impulse runs per env after each substep, only in
 chunks with friction; an env whose angles leave the range of the branch-free sin
-and cos is stepped again by the single env's integrator. ``num_threads`` spreads the
-chunks over threads.
+and cos is stepped again by the single env's integrator. The observation's float32
+cosines and sines, which the single env takes from libm, come vectorised too where
+they are certainly libm's float32s, from libm elsewhere (:func:`_observe_chunk`).
+``num_threads`` spreads the chunks over threads.
 """
 
 from __future__ import annotations
@@ -58,15 +60,28 @@ def _wrap(a):  # pragma: no cover - compiled
 
 
 @numba.njit
-def _observe(x, obs, v1, v2):  # pragma: no cover - compiled
-    """The single env's ``_obs``: (cos q1, sin q1, cos q2, sin q2, dq1, dq2) (float32),
-    the velocities clipped to (v1, v2)."""
-    obs[0] = math.cos(x[0])
-    obs[1] = math.sin(x[0])
-    obs[2] = math.cos(x[1])
-    obs[3] = math.sin(x[1])
-    obs[4] = min(max(x[2], -v1), v1)
-    obs[5] = min(max(x[3], -v2), v2)
+def _observe(obs, i, q1, q2, dq1, dq2, v1, v2):  # pragma: no cover - compiled
+    """The single env's ``_obs`` into row ``i`` of ``obs``: (cos q1, sin q1, cos q2,
+    sin q2, dq1, dq2) (float32, libm's sin and cos as the single env's ``math``), the
+    velocities clipped to (v1, v2)."""
+    obs[i, 0] = math.cos(q1)
+    obs[i, 1] = math.sin(q1)
+    obs[i, 2] = math.cos(q2)
+    obs[i, 3] = math.sin(q2)
+    obs[i, 4] = min(max(dq1, -v1), v1)
+    obs[i, 5] = min(max(dq2, -v2), v2)
+
+
+@numba.njit
+def _stopped(v, speed):  # pragma: no cover - compiled
+    """A diverged state's value as the single env stops it: NaN 0, +-inf +-speed."""
+    if math.isnan(v):
+        return 0.0
+    if v == math.inf:
+        return speed
+    if v == -math.inf:
+        return -speed
+    return v
 
 
 @numba.njit
@@ -117,23 +132,23 @@ def _actuate(i, command, limit, lag, lag_queue, lag_k, sigma, z):  # pragma: no 
 
 
 @numba.njit
-def _measure(i, x, dt, step, last, diffs, k, out):  # pragma: no cover - compiled
+def _measure(i, q1, q2, dt, step, last, diffs, k):  # pragma: no cover - compiled
     """:class:`~pendubot_gym.envs.hardware.EncoderSensor`'s ``measure`` of env ``i``'s
-    state ``x``: quantised angles and the mean of the last finite differences, into
-    ``out`` (4,)."""
+    angles ``(q1, q2)``: the quantised angles and the means of the last finite
+    differences ``(m1, m2, v1, v2)``."""
     n = diffs.shape[1]
     row = k[i] % n
-    for j in range(2):
-        q = step * np.rint(x[j] / step)
-        diffs[i, row, j] = (q - last[i, j]) / dt
-        last[i, j] = q
-        out[j] = q
+    m1 = step * np.rint(q1 / step)
+    m2 = step * np.rint(q2 / step)
+    diffs[i, row, 0] = (m1 - last[i, 0]) / dt
+    diffs[i, row, 1] = (m2 - last[i, 1]) / dt
+    last[i, 0], last[i, 1] = m1, m2
     k[i] += 1
-    for j in range(2):
-        total = 0.0
-        for r in range(n):
-            total += diffs[i, r, j]
-        out[2 + j] = total / n
+    t1 = t2 = 0.0
+    for r in range(n):
+        t1 += diffs[i, r, 0]
+        t2 += diffs[i, r, 1]
+    return m1, m2, t1 / n, t2 / n
 
 
 #: Envs per chunk of the batch kernel: the lanes its loops run over (vectorised), with
@@ -237,6 +252,58 @@ def _rk4_chunk(W, m, h, n_sub, P, i0, kick, tmp):  # pragma: no cover - compiled
                     W[(_X + k) * L + j] = tmp[k]
 
 
+#: Relative margin of :func:`_observe_chunk`: libm's sin and cos are within 2^-40 of
+#: :mod:`pendubot_gym.models.trig`'s (both are within 1 ulp, 2^-52, of the exact values).
+_LIBM_MARGIN = 2.0**-40
+
+
+@numba.njit(inline="always")
+def _as_float32(v):  # pragma: no cover - compiled
+    """``float32(v)`` (as a float64) if every double within ``|v| 2^-40`` of ``v`` rounds
+    to it, NaN otherwise (a rounding boundary nearby, or ``v`` NaN)."""
+    e = abs(v) * _LIBM_MARGIN
+    f = np.float32(v)
+    return np.float64(f) if np.float32(v - e) == np.float32(v + e) else math.nan
+
+
+@numba.njit
+def _observe_chunk(W, X, i0, m):  # pragma: no cover - compiled
+    """The observation's sines and cosines of the ``m`` envs of a chunk (states ``X[i0 +
+    j]``), vectorised: rows ``_A .. _A + 3`` of ``W`` get (cos q1, sin q1, cos q2, sin q2)
+    as float32 (in float64) where they are certainly the float32 of libm's values, the
+    single env's, and NaN where that takes libm (q beyond TRIG_BOUND, or a float32
+    rounding boundary within 2^-40 of the value: about 1 in 30000), as
+    :func:`_observe_from` does then."""
+    L = _LANES
+    for j in range(m):
+        W[_T * L + j], W[(_T + 1) * L + j] = X[i0 + j, 0], X[i0 + j, 1]
+    for j in range(m):
+        q1, q2 = W[_T * L + j], W[(_T + 1) * L + j]
+        s1, c1 = trig.sincos_reduced(q1)
+        s2, c2 = trig.sincos_reduced(q2)
+        near1 = abs(q1) <= trig.TRIG_BOUND
+        near2 = abs(q2) <= trig.TRIG_BOUND
+        W[_A * L + j] = _as_float32(c1) if near1 else math.nan
+        W[(_A + 1) * L + j] = _as_float32(s1) if near1 else math.nan
+        W[(_A + 2) * L + j] = _as_float32(c2) if near2 else math.nan
+        W[(_A + 3) * L + j] = _as_float32(s2) if near2 else math.nan
+
+
+@numba.njit
+def _observe_from(obs, i, W, j, q1, q2, dq1, dq2, v1, v2):  # pragma: no cover - compiled
+    """:func:`_observe` of env ``i`` (lane ``j`` of its chunk) from :func:`_observe_chunk`'s
+    values, libm's sin and cos where those are NaN."""
+    L = _LANES
+    c1, s1 = W[_A * L + j], W[(_A + 1) * L + j]
+    c2, s2 = W[(_A + 2) * L + j], W[(_A + 3) * L + j]
+    obs[i, 0] = math.cos(q1) if math.isnan(c1) else c1
+    obs[i, 1] = math.sin(q1) if math.isnan(s1) else s1
+    obs[i, 2] = math.cos(q2) if math.isnan(c2) else c2
+    obs[i, 3] = math.sin(q2) if math.isnan(s2) else s2
+    obs[i, 4] = min(max(dq1, -v1), v1)
+    obs[i, 5] = min(max(dq2, -v2), v2)
+
+
 @numba.njit
 def _load_chunk(W, X, U, P, i0, m):  # pragma: no cover - compiled
     """Envs ``i0 .. i0 + m - 1`` into a chunk's work ``W``: states ``X`` (N, 4), torques
@@ -259,7 +326,7 @@ def _load_chunk(W, X, U, P, i0, m):  # pragma: no cover - compiled
 def _step_batch_impl(
     X, P, actions, active, h, n_sub, target, limit, max_steps, v1, v2,
     steps, entered, torque, command, applied, obs, rewards, terminated, truncated,
-    in_region, W, tmp, work, measured,
+    in_region, W, tmp, work,
     noise_on, noise, delay_on, delay, queue, queue_k,
     ideal_io, lag, lag_queue, lag_k, sigma, z,
     encoder, dt, enc_step, enc_last, enc_diffs, enc_k,
@@ -282,9 +349,10 @@ def _step_batch_impl(
     single env's ``step``, term for term.
 
     The envs go in chunks of :data:`_LANES` (chunk ``c`` owns the scratch ``W[c]``
-    (_ROWS * _LANES), ``tmp[c]`` (4,), ``work[c]`` (5, 4), ``measured[c]`` (4,)):
+    (_ROWS * _LANES), ``tmp[c]`` (4,) and ``work[c]`` (5, 4)):
     their actions, then their RK4 substeps together (:func:`_rk4_chunk`, vectorised
-    over the chunk), then the rest env by env. An env whose angles reached
+    over the chunk), the end of the step env by env, the observations' sines and
+    cosines together (:func:`_observe_chunk`), then the rest env by env. An env whose angles reached
     :data:`~pendubot_gym.models.trig.TRIG_BOUND` (or went non-finite) during the step
     is integrated again from its start by the single env's integrator, whose sin and
     cos fall back to libm there: the same numbers as the single env in every case.
@@ -313,36 +381,36 @@ def _step_batch_impl(
             i = i0 + j
             if not active[i]:
                 continue
-            x = X[i]
             if Wc[_S * L + j] <= trig.TRIG_BOUND:
-                for k in range(4):
-                    x[k] = Wc[(_X + k) * L + j]
+                q1, q2 = Wc[_X * L + j], Wc[(_X + 1) * L + j]
+                dq1, dq2 = Wc[(_X + 2) * L + j], Wc[(_X + 3) * L + j]
             else:  # beyond the vectorised sin and cos: the single env's integrator
-                _INTEGRATE(x, torque[i], P[i], h, n_sub, work[c])
+                _INTEGRATE(X[i], torque[i], P[i], h, n_sub, work[c])
+                q1, q2, dq1, dq2 = X[i, 0], X[i, 1], X[i, 2], X[i, 3]
             steps[i] += 1
             diverged = not (
-                math.isfinite(x[0])
-                and math.isfinite(x[1])
-                and abs(x[2]) <= speed
-                and abs(x[3]) <= speed
+                math.isfinite(q1) and math.isfinite(q2) and abs(dq1) <= speed and abs(dq2) <= speed
             )
             if diverged:  # stop the arm where it is, at the speed bound (finite observations)
-                for k in range(4):
-                    if math.isnan(x[k]):
-                        x[k] = 0.0
-                    elif x[k] == math.inf:
-                        x[k] = speed
-                    elif x[k] == -math.inf:
-                        x[k] = -speed
-                for k in range(2, 4):
-                    x[k] = min(max(x[k], -speed), speed)
-            e1 = _wrap(x[0] - target[0])
-            e2 = _wrap(x[1] - target[1])
+                q1, q2 = _stopped(q1, speed), _stopped(q2, speed)
+                dq1 = min(max(_stopped(dq1, speed), -speed), speed)
+                dq2 = min(max(_stopped(dq2, speed), -speed), speed)
+            X[i, 0], X[i, 1], X[i, 2], X[i, 3] = q1, q2, dq1, dq2
+            terminated[i] = diverged
+        if not encoder:
+            _observe_chunk(Wc, X, i0, m)
+        for j in range(m):
+            i = i0 + j
+            if not active[i]:
+                continue
+            q1, q2, dq1, dq2 = X[i, 0], X[i, 1], X[i, 2], X[i, 3]
+            e1 = _wrap(q1 - target[0])
+            e2 = _wrap(q2 - target[1])
             inside = (
                 abs(e1) < su.REGION_Q1
                 and abs(e2) < su.REGION_Q2
-                and abs(x[2]) < su.REGION_DQ
-                and abs(x[3]) < su.REGION_DQ
+                and abs(dq1) < su.REGION_DQ
+                and abs(dq2) < su.REGION_DQ
             )
             if not inside:
                 entered[i] = -1
@@ -351,17 +419,16 @@ def _step_batch_impl(
             a = applied[i]
             rewards[i] = (
                 -(e1 * e1 + e2 * e2) / _TWO_PI_SQ
-                - 0.001 * (x[2] * x[2] + x[3] * x[3])
+                - 0.001 * (dq1 * dq1 + dq2 * dq2)
                 - 0.01 * a * a
                 + (1.0 if inside else 0.0)
             )
             if encoder:
-                _measure(i, x, dt, enc_step, enc_last, enc_diffs, enc_k, measured[c])
-                _observe(measured[c], obs[i], v1, v2)
+                m1, m2, w1, w2 = _measure(i, q1, q2, dt, enc_step, enc_last, enc_diffs, enc_k)
+                _observe(obs, i, m1, m2, w1, w2, v1, v2)
             else:
-                _observe(x, obs[i], v1, v2)
-            terminated[i] = diverged
-            truncated[i] = not diverged and steps[i] >= max_steps
+                _observe_from(obs, i, Wc, j, q1, q2, dq1, dq2, v1, v2)
+            truncated[i] = not terminated[i] and steps[i] >= max_steps
             in_region[i] = inside
 
 
@@ -403,7 +470,7 @@ def _start_batch(
             o[4] = 0.0
             o[5] = 0.0
         else:
-            _observe(X[i], obs[i], v1, v2)
+            _observe(obs, i, X[i, 0], X[i, 1], X[i, 2], X[i, 3], v1, v2)
 
 
 class PendubotSwingUpVectorEnv(VectorEnv):
@@ -525,14 +592,17 @@ class PendubotSwingUpVectorEnv(VectorEnv):
         self._in_region = np.zeros(n, dtype=bool)
         self._autoreset = np.zeros(n, dtype=bool)
         # The kernel's scratch, per chunk of _LANES envs: its work rows, the Coulomb
-        # impulse's state, the single env integrator's work, the measured state.
+        # impulse's state, the single env integrator's work.
         chunks = (n + _LANES - 1) // _LANES
         self._chunk_work = np.zeros((chunks, _ROWS * _LANES))
         self._kick_state = np.zeros((chunks, 4))
         self._work = np.zeros((chunks, 5, 4))
-        self._measured = np.zeros((chunks, 4))
         # The condition's action path: noise levels per episode, delays per episode.
         self._sigma = np.zeros(n)
+        self._no_noise = np.zeros(n)
+        #: The mask of every env, read only (shared by the infos of every step).
+        self._every = np.ones(n, dtype=bool)
+        self._every.flags.writeable = False
         self._delay = np.zeros(n, dtype=np.int64)
         longest = 0
         if self._delayer is not None:
@@ -671,7 +741,10 @@ class PendubotSwingUpVectorEnv(VectorEnv):
                 f"{type(self).__name__}: step() after env {i} terminated (diverged) with "
                 'autoreset_mode DISABLED; reset it: reset(options={"reset_mask": mask})'
             )
-        noise = self._noise_rng.take(active & (self._sigma != 0.0)) * self._sigma
+        if self._noiser is not None:
+            noise = self._noise_rng.take(active & (self._sigma != 0.0)) * self._sigma
+        else:
+            noise = self._no_noise
         z = self._env_rng.take(active) if self._torque_noise else noise
         if self.num_threads > 1:
             numba.set_num_threads(self.num_threads)
@@ -683,7 +756,7 @@ class PendubotSwingUpVectorEnv(VectorEnv):
             self.torque_limit, self._max_steps, self._v1, self._v2, self._steps, self._entered,
             self._torque, self._command, self._applied, self._obs, self._rewards,
             self._terminated, self._truncated, self._in_region, self._chunk_work,
-            self._kick_state, self._work, self._measured,
+            self._kick_state, self._work,
             self._noiser is not None, noise, self._delayer is not None, self._delay,
             self._queue, self._queue_k,
             self._ideal_io, self._lag, self._lag_queue, self._lag_k, self._torque_noise, z,
@@ -695,7 +768,7 @@ class PendubotSwingUpVectorEnv(VectorEnv):
             self._start(restart)
             self._rewards[restart] = 0.0
             self._terminated[restart] = self._truncated[restart] = False
-        infos = self._info(np.ones(self.num_envs, dtype=bool))
+        infos = self._info(self._every)
         obs = self._obs.copy()
         done = self._terminated | self._truncated
         if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
@@ -748,8 +821,9 @@ class PendubotSwingUpVectorEnv(VectorEnv):
         }
         if self._plant is not None:
             info.update({k: v.copy() for k, v in self._plants.items()})
-        mask = mask.copy()
-        mask.flags.writeable = False  # one mask for every key: read only
+        if mask is not self._every:
+            mask = mask.copy()
+            mask.flags.writeable = False  # one mask for every key: read only
         for key in list(info):
             info[f"_{key}"] = mask
         return info
