@@ -565,12 +565,14 @@ def accelerations(p, q1, q2, dq1, dq2, tau):
 
 @register_jitable
 def kernel_accelerations(p, c1, c2, s2, c12, dq1, dq2, u):
-    """The simulator's joint accelerations (ddq1, ddq2) of eq. (4): without Coulomb
-    friction (its impulse, :func:`coulomb_impulse`), from ``c1 = cos q1``,
+    """The simulator's joint accelerations (ddq1, ddq2) (rad/s^2) of eq. (4), without
+    Coulomb friction (its impulse, :func:`coulomb_impulse`), from ``c1 = cos q1``,
     ``c2 = cos q2``, ``s2 = sin q2`` and ``c12 = cos(q1 + q2)`` of
-    :mod:`pendubot_gym.models.trig`. :func:`state_derivative` computes them so, and
-    so does the native vector env, for whole vectors of envs at once (the
-    branch-free :func:`~pendubot_gym.models.trig.sincos_reduced`): the same bits."""
+    :mod:`pendubot_gym.models.trig`, the velocities ``dq1``, ``dq2`` (rad/s) and the
+    torque ``u`` (torque unit); ``p`` the 10 numbers of :attr:`PendubotParams.vector`.
+    :func:`state_derivative` computes them so, and so does the native vector env, for
+    whole vectors of envs at once (the branch-free
+    :func:`~pendubot_gym.models.trig.sincos_reduced`): the same bits."""
     return _accelerations_of(p, c1, c2, s2, c12, dq1, dq2, u, 0.0, 0.0)
 
 

@@ -746,12 +746,7 @@ class PendubotSwingUpVectorEnv(VectorEnv):
         else:
             noise = self._no_noise
         z = self._env_rng.take(active) if self._torque_noise else noise
-        if self.num_threads > 1:
-            numba.set_num_threads(self.num_threads)
-            kernel = _step_batch_threads
-        else:
-            kernel = _step_batch
-        kernel(
+        args = (
             self.states, self.plant_params, a, active, self._h, self.substeps, self._target,
             self.torque_limit, self._max_steps, self._v1, self._v2, self._steps, self._entered,
             self._torque, self._command, self._applied, self._obs, self._rewards,
@@ -763,6 +758,15 @@ class PendubotSwingUpVectorEnv(VectorEnv):
             self._encoder, self.dt, self._enc_step, self._enc_last, self._enc_diffs,
             self._enc_k,
         )  # fmt: skip
+        if self.num_threads == 1:
+            _step_batch(*args)
+        else:
+            threads = numba.get_num_threads()
+            numba.set_num_threads(self.num_threads)
+            try:
+                _step_batch_threads(*args)
+            finally:
+                numba.set_num_threads(threads)  # the caller's again
         if self.autoreset_mode == AutoresetMode.NEXT_STEP and self._autoreset.any():
             restart = self._autoreset.copy()
             self._start(restart)
