@@ -107,6 +107,29 @@ class PlantPerturbation(_Seeded):
         self.mass, self.length = mass, length
         self.friction, self.random_friction = tuple(friction), bool(random_friction)
         self.plant: dict = {}
+        self._check_corners()
+
+    def _check_corners(self) -> None:
+        """ValueError naming the scales unless the plant at every corner of the ranges
+        is one the env accepts (a scale of 1e-261 or 1e155 makes a singular or
+        overflowing mass matrix); the env is left with its nominal plant."""
+        base = self.env.unwrapped
+        limit = base.torque_limit
+        friction = (self.friction[0] * limit, self.friction[1] * limit)
+        ends = [
+            (m, n)
+            for m in (self.mass if isinstance(self.mass, (tuple, list)) else (self.mass,))
+            for n in (self.length if isinstance(self.length, (tuple, list)) else (self.length,))
+        ]
+        try:
+            for m, n in ends:
+                base.set_plant(float(m), float(n), friction)
+        except (ValueError, ArithmeticError) as e:
+            raise ValueError(
+                f"mass={self.mass!r}, length={self.length!r}: the scaled plant is not valid ({e})"
+            ) from None
+        finally:
+            base.set_plant()
 
     @staticmethod
     def _draw(rng, spec) -> float:
