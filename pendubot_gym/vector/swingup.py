@@ -493,9 +493,10 @@ class PendubotSwingUpVectorEnv(VectorEnv):
             :func:`~pendubot_gym.wrappers.make_condition_env` envs (default ``"nominal"``).
         num_threads: the threads that step the batch, 1 (default: the calling thread)
             up to numba's ``NUMBA_NUM_THREADS``; more than 1 splits the chunks of 64
-            envs over numba's threading layer (``prange``; ``NUMBA_THREADING_LAYER``
-            chooses, e.g. ``omp`` or ``workqueue``). The numbers are the same bit for
-            bit: every env is computed by the same code whatever thread runs it.
+            envs (from 65 envs on) over numba's threading layer (``prange``;
+            ``NUMBA_THREADING_LAYER`` chooses, e.g. ``omp`` or ``workqueue``). The
+            numbers are the same bit for bit: every env is computed by the same code
+            whatever thread runs it.
         **kwargs: the single env's.
 
     Spaces: ``single_observation_space`` (6,) and ``single_action_space`` (1,) are
@@ -758,7 +759,7 @@ class PendubotSwingUpVectorEnv(VectorEnv):
             self._encoder, self.dt, self._enc_step, self._enc_last, self._enc_diffs,
             self._enc_k,
         )  # fmt: skip
-        if self.num_threads == 1:
+        if self.num_threads == 1 or self.num_envs <= _LANES:  # one chunk: one thread
             _step_batch(*args)
         else:
             threads = numba.get_num_threads()
