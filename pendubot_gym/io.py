@@ -8,7 +8,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-__all__ = ["atomic_path", "check_writable", "write_json_atomic"]
+__all__ = ["atomic_path", "check_output_folder", "check_writable", "write_json_atomic"]
 
 #: Virtual file systems: what is "written" there is a request to the kernel.
 VIRTUAL = ("/proc", "/sys")
@@ -76,6 +76,20 @@ class atomic_path:
             os.replace(self.tmp, self.path)
         else:
             self.tmp.unlink(missing_ok=True)
+
+
+def check_output_folder(folder, names, option: str = "--out") -> Path:
+    """``folder`` as a Path if each file of ``names`` (file names with their suffixes)
+    can be written into it (:func:`check_writable`), else a ValueError whose message
+    starts with the command-line ``option`` that gave the folder."""
+    if not folder:
+        raise ValueError(f"{option} must name a folder")
+    for name in names:
+        try:
+            check_writable(Path(folder) / name, Path(name).suffix)
+        except ValueError as e:
+            raise ValueError(f"{option}: {e}; choose another folder") from None
+    return Path(folder)
 
 
 def write_json_atomic(path: str | os.PathLike, data: Any) -> Path:

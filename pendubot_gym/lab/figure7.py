@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -24,7 +23,7 @@ from pendubot_gym.analysis.controllability import controllability_profile
 from pendubot_gym.control.balance import SteppedBalance
 from pendubot_gym.control.reference import swingup_reference
 from pendubot_gym.episodes import run_episode
-from pendubot_gym.io import atomic_path, check_writable, write_json_atomic
+from pendubot_gym.io import atomic_path, check_output_folder, write_json_atomic
 from pendubot_gym.models import pendubot as pb
 
 #: The longest run the command accepts (s of simulated time, each direction).
@@ -123,13 +122,10 @@ def main(argv=None) -> int:
             f"each run would last {duration:.6g} s (6 s, then --period per pose): at most "
             f"{MAX_DURATION:g} s; take a larger --step-deg or a shorter --period"
         )
-    if not args.out:
-        ap.error("--out must name a folder")
-    for name in OUTPUTS:
-        try:
-            check_writable(Path(args.out) / name, Path(name).suffix)
-        except ValueError as e:
-            ap.error(f"--out: {e}; choose another folder")
+    try:
+        check_output_folder(args.out, OUTPUTS)
+    except ValueError as e:
+        ap.error(str(e))
 
     import matplotlib
 

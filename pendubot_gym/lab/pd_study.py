@@ -85,7 +85,7 @@ import pendubot_gym  # noqa: F401  (registers the envs)
 from pendubot_gym.control.joint_pd import JointPD, JointPDGravity
 from pendubot_gym.envs.swingup import HANGING_STATE
 from pendubot_gym.episodes import run_episode
-from pendubot_gym.io import atomic_path, check_writable, write_json_atomic
+from pendubot_gym.io import atomic_path, check_output_folder, write_json_atomic
 from pendubot_gym.metrics import step_response_metrics
 from pendubot_gym.models import pendubot as pb
 
@@ -721,13 +721,10 @@ def main(argv=None) -> int:
         ap.error(f"--mass-duration must be at least 1.5 s and at most {MAX_DURATION:g} s")
     if any(m < 0 for m in args.tip_masses):
         ap.error("--tip-masses must be >= 0")
-    if not args.out:
-        ap.error("--out must name a folder")
-    for name in OUTPUTS:
-        try:
-            check_writable(Path(args.out) / name, Path(name).suffix)
-        except ValueError as e:
-            ap.error(f"--out: {e}; choose another folder")
+    try:
+        check_output_folder(args.out, OUTPUTS)
+    except ValueError as e:
+        ap.error(str(e))
     try:
         import matplotlib  # noqa: F401
     except ImportError:

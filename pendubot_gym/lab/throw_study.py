@@ -18,7 +18,6 @@ import argparse
 import csv
 import math
 import sys
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -27,7 +26,7 @@ from tqdm import tqdm
 import pendubot_gym  # noqa: F401  (registers the envs)
 from pendubot_gym.control.reference import reference_policy
 from pendubot_gym.episodes import run_episode
-from pendubot_gym.io import atomic_path, check_writable, write_json_atomic
+from pendubot_gym.io import atomic_path, check_output_folder, write_json_atomic
 from pendubot_gym.models import pendubot as pb
 
 #: The most points of a grid axis the command accepts (2 N_theta2d N_z0 throws).
@@ -98,13 +97,10 @@ def main(argv=None) -> int:
             ap.error(f"{flag}: N must be a whole number from 1 to {MAX_POINTS}, got {n:g}")
     if not (0 < args.torque_limit < math.inf):
         ap.error("--torque-limit must be a finite number > 0 (N m)")
-    if not args.out:
-        ap.error("--out must name a folder")
-    for name in OUTPUTS:
-        try:
-            check_writable(Path(args.out) / name, Path(name).suffix)
-        except ValueError as e:
-            ap.error(f"--out: {e}; choose another folder")
+    try:
+        check_output_folder(args.out, OUTPUTS)
+    except ValueError as e:
+        ap.error(str(e))
     import matplotlib
 
     matplotlib.use("Agg")
