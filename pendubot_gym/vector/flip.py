@@ -1,0 +1,726 @@
+"""TwoLinkFlip-v0 as a native Gymnasium vector env: N flights advanced in one compiled
+call.
+
+``gym.make_vec("TwoLinkFlip-v0", num_envs=N, vectorization_mode="vector_entry_point",
+**kwargs)`` builds :class:`TwoLinkFlipVectorEnv`. One numba kernel
+(:func:`_step_batch`) steps every env as the single env
+(:class:`~pendubot_gym.envs.flip.TwoLinkFlipEnv`) steps: the action's clip, the RK4
+steps of the compiled chain kernel (:func:`pendubot_gym.sim.rk4_integrator` on
+:func:`pendubot_gym.models.chain_kernel.state_derivative`, the very function the
+single env calls), the divergence check, the first contact of a mass with the ground
+found by Brent's method (:func:`_brentq`, scipy's ``brentq`` operation for operation,
+on the single env's function: the height after one RK4 step of the trial length from
+the step's start), the landing, the reward, the observation and the momentum, in the
+single env's order of operations, so that a vector env of N and N single envs seeded
+alike give the same numbers bit for bit (``tests/test_vector_flip.py``). Python runs
+only per episode: each env's plant, lift-off, delay and noise level, drawn from its
+own generators as the single env and its condition's wrappers draw them.
+"""
+
+from __future__ import annotations
+
+import math
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+import numba
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from pendubot_gym.checks import finite_vector, positive_integer
+from pendubot_gym.envs import flip as fl
+from pendubot_gym.models import chain_kernel, chains
+from pendubot_gym.models.flight import LIFTOFF, TARGET, liftoff_state
+from pendubot_gym.sim import rk4_integrator
+from pendubot_gym.vector.streams import NormalStreams
+from pendubot_gym.vector.swingup import _action, _masked, _wrappers
+from pendubot_gym.wrappers import ActionDelay, ActionNoise, PlantPerturbation, make_condition_env
+
+__all__ = ["TwoLinkFlipVectorEnv"]
+
+ID = "TwoLinkFlip-v0"
+#: The single env's integrator (``rk4_integrator`` is cached: the same compiled function).
+_INTEGRATE = rk4_integrator(chain_kernel.state_derivative)
+#: The single env's shaping potential, compiled.
+_PHI = numba.njit(fl._phi)
+#: ``scipy.optimize.brentq``'s defaults that the single env keeps: ``rtol`` (4 eps) and
+#: ``maxiter``; its ``xtol``.
+_XTOL, _RTOL, _MAXITER = 1e-14, 4.0 * np.finfo(float).eps, 100
+#: :func:`_brentq`'s outcomes: converged, f(a) f(b) > 0, no convergence, f NaN.
+_CONVERGED, _SIGN_ERROR, _NOT_CONVERGED, _NAN = 0, 1, 2, 3
+#: ``info["contact"]`` of the contact codes -1 (none), 0, 1, 2 (shifted by one).
+_CONTACTS = np.array([None, "m0", "m1", "m2"], dtype=object)
+#: Lift-off states remembered (:meth:`TwoLinkFlipVectorEnv._liftoff_state`).
+_REMEMBERED = 64
+#: The fewest envs per thread worth a thread of their own.
+_PER_THREAD = 64
+_Q0T, _Q1T, _DQ1T = TARGET
+_TOL0, _TOL1, _TOL2 = fl.TOLERANCE
+
+
+@numba.njit(inline="always")
+def _brentq(f, xa, xb, xtol, rtol, maxiter, args):  # pragma: no cover - compiled
+    """A root of ``f(x, args)`` in ``[xa, xb]``: scipy's ``brentq`` (its C code,
+    Zeros/brentq.c, operation for operation, with the check of ``brentq``'s Python
+    wrapper that every value of ``f`` is a number), so the same calls of ``f`` and the
+    same root. Returns ``(root, outcome)``, the outcome one of ``_CONVERGED``,
+    ``_SIGN_ERROR`` (scipy's ValueError "f(a) and f(b) must have different signs"),
+    ``_NOT_CONVERGED`` (its RuntimeError) and ``_NAN`` (its ValueError; the root is
+    then the argument whose value was NaN)."""
+    xpre, xcur = xa, xb
+    xblk = fblk = spre = scur = 0.0
+    fpre = f(xpre, args)
+    if math.isnan(fpre):
+        return xpre, _NAN
+    fcur = f(xcur, args)
+    if math.isnan(fcur):
+        return xcur, _NAN
+    if fpre * fcur > 0:
+        return 0.0, _SIGN_ERROR
+    if fpre == 0:
+        return xpre, _CONVERGED
+    if fcur == 0:
+        return xcur, _CONVERGED
+    for _ in range(maxiter):
+        if fpre != 0 and fcur != 0 and math.copysign(1.0, fpre) != math.copysign(1.0, fcur):
+            xblk, fblk = xpre, fpre
+            spre = scur = xcur - xpre
+        if abs(fblk) < abs(fcur):
+            xpre, xcur, xblk = xcur, xblk, xcur
+            fpre, fcur, fblk = fcur, fblk, fcur
+        delta = (xtol + rtol * abs(xcur)) / 2
+        sbis = (xblk - xcur) / 2
+        if fcur == 0 or abs(sbis) < delta:
+            return xcur, _CONVERGED
+        if abs(spre) > delta and abs(fcur) < abs(fpre):
+            if xpre == xblk:  # interpolate
+                stry = -fcur * (xcur - xpre) / (fcur - fpre)
+            else:  # extrapolate
+                dpre = (fpre - fcur) / (xpre - xcur)
+                dblk = (fblk - fcur) / (xblk - xcur)
+                stry = -fcur * (fblk * dblk - fpre * dpre) / (dblk * dpre * (fblk - fpre))
+            if 2 * abs(stry) < min(abs(spre), 3 * abs(sbis) - delta):  # a good short step
+                spre = scur
+                scur = stry
+            else:
+                spre = sbis
+                scur = sbis
+        else:  # bisect
+            spre = sbis
+            scur = sbis
+        xpre, fpre = xcur, fcur
+        if abs(scur) > delta:
+            xcur += scur
+        else:
+            xcur += delta if sbis > 0 else -delta
+        fcur = f(xcur, args)
+        if math.isnan(fcur):
+            return xcur, _NAN
+    return xcur, _NOT_CONVERGED
+
+
+@numba.njit(inline="always")
+def _advance(x, x_start, u, p, h, n_sub, work):  # pragma: no cover - compiled
+    """The single env's ``_advance``: ``x`` (8,) becomes ``x_start`` after ``n_sub`` RK4
+    steps of ``h`` (s) with the torque ``u`` (1,) (N m) held, parameters ``p``."""
+    for k in range(x.shape[0]):
+        x[k] = x_start[k]
+    _INTEGRATE(x, u, p, h, n_sub, work)
+
+
+@numba.njit(inline="always")
+def _height_above(s, args):  # pragma: no cover - compiled
+    """The single env's ``g(s)`` of a mass ``k``: its height (m) above its contact level
+    after one RK4 step of ``s`` (s) from ``x_start``. ``args``: ``(x_start, x, u, p,
+    work, pos, k, level)``, ``x`` (8,) and ``pos`` (3, 2) scratch."""
+    x_start, x, u, p, work, pos, k, level = args
+    _advance(x, x_start, u, p, s, np.int64(1), work)
+    chain_kernel.positions(x, p, pos)
+    return pos[k, 1] - level
+
+
+@numba.njit(inline="always")
+def _observe(obs, i, x, t, lo, hi):  # pragma: no cover - compiled
+    """The single env's ``_obs`` of the state ``x`` (8,) at the time ``t`` (s) into row
+    ``i`` of ``obs``: (q0, q1, dq0, dq1, yc, dyc, t) clipped to ``[lo, hi]`` (7,), then
+    float32."""
+    o = (x[0], x[1], x[4], x[5], x[3], x[7], t)
+    for k in range(7):
+        obs[i, k] = min(max(o[k], lo[k]), hi[k])
+
+
+@numba.njit(inline="always")
+def _step_env(
+    i, a, X, P, h, n_sub, dt, limit, max_steps, time_limit, lo, hi, two,
+    steps, t, torque, obs, rewards, terminated, truncated, diverged, contact, error,
+    success, momentum, status, scratch,
+):  # pragma: no cover - compiled  # fmt: skip
+    """Env ``i``'s step with the action ``a`` (float, in [-1, 1]): the single env's
+    ``step``, term for term (:func:`_step_batch` has the arrays). Scratch: ``xs``,
+    ``xt`` (8,), ``u`` (1,), ``work`` (5, 8), ``pos`` (3, 2)."""
+    xs, xt, u, work, pos = scratch
+    x, p = X[i], P[i]
+    torque[i] = a * limit
+    u[0] = torque[i]
+    for k in range(8):
+        xs[k] = x[k]
+    _INTEGRATE(x, u, p, h, n_sub, work)
+    chain_kernel.positions(x, p, pos)
+    crossed = (
+        pos[0, 1] < -fl.CONTACT_SLACK,
+        pos[1, 1] < -fl.CONTACT_SLACK,
+        pos[2, 1] < 0.0,
+    )
+    tau = dt
+    reward = -0.001 * a * a
+    terminated[i] = False
+    finite = True
+    for k in range(8):
+        finite = finite and math.isfinite(x[k])
+    if not finite or max(abs(x[4]), abs(x[5])) > fl.MAX_SPEED:
+        for k in range(8):
+            x[k] = xs[k]
+        diverged[i] = terminated[i] = True
+        reward -= 10.0
+    elif crossed[0] or crossed[1] or crossed[2]:
+        # Cut the step at the first contact: the crossing time of each mass.
+        first, soonest = -1, 0.0
+        for k in range(3):
+            if not crossed[k]:
+                continue
+            level = 0.0 if k == 2 else -fl.CONTACT_SLACK
+            args = (xs, xt, u, p, work, pos, k, level)
+            when = 0.0
+            if _height_above(0.0, args) > 0:
+                when, outcome = _brentq(_height_above, 0.0, dt, _XTOL, _RTOL, _MAXITER, args)
+                if outcome != _CONVERGED:
+                    status[i] = outcome
+                    error[i, 0] = when
+                    return
+            if first < 0 or when < soonest:
+                first, soonest = k, when
+        tau = soonest
+        _advance(x, xs, u, p, tau, np.int64(1), work)
+        terminated[i] = True
+        contact[i] = first
+        if first == 2:
+            e0, e1, e2 = x[0] - _Q0T, x[1] - _Q1T, x[5] - _DQ1T
+            success[i] = abs(e0) <= _TOL0 and abs(e1) <= _TOL1 and abs(e2) <= _TOL2
+            # libm's pow, as Python's ** (a constant exponent would be folded into e * e,
+            # which differs from pow in about 1 in 1000 cases); summed left to right.
+            score = (e0 / _TOL0) ** two + (e1 / _TOL1) ** two + (e2 / _TOL2) ** two
+            reward += 10.0 * math.exp(-score)
+            error[i, 0], error[i, 1], error[i, 2] = e0, e1, e2
+        else:
+            reward -= 10.0
+    reward += _PHI(x) - _PHI(xs)
+    t[i] += tau
+    steps[i] += 1
+    trunc = not terminated[i] and steps[i] >= max_steps
+    if trunc:
+        reward -= 10.0
+    truncated[i] = trunc or steps[i] >= time_limit
+    rewards[i] = reward
+    _observe(obs, i, x, t[i], lo, hi)
+    momentum[i] = chain_kernel.momentum(x, p)
+
+
+@numba.njit(nogil=True)
+def _step_batch(
+    i0, i1, X, P, actions, active, h, n_sub, dt, limit, max_steps, time_limit, lo, hi,
+    two, steps, t, torque, applied, obs, rewards, terminated, truncated, diverged,
+    contact, error, success, momentum, status, scratch,
+    noise_on, noise, delay_on, delay, queue, queue_k,
+):  # pragma: no cover - compiled  # fmt: skip
+    """Advance every env ``i`` of ``i0 <= i < i1`` with ``active[i]`` by one control
+    period.
+
+    ``X`` (N, 8) states (rad, m, rad/s, m/s), ``P`` (N, 9) each env's chain parameters
+    (:attr:`~pendubot_gym.models.chains.ChainParams.vector`, read only), ``actions``
+    (N,) normalised torques (float64, finite), ``h`` the RK4 step (s), ``n_sub`` the
+    steps per period ``dt`` (s), ``limit`` the torque limit (N m), ``max_steps`` the
+    episode's steps (the env's truncation, -10), ``time_limit`` a TimeLimit's steps,
+    ``(lo, hi)`` (7,) the observation's bounds, ``two`` the float 2.0 (the exponent of
+    the touchdown score, a run-time value). Updates ``steps``, ``t`` (s), and writes
+    ``torque`` (N m), ``applied`` (the action acted on), ``rewards``, ``terminated``,
+    ``truncated``, ``diverged``, ``contact`` (-1 none, else the mass that touched
+    first), ``error`` (N, 3) (the touchdown's errors of m2), ``success``,
+    ``momentum`` (kg m^2/s) (N,) and ``obs`` (N, 7) float32 of the envs it steps;
+    ``status[i]`` is a :func:`_brentq` outcome other than ``_CONVERGED`` if env
+    ``i``'s root finding failed as the single env's would (a ValueError or
+    RuntimeError there; the env's step is left unfinished, ``error[i, 0]`` the
+    argument). The condition's action path (swing-up's ``_action``: ``noise`` (N,)
+    this step's, ``delay`` (N,) steps with the rings ``queue`` (N, D) float32).
+    ``scratch``: ``(xs, xt, u, work, pos)``, (8,), (8,), (1,), (5, 8), (3, 2), this
+    call's own (calls on disjoint ranges run on threads at once: no GIL).
+    """
+    for i in range(i0, i1):
+        if not active[i]:
+            continue
+        a = _action(i, actions[i], noise_on, noise, delay_on, delay, queue, queue_k)
+        applied[i] = a
+        _step_env(
+            i, a, X, P, h, n_sub, dt, limit, max_steps, time_limit, lo, hi, two,
+            steps, t, torque, obs, rewards, terminated, truncated, diverged, contact,
+            error, success, momentum, status, scratch,
+        )  # fmt: skip
+
+
+@numba.njit
+def _start_batch(
+    X, P, mask, lo, hi, steps, t, torque, obs, diverged, contact, error, success,
+    momentum, queue, queue_k,
+):  # pragma: no cover - compiled  # fmt: skip
+    """The start of an episode for every env ``i`` with ``mask[i]`` (its state set in
+    ``X`` and its parameters in ``P`` already): the counters, the delay's ring, the
+    episode's end cleared (no contact, NaN touchdown errors), the observation and the
+    momentum."""
+    for i in range(X.shape[0]):
+        if not mask[i]:
+            continue
+        steps[i] = 0
+        t[i] = torque[i] = 0.0
+        queue[i, :] = 0.0
+        queue_k[i] = 0
+        diverged[i] = success[i] = False
+        contact[i] = -1
+        error[i, :] = math.nan
+        _observe(obs, i, X[i], 0.0, lo, hi)
+        momentum[i] = chain_kernel.momentum(X[i], P[i])
+
+
+def _batch_option(name: str, value, k: int, n: int) -> np.ndarray:
+    """A reset option of every env, ``(k,)`` for all or ``(n, k)`` one each, as a
+    float64 array; a ValueError naming it unless finite numbers of those shapes."""
+    arr = np.asarray(value, dtype=np.float64) if not isinstance(value, (str, dict)) else None
+    if arr is not None and arr.ndim == 2:
+        if arr.shape != (n, k) or not np.all(np.isfinite(arr)):
+            raise ValueError(
+                f"options[{name!r}] must be {k} finite numbers or ({n}, {k}), got shape {arr.shape}"
+            )
+        return arr
+    return finite_vector(f"options[{name!r}]", value, k)
+
+
+class TwoLinkFlipVectorEnv(VectorEnv):
+    """``num_envs`` TwoLinkFlip-v0 envs stepped together in compiled code.
+
+    The kwargs are the single env's (:class:`~pendubot_gym.envs.flip.TwoLinkFlipEnv`,
+    checked by building one), for every env of the batch, but ``render_mode`` (the
+    batch does not render: render a single env); ``max_episode_steps`` as
+    ``gym.make``'s (a TimeLimit: truncation after that many steps, no penalty).
+
+    Args:
+        num_envs: the number of envs N, a positive integer.
+        autoreset_mode: Gymnasium's :class:`~gymnasium.vector.AutoresetMode` (or its
+            value): ``NEXT_STEP`` (default; the step after an episode's end resets that
+            env, its action ignored, reward 0), ``SAME_STEP`` (the ending step resets it
+            and returns the start's observation, the last one in
+            ``info["final_obs"]`` and its info in ``info["final_info"]``) or
+            ``DISABLED`` (reset envs yourself, ``reset(options={"reset_mask": m})``).
+        condition: a model-error condition of :data:`pendubot_gym.wrappers.CONDITIONS`
+            that the flip models (``nominal``, ``mass+20``, ``mass-20``, ``delay``,
+            ``noise``, ``randomized``), each env drawing its own per episode: the batch
+            of N :func:`~pendubot_gym.wrappers.make_condition_env` envs.
+        num_threads: the threads that step the batch, 1 (default: the calling thread)
+            up to numba's ``NUMBA_NUM_THREADS``; more than 1 splits the envs into that
+            many ranges of at least 64 envs, the calling thread stepping one and a
+            pool of Python threads the others, in the same compiled kernel (which
+            releases the GIL): the same numbers bit for bit.
+        **kwargs: the single env's.
+
+    Spaces: ``single_observation_space`` (7,) and ``single_action_space`` (1,) are
+    the single env's; ``observation_space`` (N, 7), ``action_space`` (N, 1).
+
+    ``reset(seed=s)`` seeds env ``i`` with ``s + i`` (a list seeds each; with a
+    ``reset_mask`` only the masked envs), as Gymnasium's ``SyncVectorEnv`` does, its
+    condition's generators too. ``options={"state": x0}`` starts every env (x0 of
+    shape (8,)) or each (N, 8) from exactly that state, ``options={"liftoff": l}``
+    from that lift-off ``(q0, q1, dq0, dq1)``, (4,) or (N, 4), as the single env.
+
+    ``info`` after every step and reset, each an array over the envs with its
+    ``_key`` mask: ``state`` (N, 8) float64 copies of the true states, ``time`` (s),
+    ``torque`` (N m), ``momentum`` (kg m^2/s), ``touchdown``, ``contact`` (object:
+    None, ``"m0"``, ``"m1"`` or ``"m2"``, the single env's values),
+    ``touchdown_error`` (N, 3) (rad, rad, rad/s; NaN where the single env's is None),
+    ``diverged``, ``is_success``; under a condition that changes the plant,
+    ``plant_mass``, ``plant_length`` (scales) and ``plant_friction`` (N, 2) (N m, zero:
+    the chains have no friction) (the single env's ``info["plant"]``).
+
+    A touchdown whose root finding fails in the single env (scipy's ``brentq``: no sign
+    change over the step, which one RK4 step of ``dt`` and ``substeps`` steps can
+    disagree on) fails here too: the same ValueError (or RuntimeError), naming the
+    env; the batch then needs a ``reset()``.
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        condition: str = "nominal",
+        num_threads: int = 1,
+        **kwargs: Any,
+    ) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        try:
+            mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            choices = ", ".join(m.value for m in AutoresetMode)
+            raise ValueError(
+                f"autoreset_mode must be one of {choices}, got {autoreset_mode!r}"
+            ) from None
+        most = numba.config.NUMBA_NUM_THREADS
+        if (
+            isinstance(num_threads, bool)
+            or not isinstance(num_threads, (int, np.integer))
+            or not 1 <= num_threads <= most
+        ):
+            raise ValueError(
+                f"num_threads must be an integer from 1 to {most} (numba's threads), "
+                f"got {num_threads!r}"
+            )
+        #: Threads the kernel runs on (1: the calling thread; more: a thread pool too).
+        self.num_threads = int(num_threads)
+        self._pool = None
+        limit = kwargs.pop("max_episode_steps", None)
+        if limit is not None:
+            positive_integer("max_episode_steps", limit)
+        if kwargs.get("render_mode") is not None:
+            raise ValueError(
+                "render_mode: the native vector env does not render; render a single env"
+            )
+        #: One env under the condition, built from the kwargs: their checks, the
+        #: constants, the spaces and the condition's wrappers (what each env draws).
+        self.template = make_condition_env(ID, condition, **kwargs)
+        self.condition = condition
+        wrappers = _wrappers(self.template)
+        self._plant = wrappers.get(PlantPerturbation)
+        self._delayer = wrappers.get(ActionDelay)
+        self._noiser = wrappers.get(ActionNoise)
+        t: fl.TwoLinkFlipEnv = self.template.unwrapped
+        self.num_envs = n = int(num_envs)
+        self.metadata = {**self.metadata, "autoreset_mode": mode}
+        self.autoreset_mode = mode
+        self.single_observation_space = t.observation_space
+        self.single_action_space = t.action_space
+        self.observation_space = batch_space(t.observation_space, n)
+        self.action_space = batch_space(t.action_space, n)
+        self.case, self.dt, self.substeps = t.case, t.dt, t.substeps
+        self.torque_limit, self.liftoff_noise = t.torque_limit, t.liftoff_noise
+        self.nominal_params = t.nominal_params
+        self._h = t.dt / t.substeps
+        self._max_steps = t._max_steps
+        self._time_limit = int(limit) if limit is not None else np.iinfo(np.int64).max
+        self._lo, self._hi = t._obs_low, t._obs_high
+        #: The true states (N, 8), each env's chain (its parameter vectors (N, 9)).
+        self.states = np.zeros((n, 8))
+        self.params = [t.params] * n
+        self._params = np.tile(t.params.vector, (n, 1))
+        #: Read only (as ``ChainParams.vector``: the single env's compiled specialisations).
+        self.plant_params = self._params.view()
+        self.plant_params.flags.writeable = False
+        self._plants = {
+            "plant_mass": np.ones(n),
+            "plant_length": np.ones(n),
+            "plant_friction": np.zeros((n, 2)),
+        }
+        self._steps = np.zeros(n, dtype=np.int64)
+        self._t, self._torque, self._applied = np.zeros(n), np.zeros(n), np.zeros(n)
+        self._obs = np.zeros((n, 7), dtype=np.float32)
+        self._rewards = np.zeros(n)
+        self._terminated = np.zeros(n, dtype=bool)
+        self._truncated = np.zeros(n, dtype=bool)
+        self._diverged = np.zeros(n, dtype=bool)
+        self._contact = np.full(n, -1, dtype=np.int64)
+        self._error = np.full((n, 3), math.nan)
+        self._success = np.zeros(n, dtype=bool)
+        self._momentum = np.zeros(n)
+        self._status = np.zeros(n, dtype=np.int64)
+        self._autoreset = np.zeros(n, dtype=bool)
+        # The envs' ranges, one a thread, and each range's scratch for the kernel.
+        parts = max(1, min(self.num_threads, n // _PER_THREAD))
+        ends = [n * k // parts for k in range(parts + 1)]
+        self._parts = list(zip(ends[:-1], ends[1:], strict=True))
+        self._scratch = [
+            (np.zeros(8), np.zeros(8), np.zeros(1), np.zeros((5, 8)), np.zeros((3, 2)))
+            for _ in self._parts
+        ]
+        # The condition's action path: noise levels and delays per episode.
+        self._sigma = np.zeros(n)
+        self._no_noise = np.zeros(n)
+        self._delay = np.zeros(n, dtype=np.int64)
+        longest = 0
+        if self._delayer is not None:
+            spec = self._delayer.delay_spec
+            longest = int(max(spec) if isinstance(spec, (tuple, list)) else spec)
+        self._queue = np.zeros((n, max(longest, 1)), dtype=np.float32)
+        self._queue_k = np.zeros(n, dtype=np.int64)
+        #: The mask of every env, read only (shared by the infos of every step).
+        self._every = np.ones(n, dtype=bool)
+        self._every.flags.writeable = False
+        # Each env's generators: the env's own (lift-off noise) and its condition's
+        # (plants, delays, action noise), as the single env's wrappers hold them.
+        self._env_rng: list = [None] * n
+        self._noise_rng = NormalStreams(n)
+        self._plant_rng: list = [None] * n
+        self._delay_rng: list = [None] * n
+        self._liftoffs: dict = {}
+        self._needs_reset = True
+
+    # --- seeding and starts ------------------------------------------------------------
+    def _seed(self, seed, mask: np.ndarray) -> None:
+        """Each env's generators of ``mask``, as the single env's ``reset(seed=...)`` and
+        its condition's wrappers make them; an unseeded env that has none gets fresh
+        entropy."""
+        n = self.num_envs
+        if seed is None:
+            seeds = [None] * n
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(n)]
+        elif isinstance(seed, (list, tuple)) and len(seed) == n:
+            seeds = list(seed)
+        else:
+            raise ValueError(f"seed must be None, an int or a list of {n} seeds, got {seed!r}")
+        for i in np.flatnonzero(mask):
+            s = seeds[i]
+            if s is None and self._env_rng[i] is not None:
+                continue  # no seed: every generator goes on
+            self._env_rng[i] = seeding.np_random(s)[0]
+            self._noise_rng.set(i, ActionNoise.generator(s))
+            self._plant_rng[i] = PlantPerturbation.generator(s)
+            self._delay_rng[i] = ActionDelay.generator(s)
+
+    def _start(self, mask: np.ndarray, state=None, liftoff=None) -> None:
+        """Start a new episode in every env of ``mask``: its condition's draws (plant,
+        delay, noise level), then its state: ``state`` ((8,) or (N, 8)), else the
+        lift-off ``liftoff`` ((4,) or (N, 4)), else the case's lift-off plus the single
+        env's noise from the env's generator, on the env's plant. (Without lift-off
+        noise the single env's draws are zeros, its lift-off the case's to the bit, and
+        its generator serves nothing else: the batch draws none.)"""
+        a, b = self.liftoff_noise
+        nominal = np.array(LIFTOFF[self.case])
+        noisy = a != 0.0 or b != 0.0
+        for i in np.flatnonzero(mask):
+            if self._plant is not None:
+                plant = self._plant.draw(self._plant_rng[i])
+                self.params[i] = chains.scaled(self.nominal_params, plant["mass"], plant["length"])
+                self._params[i] = self.params[i].vector
+                self._plants["plant_mass"][i] = plant["mass"]
+                self._plants["plant_length"][i] = plant["length"]
+                self._plants["plant_friction"][i] = plant["friction"]
+            if state is not None:
+                self.states[i] = state if state.ndim == 1 else state[i]
+            else:
+                if liftoff is not None:
+                    lift = liftoff if liftoff.ndim == 1 else liftoff[i]
+                elif not noisy:
+                    lift = nominal
+                else:
+                    rng = self._env_rng[i]
+                    lift = nominal + np.concatenate([rng.uniform(-a, a, 2), rng.uniform(-b, b, 2)])
+                self.states[i] = self._liftoff_state(self.params[i], lift)
+            if self._delayer is not None:
+                self._delay[i] = self._delayer.draw(self._delay_rng[i])
+            if self._noiser is not None:
+                self._sigma[i] = self._noiser.draw(self._noise_rng.sync(i))
+        _start_batch(
+            self.states, self.plant_params, mask, self._lo, self._hi, self._steps,
+            self._t, self._torque, self._obs, self._diverged, self._contact, self._error,
+            self._success, self._momentum, self._queue, self._queue_k,
+        )  # fmt: skip
+
+    def _liftoff_state(self, params: chains.ChainParams, lift: np.ndarray) -> np.ndarray:
+        """:func:`~pendubot_gym.models.flight.liftoff_state` of ``params`` and ``lift``
+        ``(q0, q1, dq0, dq1)`` (4,), remembered for the lift-offs that recur (the case's
+        own without lift-off noise, a ``liftoff`` option): the same function of the
+        same numbers (keyed by their bits), its numpy kinematics once."""
+        key = (params, lift.tobytes())
+        x0 = self._liftoffs.get(key)
+        if x0 is None:
+            x0 = liftoff_state(params, *lift)
+            if len(self._liftoffs) >= _REMEMBERED:
+                self._liftoffs.clear()
+            self._liftoffs[key] = x0
+        return x0
+
+    def _reset_options(self, options: dict | None):
+        """``(state, liftoff, reset_mask)`` of the reset options, each None if not
+        given: ``state`` (8,) or (N, 8), ``liftoff`` (4,) or (N, 4) float64, the mask
+        (N,) bool."""
+        if options is not None and not isinstance(options, dict):
+            raise ValueError(f"reset options must be a dict, got {options!r}")
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        unknown = set(options) - {"state", "liftoff"}
+        if unknown:
+            raise ValueError(
+                f"unknown reset option(s) {sorted(map(str, unknown))}; "
+                "supported: 'state', 'liftoff', 'reset_mask'"
+            )
+        n = self.num_envs
+        state, liftoff = options.get("state"), options.get("liftoff")
+        if state is not None:
+            state = _batch_option("state", state, 8, n)
+        elif liftoff is not None:  # the single env reads it only without a state
+            liftoff = _batch_option("liftoff", liftoff, 4, n)
+        if mask is not None:
+            mask = np.asarray(mask)
+            if mask.dtype != np.bool_ or mask.shape != (n,):
+                raise ValueError(
+                    f'options["reset_mask"] must be a bool array of shape ({n},), got {mask!r}'
+                )
+        return state, liftoff, mask
+
+    # --- the VectorEnv API ---------------------------------------------------------------
+    def reset(self, *, seed=None, options: dict | None = None):
+        state, liftoff, mask = self._reset_options(options)
+        if mask is not None and self.autoreset_mode != AutoresetMode.DISABLED and not mask.all():
+            raise ValueError(
+                'options["reset_mask"] resets some envs only with autoreset_mode DISABLED'
+            )
+        if self._needs_reset and mask is not None and not mask.all():
+            raise ValueError('options["reset_mask"]: the first reset() resets every env')
+        mask = np.ones(self.num_envs, dtype=bool) if mask is None else mask
+        self._seed(seed, mask)
+        self._start(mask, state, liftoff)
+        self._autoreset[mask] = False
+        self._terminated[mask] = self._truncated[mask] = False
+        self._status[mask] = _CONVERGED
+        self._needs_reset = False
+        return self._obs.copy(), self._info(mask)
+
+    def step(self, actions):
+        if self._needs_reset:
+            raise RuntimeError(f"{type(self).__name__}: call reset() before step()")
+        a = self._actions(actions)
+        active = ~self._autoreset
+        if self.autoreset_mode == AutoresetMode.DISABLED and self._terminated.any():
+            i = int(np.flatnonzero(self._terminated)[0])
+            raise RuntimeError(
+                f"{type(self).__name__}: step() after env {i} terminated with "
+                'autoreset_mode DISABLED; reset it: reset(options={"reset_mask": mask})'
+            )
+        if self._noiser is not None:
+            noise = self._noise_rng.take(active & (self._sigma != 0.0)) * self._sigma
+        else:
+            noise = self._no_noise
+        head = (
+            self.states, self.plant_params, a, active, self._h, self.substeps, self.dt,
+            self.torque_limit, self._max_steps, self._time_limit, self._lo, self._hi, 2.0,
+            self._steps, self._t, self._torque, self._applied, self._obs, self._rewards,
+            self._terminated, self._truncated, self._diverged, self._contact, self._error,
+            self._success, self._momentum, self._status,
+        )  # fmt: skip
+        tail = (
+            self._noiser is not None, noise, self._delayer is not None, self._delay,
+            self._queue, self._queue_k,
+        )  # fmt: skip
+        (i0, i1), *others = self._parts
+        if others and self._pool is None:
+            self._pool = ThreadPoolExecutor(len(others), thread_name_prefix="flip-batch")
+        running = [
+            self._pool.submit(_step_batch, j0, j1, *head, scratch, *tail)
+            for (j0, j1), scratch in zip(others, self._scratch[1:], strict=True)
+        ]
+        _step_batch(i0, i1, *head, self._scratch[0], *tail)
+        for job in running:
+            job.result()
+        if self._status.any():
+            self._fail()
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP and self._autoreset.any():
+            restart = self._autoreset.copy()
+            self._start(restart)
+            self._rewards[restart] = 0.0
+            self._terminated[restart] = self._truncated[restart] = False
+        infos = self._info(self._every)
+        obs = self._obs.copy()
+        done = self._terminated | self._truncated
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
+            infos["final_obs"] = np.full(self.num_envs, None, dtype=object)
+            for i in np.flatnonzero(done):
+                infos["final_obs"][i] = obs[i].copy()
+            infos["_final_obs"] = done.copy()
+            infos["final_info"] = _masked(infos, done)
+            infos["_final_info"] = done.copy()
+            self._start(done)
+            obs = self._obs.copy()
+            fresh = self._info(done)
+            for key in fresh:  # the ended envs' infos are their starts'
+                if not key.startswith("_"):
+                    infos[key][done] = fresh[key][done]
+        rewards = self._rewards.copy()
+        terminated, truncated = self._terminated.copy(), self._truncated.copy()
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            self._autoreset = done
+        return obs, rewards, terminated, truncated, infos
+
+    def close(self, **kwargs: Any) -> None:
+        """Stop the thread pool (if ``num_threads`` made one)."""
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
+        super().close(**kwargs)
+
+    def __getstate__(self) -> dict:
+        """A pickle without the thread pool (made again at the first step)."""
+        state = self.__dict__.copy()
+        state["_pool"] = None
+        return state
+
+    def _fail(self) -> None:
+        """Raise the single env's error of the first env whose touchdown's root finding
+        failed (scipy's ``brentq``'s ValueError or RuntimeError); the batch needs a
+        reset."""
+        self._needs_reset = True
+        i = int(np.flatnonzero(self._status)[0])
+        outcome, x = int(self._status[i]), float(self._error[i, 0])
+        where = f"{type(self).__name__}: env {i}'s touchdown (root finding over the step): "
+        if outcome == _SIGN_ERROR:
+            raise ValueError(where + "f(a) and f(b) must have different signs")
+        if outcome == _NAN:
+            raise ValueError(where + f"The function value at x={x} is NaN; solver cannot continue.")
+        raise RuntimeError(where + f"Failed to converge after {_MAXITER} iterations, value is {x}")
+
+    def _actions(self, actions) -> np.ndarray:
+        """The actions as (N,) float64, a ValueError for a wrong shape or a non-finite one."""
+        try:
+            a = np.asarray(actions, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"actions must be numbers of shape ({self.num_envs}, 1), got {actions!r}"
+            ) from None
+        if a.shape not in ((self.num_envs, 1), (self.num_envs,)):
+            raise ValueError(f"actions must have shape ({self.num_envs}, 1), got {a.shape}")
+        a = a.reshape(self.num_envs)
+        if not math.isfinite(a.sum()) and not np.isfinite(a).all():
+            raise ValueError(f"actions must be finite, got {actions!r}")
+        return np.ascontiguousarray(a)
+
+    def _info(self, mask: np.ndarray) -> dict[str, np.ndarray]:
+        """The info arrays of every env (their masks ``mask``), the single env's keys."""
+        info = {
+            "state": self.states.copy(),
+            "time": self._t.copy(),
+            "torque": self._torque.copy(),
+            "momentum": self._momentum.copy(),
+            "touchdown": self._contact == 2,
+            "contact": _CONTACTS[self._contact + 1],
+            "touchdown_error": self._error.copy(),
+            "diverged": self._diverged.copy(),
+            "is_success": self._success.copy(),
+        }
+        if self._plant is not None:
+            info.update({k: v.copy() for k, v in self._plants.items()})
+        if mask is not self._every:
+            mask = mask.copy()
+            mask.flags.writeable = False  # one mask for every key: read only
+        for key in list(info):
+            info[f"_{key}"] = mask
+        return info
