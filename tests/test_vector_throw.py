@@ -170,11 +170,11 @@ def same_as_sync(mode, kwargs, seeds, n=7, steps=150):
 @pytest.mark.parametrize("mode", [NEXT, SAME])
 @pytest.mark.parametrize("name", list(KWARGS))
 def test_the_native_vector_env_is_gymnasiums_sync_vector_env_bit_for_bit(mode, name):
-    """7 envs, 3 seeds, 150 steps of random actions each (several episodes per env,
+    """7 envs, 3 seeds, 150 or 300 steps of random actions each (episodes per env,
     resets inside the batch): observations, rewards, terminations, truncations and
     every info key (the release's record, SAME_STEP's final observations and infos)
     identical to the last bit, through releases and truncations."""
-    steps = 300 if KWARGS[name].get("dt", 0.001) < 0.003 else 150  # releases take 0.1-0.2 s
+    steps = 300 if name == "paper" else 150  # at dt = 1 ms a release takes 130 steps or more
     counts = same_as_sync(mode, KWARGS[name], seeds=(0, 1, 12345), steps=steps)
     assert counts["released"] >= 3 and counts["truncated"] >= 3, counts
 

@@ -94,15 +94,18 @@ def _tip(l1, l2, q1, q2, dq1, dq2):  # pragma: no cover - compiled
 
 
 @numba.njit
-def _release(i, X, geo, reach, floor_y, height, two, steps, dt, R, success):  # pragma: no cover
+def _release(
+    i, X, geo, reach, floor_y, height, two, steps, dt, R, success, rewards, held, terminated
+):  # pragma: no cover - compiled
     """Env ``i`` lets the ball go from its state ``X[i]``: the single env's ``_release``.
     The tip's position and velocity on the env's plant (``geo[i]``: l1, l2 (m), g
     (m/s^2)), the ball's flight to the floor ``y = floor_y`` (m) in closed form
     (:func:`pendubot_gym.sim.ballistic_flight`'s arithmetic; ``two`` is 2.0, given at
     run time so that ``t**2`` stays libm's ``pow`` as Python's is, not ``t * t``), or no
     flight from below the floor. Writes the record ``R[i]`` (:data:`_RELEASE`) and
-    ``success[i]`` (the objective beyond ``reach[i]``, m); returns the objective (m):
-    the apex height with ``height``, else the landing distance."""
+    ``success[i]`` (the objective beyond ``reach[i]``, m), and ends the episode: the
+    reward ``rewards[i]`` the objective (m: the apex height with ``height``, else the
+    landing distance), ``held[i]`` false, ``terminated[i]`` true."""
     l1, l2, g = geo[i, 0], geo[i, 1], geo[i, 2]
     px, py, vx, vy = _tip(l1, l2, X[i, 0], X[i, 1], X[i, 2], X[i, 3])
     if py < floor_y:  # a plant longer than the floor allows: the ball lands where it is
@@ -121,7 +124,9 @@ def _release(i, X, geo, reach, floor_y, height, two, steps, dt, R, success):  # 
     r[5], r[6] = landing, floor_y
     r[7], r[8], r[9] = t, apex, value
     success[i] = value > reach[i]
-    return value
+    rewards[i] = value
+    held[i] = False
+    terminated[i] = True
 
 
 @numba.njit
@@ -133,7 +138,7 @@ def _paper_rule(i, X, geo):  # pragma: no cover - compiled
 
 
 def _step_batch_impl(
-    X, P, actions, active, h, n_sub, limit, max_steps, vb, agent, height, geo, reach,
+    X, P, actions, active, h, n_sub, limit, max_steps, speed, vb, agent, height, geo, reach,
     floor_y, two, steps, torque, command, let_go, M, held, diverged, success, R, obs,
     rewards, terminated, truncated, W, tmp, work,
     noise_on, noise0, noise1, delay_on, delay, queue0, queue1, queue_k0, queue_k1,
@@ -147,7 +152,7 @@ def _step_batch_impl(
     ``actions`` (N, 1) or (N, 2) the normalised torque and, with ``agent``, the
     release command (float64, finite); ``h`` the RK4 step (s), ``n_sub`` the substeps
     per period, ``limit`` the torque limit (N m), ``max_steps`` the episode's steps,
-    ``vb`` the observation's velocity bound (rad/s, also the divergence speed);
+    ``speed`` the escape speed (rad/s) and ``vb`` the observation's velocity bound;
     ``height`` the objective (apex height, else distance), ``geo`` (N, 3) the plants'
     l1, l2 (m) and g (m/s^2), ``reach`` (N,) their success distance (m), ``floor_y``
     (m), ``two`` 2.0 (see :func:`_release`).
@@ -196,10 +201,9 @@ def _step_batch_impl(
                 continue
             rewards[i] = 0.0
             terminated[i] = diverged[i] = False
+            release = (i, X, geo, reach, floor_y, height, two, steps, dt, R, success)
             if agent and let_go[i]:  # from the step's start, not integrated
-                rewards[i] = _release(i, X, geo, reach, floor_y, height, two, steps, dt, R, success)
-                held[i] = False
-                terminated[i] = True
+                _release(*release, rewards, held, terminated)
             else:
                 if Wc[_S * L + j] <= trig.TRIG_BOUND:
                     q1, q2 = Wc[_X * L + j], Wc[(_X + 1) * L + j]
@@ -209,22 +213,21 @@ def _step_batch_impl(
                     q1, q2, dq1, dq2 = X[i, 0], X[i, 1], X[i, 2], X[i, 3]
                 steps[i] += 1
                 escaped = not (
-                    math.isfinite(q1) and math.isfinite(q2) and abs(dq1) <= vb and abs(dq2) <= vb
+                    math.isfinite(q1)
+                    and math.isfinite(q2)
+                    and abs(dq1) <= speed
+                    and abs(dq2) <= speed
                 )
                 if escaped:  # stopped where it is, at the speed bound (finite observations)
-                    q1, q2 = _stopped(q1, vb), _stopped(q2, vb)
-                    dq1 = min(max(_stopped(dq1, vb), -vb), vb)
-                    dq2 = min(max(_stopped(dq2, vb), -vb), vb)
+                    q1, q2 = _stopped(q1, speed), _stopped(q2, speed)
+                    dq1 = min(max(_stopped(dq1, speed), -speed), speed)
+                    dq2 = min(max(_stopped(dq2, speed), -speed), speed)
                 X[i, 0], X[i, 1], X[i, 2], X[i, 3] = q1, q2, dq1, dq2
                 if escaped:  # the observation shows the true state
                     M[i, 0], M[i, 1], M[i, 2], M[i, 3] = q1, q2, dq1, dq2
                     diverged[i] = terminated[i] = True
                 elif not agent and _paper_rule(i, X, geo):
-                    rewards[i] = _release(
-                        i, X, geo, reach, floor_y, height, two, steps, dt, R, success
-                    )
-                    held[i] = False
-                    terminated[i] = True
+                    _release(*release, rewards, held, terminated)
             truncated[i] = not terminated[i] and steps[i] >= max_steps
             if not terminated[i]:
                 if encoder:
@@ -292,6 +295,70 @@ def _action_array(actions, n: int, k: int) -> np.ndarray:
     return np.ascontiguousarray(a)
 
 
+def _batch_settings(num_envs, autoreset_mode, num_threads, kwargs: dict):
+    """A batch's ``num_envs`` (a positive integer), ``autoreset_mode`` (an
+    :class:`~gymnasium.vector.AutoresetMode` or its value) and ``num_threads`` (1 up to
+    numba's ``NUMBA_NUM_THREADS``), checked: ``(n, mode, threads)``. ``kwargs`` are the
+    single env's: ``max_episode_steps`` is taken out (``gym.make_vec`` passes the
+    spec's None; a number is a ValueError: the env's ``episode_time`` is its
+    episodes' length), a ``render_mode`` is a ValueError (the batch does not render)."""
+    if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+        raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+    try:
+        mode = AutoresetMode(autoreset_mode)
+    except ValueError:
+        choices = ", ".join(m.value for m in AutoresetMode)
+        raise ValueError(
+            f"autoreset_mode must be one of {choices}, got {autoreset_mode!r}"
+        ) from None
+    most = numba.config.NUMBA_NUM_THREADS
+    if (
+        isinstance(num_threads, bool)
+        or not isinstance(num_threads, (int, np.integer))
+        or not 1 <= num_threads <= most
+    ):
+        raise ValueError(
+            f"num_threads must be an integer from 1 to {most} (numba's threads), "
+            f"got {num_threads!r}"
+        )
+    if kwargs.pop("max_episode_steps", None) is not None:
+        raise ValueError(
+            "max_episode_steps: a native vector env's episodes last the env's episode_time; "
+            "give episode_time="
+        )
+    if kwargs.get("render_mode") is not None:
+        raise ValueError("render_mode: the native vector env does not render; render a single env")
+    return int(num_envs), mode, int(num_threads)
+
+
+def _seed_list(seed, n: int) -> list:
+    """Each env's seed of ``reset(seed=seed)``: None for every env, ``seed + i`` for an
+    int, or a list of ``n`` seeds as it is (Gymnasium's ``SyncVectorEnv`` rule)."""
+    if seed is None:
+        return [None] * n
+    if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+        return [int(seed) + i for i in range(n)]
+    if isinstance(seed, (list, tuple)) and len(seed) == n:
+        return list(seed)
+    raise ValueError(f"seed must be None, an int or a list of {n} seeds, got {seed!r}")
+
+
+def _run_kernel(serial, threaded, args: tuple, num_threads: int, n: int) -> None:
+    """``serial(*args)`` on the calling thread, or ``threaded(*args)`` (the same kernel
+    compiled with ``prange``) on ``num_threads`` of numba's threads when there are
+    more than one and more than one chunk of :data:`_LANES` envs of ``n``; the
+    caller's numba thread count is kept."""
+    if num_threads == 1 or n <= _LANES:  # one chunk: one thread
+        serial(*args)
+        return
+    threads = numba.get_num_threads()
+    numba.set_num_threads(num_threads)
+    try:
+        threaded(*args)
+    finally:
+        numba.set_num_threads(threads)  # the caller's again
+
+
 class PendubotThrowVectorEnv(VectorEnv):
     """``num_envs`` PendubotThrow-v0 envs stepped together in compiled code.
 
@@ -349,38 +416,9 @@ class PendubotThrowVectorEnv(VectorEnv):
         num_threads: int = 1,
         **kwargs: Any,
     ) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
-        if num_envs < 1:
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
-        try:
-            mode = AutoresetMode(autoreset_mode)
-        except ValueError:
-            choices = ", ".join(m.value for m in AutoresetMode)
-            raise ValueError(
-                f"autoreset_mode must be one of {choices}, got {autoreset_mode!r}"
-            ) from None
-        most = numba.config.NUMBA_NUM_THREADS
-        if (
-            isinstance(num_threads, bool)
-            or not isinstance(num_threads, (int, np.integer))
-            or not 1 <= num_threads <= most
-        ):
-            raise ValueError(
-                f"num_threads must be an integer from 1 to {most} (numba's threads), "
-                f"got {num_threads!r}"
-            )
+        n, mode, threads = _batch_settings(num_envs, autoreset_mode, num_threads, kwargs)
         #: Threads the kernel runs on (1: the calling thread; more: numba's ``prange``).
-        self.num_threads = int(num_threads)
-        if kwargs.pop("max_episode_steps", None) is not None:
-            raise ValueError(
-                "max_episode_steps: the native vector env's episodes last the env's "
-                "episode_time; give episode_time="
-            )
-        if kwargs.get("render_mode") is not None:
-            raise ValueError(
-                "render_mode: the native vector env does not render; render a single env"
-            )
+        self.num_threads = threads
         #: One env under the condition, built from the kwargs: their checks, the
         #: constants, the spaces and the condition's wrappers (what each env draws).
         self.template = make_condition_env(ID, condition, **kwargs)
@@ -390,7 +428,7 @@ class PendubotThrowVectorEnv(VectorEnv):
         self._delayer = wrappers.get(ActionDelay)
         self._noiser = wrappers.get(ActionNoise)
         t: th.PendubotThrowEnv = self.template.unwrapped
-        self.num_envs = n = int(num_envs)
+        self.num_envs = n
         self.metadata = {**self.metadata, "autoreset_mode": mode}
         self.autoreset_mode = mode
         self.single_observation_space = t.observation_space
@@ -481,16 +519,7 @@ class PendubotThrowVectorEnv(VectorEnv):
         ``reset(seed=...)`` and its condition's wrappers make them: env ``i`` seeded
         ``seed + i``, or ``seed[i]`` (Gymnasium's ``SyncVectorEnv`` rule, which reseeds
         only the envs it resets)."""
-        n = self.num_envs
-        if seed is None:
-            seeds = [None] * n
-        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            seeds = [int(seed) + i for i in range(n)]
-        elif isinstance(seed, (list, tuple)) and len(seed) == n:
-            seeds = list(seed)
-        else:
-            raise ValueError(f"seed must be None, an int or a list of {n} seeds, got {seed!r}")
-        for i, s in enumerate(seeds):
+        for i, s in enumerate(_seed_list(seed, self.num_envs)):
             if not mask[i] or (s is None and self._env_rng.rngs[i] is not None):
                 continue  # no seed: every generator goes on
             self._env_rng.set(i, seeding.np_random(s)[0])
@@ -601,7 +630,7 @@ class PendubotThrowVectorEnv(VectorEnv):
         z = self._env_rng.take(active) if self._torque_noise else self._no_noise
         args = (
             self.states, self.plant_params, a, active, self._h, self.substeps,
-            self.torque_limit, self._max_steps, th.VELOCITY_BOUND, self._agent,
+            self.torque_limit, self._max_steps, th.ESCAPE_SPEED, th.VELOCITY_BOUND, self._agent,
             self.objective == "height", self._geo, self._reach, self.floor_y, 2.0,
             self._steps, self._torque, self._command, self._let_go, self._measured,
             self._held, self._diverged, self._success, self._record, self._obs,
@@ -613,15 +642,7 @@ class PendubotThrowVectorEnv(VectorEnv):
             self._encoder, self.dt, self._enc_step, self._enc_last, self._enc_diffs,
             self._enc_k,
         )  # fmt: skip
-        if self.num_threads == 1 or self.num_envs <= _LANES:  # one chunk: one thread
-            _step_batch(*args)
-        else:
-            threads = numba.get_num_threads()
-            numba.set_num_threads(self.num_threads)
-            try:
-                _step_batch_threads(*args)
-            finally:
-                numba.set_num_threads(threads)  # the caller's again
+        _run_kernel(_step_batch, _step_batch_threads, args, self.num_threads, self.num_envs)
         if self.autoreset_mode == AutoresetMode.NEXT_STEP and self._autoreset.any():
             restart = self._autoreset.copy()
             self._start(restart)
