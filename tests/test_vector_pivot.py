@@ -4,6 +4,8 @@ the same condition) gives, bit for bit, in every autoreset mode, every info key 
 bad input is a ValueError naming it."""
 
 import dataclasses
+import math
+import pickle
 
 import gymnasium as gym
 import numpy as np
@@ -195,6 +197,30 @@ def test_the_knee_bends_end_and_the_balance_cost_takes_over_as_in_the_single_env
     assert all(bending[:39]) and not any(bending[39:])
 
 
+def test_the_knee_bend_cost_is_the_single_envs_at_many_states():
+    """The knee bends' cost squares ``x_c / 0.1`` by libm's pow, as the single env's
+    Python ``** 2`` does (not ``x * x``, which differs for about 1 value in 1200, and
+    about 1 reward in 2000): the batch's rewards at some 15000 states are what the
+    single env's cost gives at those states."""
+    n = 2048
+    kw = {"task": "knee_bends", "start_noise": 0.3}
+    ours = native(THREE, n, **kw)
+    single = gym.make(THREE, **kw).unwrapped
+    ours.reset(seed=0)
+    rng = np.random.default_rng(0)
+    checked = 0
+    for _ in range(8):
+        a = rng.uniform(-0.3, 0.3, (n, 2)).astype(np.float32)
+        obs, rew, term, trunc, info = ours.step(a)
+        for i in np.flatnonzero(info["time"] > 0):  # stepped, not restarted
+            u = np.clip(a[i].astype(np.float64), -1.0, 1.0)
+            cost = single._cost(info["state"][i], info["time"][i])
+            want = math.exp(-cost) - 0.01 * float(u @ u) - (10.0 if term[i] else 0.0)
+            assert rew[i] == want, i
+            checked += 1
+    assert checked > 15000
+
+
 def test_disabled_autoreset_resets_and_reseeds_only_the_masked_envs():
     """DISABLED: a reset_mask (with a seed: only the masked envs are reseeded, as in
     SyncVectorEnv) resets those envs alone; a step after an unreset fall is a
@@ -316,6 +342,26 @@ def test_two_threads_give_the_same_bits_as_one():
         for j in range(4):
             assert_same(r1[j], r2[j], f"{j} at {t}")
         for key in ("state", "momentum", "reference", "plant_mass"):
+            assert_same(r1[4][key], r2[4][key], f"{key} at {t}")
+
+
+def test_a_pickled_batch_goes_on_as_the_original():
+    """A batch pickled mid-episode (as training's checkpoints pickle it) steps on with the
+    same bits as the one that was not: states, plants, rings, generators and the
+    reference table."""
+    kw = {"episode_time": 0.3, "condition": "randomized", "task": "knee_bends"}
+    ours = native(THREE, 6, **kw)
+    ours.reset(seed=4)
+    rng = np.random.default_rng(4)
+    for _ in range(17):
+        ours.step(rng.uniform(-1, 1, (6, 2)).astype(np.float32))
+    copy = pickle.loads(pickle.dumps(ours))
+    for t in range(60):
+        a = rng.uniform(-1, 1, (6, 2)).astype(np.float32)
+        r1, r2 = ours.step(a), copy.step(a)
+        for j in range(4):
+            assert_same(r1[j], r2[j], f"{j} at {t}")
+        for key in ("state", "plant_mass", "momentum"):
             assert_same(r1[4][key], r2[4][key], f"{key} at {t}")
 
 

@@ -530,11 +530,6 @@ class PivotBalanceVectorEnv(_NativeBatch):
         #: The true states (N, 2 n) (rad, rad/s) and each env's plant (N, 5 + 2 n).
         self.states = np.zeros((n, self._state_size))
         self.plant_params = np.tile(t.params.vector, (n, 1))
-        # The kernels' read-only view of it: the single env's parameter type (its
-        # ChainParams.vector is read only), so the integrator, the momentum and the
-        # centre of mass are the single env's compiled specialisations, not new ones.
-        self._plants_view = self.plant_params.view()
-        self._plants_view.flags.writeable = False
         self._plants = {
             "plant_mass": np.ones(n),
             "plant_length": np.ones(n),
@@ -612,7 +607,7 @@ class PivotBalanceVectorEnv(_NativeBatch):
         if state is not None:
             self.states[idx] = state if state.ndim == 1 else state[idx]
         _start_batch(
-            self.states, self._plants_view, mask, self._q_e, self._ref, self._steps,
+            self.states, self._plants_read_only(), mask, self._q_e, self._ref, self._steps,
             self._torque, self._obs, self._fallen, self._diverged, self._error,
             self._momentum, self._success, self._reference, self._queue, self._queue_k,
         )  # fmt: skip
@@ -627,7 +622,7 @@ class PivotBalanceVectorEnv(_NativeBatch):
         if self._ref.shape[0] < self._ref_steps:  # steps beyond the table (after a truncation)
             self._tabulate(int(self._steps.max()) + 2)
         args = (
-            self.states, self._plants_view, actions, active, self._h, self.substeps,
+            self.states, self._plants_read_only(), actions, active, self._h, self.substeps,
             self.torque_limit, self._q_e, self._max_steps, self._rule, self._fall_height,
             self._ref, 2.0, self._steps, self._torque, self._obs, self._rewards,
             self._terminated, self._truncated, self._fallen, self._diverged, self._error,
@@ -636,6 +631,16 @@ class PivotBalanceVectorEnv(_NativeBatch):
             self._queue, self._queue_k,
         )  # fmt: skip
         self._run(_step_batch, _step_batch_threads, args)
+
+    def _plants_read_only(self) -> np.ndarray:
+        """A read-only view of :attr:`plant_params` for the kernels: the single env's
+        parameter type (its ``ChainParams.vector`` is read only), so that the
+        integrator, the momentum and the centre of mass are the single env's compiled
+        specialisations, not new ones (a view made per call: a pickled batch keeps no
+        view of its own arrays)."""
+        view = self.plant_params.view()
+        view.flags.writeable = False
+        return view
 
     def _ended(self, i: int) -> str:
         return "diverged" if self._diverged[i] else "fell"
