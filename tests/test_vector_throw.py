@@ -6,6 +6,7 @@ naming it."""
 
 import dataclasses
 import math
+import pickle
 
 import gymnasium as gym
 import numpy as np
@@ -282,6 +283,24 @@ def test_seeding_and_spaces():
     o3, _ = v.reset(seed=11)
     assert not np.array_equal(o1, o3) and np.array_equal(o1[1:], o3[:4])
     assert np.all(o1[:, 6] == 1.0)  # the ball held
+
+
+def test_a_pickled_batch_steps_on_as_the_original():
+    """Training checkpoints pickle a batch whole: the copy, mid-episode under the
+    randomized condition (generators, delay rings, encoders), goes on bit for bit."""
+    kw = {"release": "agent", "episode_time": 0.05, "condition": "randomized"}
+    v = native(6, SAME, **kw)
+    v.reset(seed=4)
+    rng = np.random.default_rng(4)
+    for _ in range(7):
+        v.step(random_actions(rng, 6, 2, 0.5))
+    copy = pickle.loads(pickle.dumps(v))
+    for t in range(40):
+        a = random_actions(rng, 6, 2, 0.5)
+        r1, r2 = v.step(a), copy.step(a)
+        for k in range(4):
+            assert_bits(r1[k], r2[k], t)
+        assert_infos(r1[4], {k: x for k, x in r2[4].items() if not k.startswith("final")}, t)
 
 
 def test_two_threads_give_the_same_bits_as_one():
