@@ -371,19 +371,22 @@ class _NativeBatch(VectorEnv):
         self._delay_rng: list = [None] * n
         self._needs_reset = True
 
-    def _seed(self, seed, mask: np.ndarray) -> None:
+    def _seed(self, seed, mask: np.ndarray) -> list:
         """The generators of the envs of ``mask``, as the single env's
         ``reset(seed=...)`` and its condition's wrappers make them (SyncVectorEnv
-        reseeds the envs a ``reset_mask`` resets only)."""
+        reseeds the envs a ``reset_mask`` resets only). Returns each env's seed (None
+        for an env not in ``mask``)."""
         seeds = _seeds(seed, self.num_envs)
-        for i in np.flatnonzero(mask):
+        for i in range(self.num_envs):
             s = seeds[i]
-            if s is None and self._env_rng.rngs[i] is not None:
-                continue  # no seed: every generator goes on
-            self._env_rng.set(i, seeding.np_random(s)[0])
-            self._noise_rng.set(i, ActionNoise.generator(s))
-            self._plant_rng[i] = PlantPerturbation.generator(s)
-            self._delay_rng[i] = ActionDelay.generator(s)
+            if not mask[i]:
+                seeds[i] = None
+            elif s is not None or self._env_rng.rngs[i] is None:  # else: generators go on
+                self._env_rng.set(i, seeding.np_random(s)[0])
+                self._noise_rng.set(i, ActionNoise.generator(s))
+                self._plant_rng[i] = PlantPerturbation.generator(s)
+                self._delay_rng[i] = ActionDelay.generator(s)
+        return seeds
 
     def reset(self, *, seed=None, options: dict | None = None):
         state, mask = _reset_options(options, self.num_envs, self._state_size)
