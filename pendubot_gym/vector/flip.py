@@ -423,9 +423,6 @@ class TwoLinkFlipVectorEnv(VectorEnv):
         self.states = np.zeros((n, 8))
         self.params = [t.params] * n
         self._params = np.tile(t.params.vector, (n, 1))
-        #: Read only (as ``ChainParams.vector``: the single env's compiled specialisations).
-        self.plant_params = self._params.view()
-        self.plant_params.flags.writeable = False
         self._plants = {
             "plant_mass": np.ones(n),
             "plant_length": np.ones(n),
@@ -473,6 +470,14 @@ class TwoLinkFlipVectorEnv(VectorEnv):
         self._delay_rng: list = [None] * n
         self._liftoffs: dict = {}
         self._needs_reset = True
+
+    @property
+    def plant_params(self) -> np.ndarray:
+        """Each env's chain parameter vector (N, 9), a read-only view (read only as
+        ``ChainParams.vector`` is: the kernels are the single env's specialisations)."""
+        view = self._params.view()
+        view.flags.writeable = False
+        return view
 
     # --- seeding and starts ------------------------------------------------------------
     def _seed(self, seed, mask: np.ndarray) -> None:
@@ -673,6 +678,10 @@ class TwoLinkFlipVectorEnv(VectorEnv):
         state = self.__dict__.copy()
         state["_pool"] = None
         return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._every.flags.writeable = False  # (a pickle's arrays come back writeable)
 
     def _fail(self) -> None:
         """Raise the single env's error of the first env whose touchdown's root finding
