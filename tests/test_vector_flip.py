@@ -157,13 +157,17 @@ def test_the_native_vector_env_is_gymnasiums_sync_vector_env_bit_for_bit(mode, n
         assert ends["m2"] > 0, ends
 
 
-@pytest.mark.parametrize("condition", FLIP_CONDITIONS)
-def test_every_condition_is_drawn_per_env_and_episode_as_its_wrappers_draw_it(condition):
+@pytest.mark.parametrize(
+    "condition, mode",
+    [(c, NEXT) for c in FLIP_CONDITIONS] + [("randomized", SAME)],
+    ids=[*FLIP_CONDITIONS, "randomized-same-step"],
+)
+def test_every_condition_is_drawn_per_env_and_episode_as_its_wrappers_draw_it(condition, mode):
     """The batch under each condition the flip models against SyncVectorEnv of
     make_condition_env envs: each env's plant, delay and noise level drawn per episode
     from its own generators, bit for bit, with lift-off noise (the env's generator)."""
     kwargs = {"dt": 0.005, "liftoff_noise": (0.02, 0.2), "condition": condition}
-    ends = _same_as_sync(NEXT, kwargs, seeds=(0, 7), steps=200)
+    ends = _same_as_sync(mode, kwargs, seeds=(0, 7), steps=200)
     assert sum(ends.values()) >= len(SCALES)
 
 
@@ -473,7 +477,7 @@ def test_bad_kwargs_are_value_errors_naming_them(kwargs, match):
 
 
 def test_bad_actions_and_options_are_errors():
-    with pytest.raises(ValueError, match="the first reset"):
+    with pytest.raises(ValueError, match="reset every env first"):
         native(3, DISABLED).reset(options={"reset_mask": np.array([True, False, True])})
     v = native(3)
     with pytest.raises(RuntimeError, match="call reset"):

@@ -35,7 +35,8 @@ from pendubot_gym.models import chain_kernel, chains
 from pendubot_gym.models.flight import LIFTOFF, TARGET, liftoff_state
 from pendubot_gym.sim import rk4_integrator
 from pendubot_gym.vector.streams import NormalStreams
-from pendubot_gym.vector.swingup import _action, _masked, _wrappers
+from pendubot_gym.vector.swingup import PendubotSwingUpVectorEnv, _action, _masked, _wrappers
+from pendubot_gym.vector.throw import _batch_settings, _seed_list
 from pendubot_gym.wrappers import ActionDelay, ActionNoise, PlantPerturbation, make_condition_env
 
 __all__ = ["TwoLinkFlipVectorEnv"]
@@ -365,37 +366,13 @@ class TwoLinkFlipVectorEnv(VectorEnv):
         num_threads: int = 1,
         **kwargs: Any,
     ) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
-        if num_envs < 1:
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
-        try:
-            mode = AutoresetMode(autoreset_mode)
-        except ValueError:
-            choices = ", ".join(m.value for m in AutoresetMode)
-            raise ValueError(
-                f"autoreset_mode must be one of {choices}, got {autoreset_mode!r}"
-            ) from None
-        most = numba.config.NUMBA_NUM_THREADS
-        if (
-            isinstance(num_threads, bool)
-            or not isinstance(num_threads, (int, np.integer))
-            or not 1 <= num_threads <= most
-        ):
-            raise ValueError(
-                f"num_threads must be an integer from 1 to {most} (numba's threads), "
-                f"got {num_threads!r}"
-            )
-        #: Threads the kernel runs on (1: the calling thread; more: a thread pool too).
-        self.num_threads = int(num_threads)
-        self._pool = None
-        limit = kwargs.pop("max_episode_steps", None)
+        limit = kwargs.pop("max_episode_steps", None)  # a TimeLimit, as gym.make's
         if limit is not None:
             positive_integer("max_episode_steps", limit)
-        if kwargs.get("render_mode") is not None:
-            raise ValueError(
-                "render_mode: the native vector env does not render; render a single env"
-            )
+        n, mode, threads = _batch_settings(num_envs, autoreset_mode, num_threads, kwargs)
+        #: Threads the kernel runs on (1: the calling thread; more: a thread pool too).
+        self.num_threads = threads
+        self._pool = None
         #: One env under the condition, built from the kwargs: their checks, the
         #: constants, the spaces and the condition's wrappers (what each env draws).
         self.template = make_condition_env(ID, condition, **kwargs)
@@ -405,7 +382,7 @@ class TwoLinkFlipVectorEnv(VectorEnv):
         self._delayer = wrappers.get(ActionDelay)
         self._noiser = wrappers.get(ActionNoise)
         t: fl.TwoLinkFlipEnv = self.template.unwrapped
-        self.num_envs = n = int(num_envs)
+        self.num_envs = n
         self.metadata = {**self.metadata, "autoreset_mode": mode}
         self.autoreset_mode = mode
         self.single_observation_space = t.observation_space
@@ -484,15 +461,7 @@ class TwoLinkFlipVectorEnv(VectorEnv):
         """Each env's generators of ``mask``, as the single env's ``reset(seed=...)`` and
         its condition's wrappers make them; an unseeded env that has none gets fresh
         entropy."""
-        n = self.num_envs
-        if seed is None:
-            seeds = [None] * n
-        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            seeds = [int(seed) + i for i in range(n)]
-        elif isinstance(seed, (list, tuple)) and len(seed) == n:
-            seeds = list(seed)
-        else:
-            raise ValueError(f"seed must be None, an int or a list of {n} seeds, got {seed!r}")
+        seeds = _seed_list(seed, self.num_envs)
         for i in np.flatnonzero(mask):
             s = seeds[i]
             if s is None and self._env_rng[i] is not None:
@@ -591,7 +560,10 @@ class TwoLinkFlipVectorEnv(VectorEnv):
                 'options["reset_mask"] resets some envs only with autoreset_mode DISABLED'
             )
         if self._needs_reset and mask is not None and not mask.all():
-            raise ValueError('options["reset_mask"]: the first reset() resets every env')
+            raise ValueError(
+                'options["reset_mask"]: reset every env first (the batch has not been reset, '
+                "or a step failed)"
+            )
         mask = np.ones(self.num_envs, dtype=bool) if mask is None else mask
         self._seed(seed, mask)
         self._start(mask, state, liftoff)
@@ -697,20 +669,9 @@ class TwoLinkFlipVectorEnv(VectorEnv):
             raise ValueError(where + f"The function value at x={x} is NaN; solver cannot continue.")
         raise RuntimeError(where + f"Failed to converge after {_MAXITER} iterations, value is {x}")
 
-    def _actions(self, actions) -> np.ndarray:
-        """The actions as (N,) float64, a ValueError for a wrong shape or a non-finite one."""
-        try:
-            a = np.asarray(actions, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"actions must be numbers of shape ({self.num_envs}, 1), got {actions!r}"
-            ) from None
-        if a.shape not in ((self.num_envs, 1), (self.num_envs,)):
-            raise ValueError(f"actions must have shape ({self.num_envs}, 1), got {a.shape}")
-        a = a.reshape(self.num_envs)
-        if not math.isfinite(a.sum()) and not np.isfinite(a).all():
-            raise ValueError(f"actions must be finite, got {actions!r}")
-        return np.ascontiguousarray(a)
+    #: The actions as (N,) float64, a ValueError for a wrong shape or a non-finite one
+    #: (the swing-up batch's check: its actions have the same shape).
+    _actions = PendubotSwingUpVectorEnv._actions
 
     def _info(self, mask: np.ndarray) -> dict[str, np.ndarray]:
         """The info arrays of every env (their masks ``mask``), the single env's keys."""
