@@ -208,6 +208,38 @@ def test_the_reference_flip_lands_in_the_batch_as_in_the_single_envs():
     assert {landed[i][1]["contact"] for i in (1, 2)} <= {"m0", "m1", "m2"}
 
 
+def test_two_thousand_landings_score_as_the_single_env_scores_them():
+    """2000 envs started just above the ground in m2, falling, near the touchdown target
+    (errors within and beyond the tolerances): the first step's touchdown, its bonus
+    (libm's pow and exp, as the single env's **: e * e differs from pow(e, 2) about
+    once in a thousand), errors and success bit for bit the single env's."""
+    n = 2000
+    single = gym.make(ID)
+    env = single.unwrapped
+    rng = np.random.default_rng(4)
+    q0 = -0.5 + rng.uniform(-0.1, 0.1, n)
+    q1 = -np.pi / 4 + rng.uniform(-0.1, 0.1, n)
+    x = np.stack(
+        [q0, q1, np.zeros(n), np.zeros(n), rng.uniform(-3, 3, n), rng.uniform(-1, 1, n),
+         np.zeros(n), rng.uniform(-4, -2, n)],
+        axis=1,
+    )  # fmt: skip
+    x[:, 3] = rng.uniform(1e-5, 1e-3, n) - chains.positions(env.params, x)[:, 2, 1]
+    venv = TwoLinkFlipVectorEnv(n)
+    venv.reset(seed=0, options={"state": x})
+    a = rng.uniform(-0.2, 0.2, (n, 1)).astype(np.float32)
+    obs, rew, term, _, info = venv.step(a)
+    for i in range(n):
+        single.reset(options={"state": x[i]})
+        o, r, te, _, inf = single.step(a[i])
+        assert bits(r) == bits(rew[i]) and te == term[i] and np.array_equal(o, obs[i]), i
+        assert inf["contact"] == info["contact"][i] and inf["is_success"] == info["is_success"][i]
+        if inf["touchdown_error"] is not None:
+            assert np.array_equal(bits(inf["touchdown_error"]), bits(info["touchdown_error"][i]))
+    touchdowns = info["touchdown"].sum()
+    assert touchdowns > 1900 and 100 < info["is_success"].sum() < touchdowns
+
+
 def _flight(params, x_start, u, level, k, horizon):
     """An independent touchdown: ``chains.dynamics`` (the numpy model, not the compiled
     kernel) from ``x_start`` with the torque ``u`` held, by scipy's DOP853 at tight
