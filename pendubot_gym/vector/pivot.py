@@ -25,7 +25,9 @@ The knee bends' hip reference is the single env's
 count once (its value, rate and whether the body bends at ``t = s dt``), so the
 kernel looks it up. The chain kernel is scalar (libm's sin and cos, a Cholesky
 solve per evaluation), so the envs go one at a time, not in vectorised chunks;
-``num_threads`` spreads them over threads.
+``num_threads`` spreads them over threads. What a native batch needs whatever its
+kernel (its arguments, the condition's generators and their seeding, ``reset``, the
+autoreset modes) is :class:`_NativeBatch`.
 """
 
 from __future__ import annotations
@@ -622,8 +624,8 @@ class PivotBalanceVectorEnv(_NativeBatch):
             for c in range(self._n_act):
                 # numpy's normal(0, sigma) is 0.0 + sigma z (a -0.0 is +0.0)
                 self._noise[c] = self._noise_rng.take(noisy) * self._sigma + 0.0
-        if self._ref.shape[0] < self._ref_steps:  # steps beyond the table (after a truncation)
-            self._tabulate(int(self._steps.max()) + 2)
+        if self.autoreset_mode == AutoresetMode.DISABLED and self._ref.shape[0] < self._ref_steps:
+            self._tabulate(int(self._steps.max()) + 2)  # a truncated env steps on
         args = (
             self.states, self._plants_read_only(), actions, active, self._h, self.substeps,
             self.torque_limit, self._q_e, self._max_steps, self._rule, self._fall_height,
