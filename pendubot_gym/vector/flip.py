@@ -14,7 +14,9 @@ the step's start), the landing, the reward, the observation and the momentum, in
 single env's order of operations, so that a vector env of N and N single envs seeded
 alike give the same numbers bit for bit (``tests/test_vector_flip.py``). Python runs
 only per episode: each env's plant, lift-off, delay and noise level, drawn from its
-own generators as the single env and its condition's wrappers draw them.
+own generators as the single env and its condition's wrappers draw them, the lift-off
+state by the single env's own :func:`~pendubot_gym.models.flight.liftoff_state`
+(numpy). ``num_threads`` splits the envs over threads running the same kernel.
 """
 
 from __future__ import annotations
@@ -320,7 +322,9 @@ class TwoLinkFlipVectorEnv(VectorEnv):
             env, its action ignored, reward 0), ``SAME_STEP`` (the ending step resets it
             and returns the start's observation, the last one in
             ``info["final_obs"]`` and its info in ``info["final_info"]``) or
-            ``DISABLED`` (reset envs yourself, ``reset(options={"reset_mask": m})``).
+            ``DISABLED`` (reset envs yourself, ``reset(options={"reset_mask": m})``; a
+            step after a termination that was not reset is a RuntimeError, a truncated
+            env steps on as the single env does).
         condition: a model-error condition of :data:`pendubot_gym.wrappers.CONDITIONS`
             that the flip models (``nominal``, ``mass+20``, ``mass-20``, ``delay``,
             ``noise``, ``randomized``), each env drawing its own per episode: the batch
