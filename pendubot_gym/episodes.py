@@ -1,20 +1,39 @@
 """The episode runner: one episode of a policy on an env, and many seeded ones with the
-task's metrics."""
+task's metrics, one by one or as a native batch."""
 
 from __future__ import annotations
 
+import logging
 import math
-from collections.abc import Callable
+import sys
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from gymnasium.vector import AutoresetMode
 from tqdm import tqdm
 
 from pendubot_gym.metrics import summarize, wilson_interval
 
-__all__ = ["EvaluationResult", "evaluate_policy", "run_episode"]
+__all__ = [
+    "EvaluationResult",
+    "batch_predictor",
+    "evaluate_policy",
+    "native_batch",
+    "run_batch",
+    "run_episode",
+]
+
+log = logging.getLogger(__name__)
+
+#: The most envs :func:`evaluate_policy` steps in one native batch by default.
+MAX_BATCH = 256
+#: The fewest episodes :func:`evaluate_policy` plays in a native batch by default: a
+#: batch kernel's first use in a process compiles it (numba, 10-15 s of CPU for the
+#: swing-up's and the throw's), which fewer episodes do not repay.
+MIN_BATCH = 20
 
 
 @dataclass
@@ -71,20 +90,27 @@ def run_episode(
     options: dict | None = None,
     render: bool = False,
     on_step: Callable[[dict, Any, np.ndarray, dict], None] | None = None,
+    render_every: int = 1,
 ) -> dict[str, Any]:
     """One episode of ``policy`` (the ``predict`` contract, its memory passed back) on ``env``.
 
     The package's one episode loop: every evaluation, protocol and study plays its
-    episodes through it. ``on_step(info_before, memory, obs, info)``, if given, is
-    called after every step with the ``info`` the step started from, the policy's
-    memory (the ``state`` its ``predict`` returned), and the step's observation and
-    ``info``: for a caller that needs more of the trajectory than the states and
-    torques recorded here (it may raise to stop the episode).
+    episodes through it (or, many at once on a native vector env, through
+    :func:`run_batch`, which gives the same episodes). ``on_step(info_before, memory,
+    obs, info)``, if given, is called after every step with the ``info`` the step
+    started from, the policy's memory (the ``state`` its ``predict`` returned), and
+    the step's observation and ``info``: for a caller that needs more of the
+    trajectory than the states and torques recorded here (it may raise to stop the
+    episode).
 
     Returns a dict with ``is_success``, ``return``, ``length``, ``diverged``,
     ``states`` (N, n) at the start of each step, ``torques`` (N,), the last
-    ``info``, and ``frames`` (list of RGB arrays) if ``render``.
+    ``info``, and ``frames`` (list of RGB arrays) if ``render``: the frames after the
+    reset and after every ``render_every``-th step, and the last one (after the
+    episode's last step) also when that is not one of them.
     """
+    if not isinstance(render_every, int) or isinstance(render_every, bool) or render_every < 1:
+        raise ValueError(f"render_every must be a positive integer, got {render_every!r}")
     obs, info = env.reset(seed=seed, options=options)
     state, start = None, True
     states, torques, frames = [], [], []
@@ -104,18 +130,299 @@ def run_episode(
         torques.append(info["torque"])
         total += float(reward)
         done = terminated or truncated
-        if render:
+        if render and (done or len(torques) % render_every == 0):
             frames.append(env.render())
+    return _episode(info, total, np.asarray(states), np.asarray(torques, dtype=np.float64), frames)
+
+
+def _episode(info: dict, total: float, states, torques, frames=()) -> dict[str, Any]:
+    """An episode's record (:func:`run_episode`'s dict) from its last ``info``, its
+    return, its states (N, n) and torques (N,)."""
     return {
         "is_success": bool(info.get("is_success", False)),
         "return": total,
         "length": len(torques),
         "diverged": bool(info.get("diverged", False)),
-        "states": np.asarray(states),
-        "torques": np.asarray(torques, dtype=np.float64),
+        "states": states,
+        "torques": torques,
         "info": info,
-        "frames": frames,
+        "frames": list(frames),
     }
+
+
+def _row(seed: int, ep: dict, metrics_fn) -> dict[str, Any]:
+    """The result row of an episode ``ep`` (:func:`_episode`) played from ``seed``:
+    seed, success, return, length, diverged and the env's metrics (``metrics_fn``,
+    the env's ``episode_metrics``, if it has one)."""
+    row = {
+        "seed": seed,
+        "is_success": ep["is_success"],
+        "return": ep["return"],
+        "length": ep["length"],
+        "diverged": ep["diverged"],
+    }
+    if metrics_fn is not None:
+        row.update(metrics_fn(ep["states"], ep["torques"], ep["info"]))
+    return row
+
+
+def _env_info(infos: dict, i: int) -> dict[str, Any]:
+    """Env ``i``'s ``info`` from a vector env's (dict of arrays with ``_key`` masks): the
+    keys its mask sets, numpy scalars as Python numbers (as a single env gives them)."""
+    out = {}
+    for key, values in infos.items():
+        if key.startswith("_"):
+            continue
+        mask = infos.get(f"_{key}")
+        if mask is not None and not mask[i]:
+            continue
+        v = values[i]
+        if isinstance(v, dict):  # a nested info (e.g. final_info) is not the env's own
+            continue
+        out[key] = v.item() if isinstance(v, np.generic) else np.array(v, copy=True)
+    return out
+
+
+def run_batch(
+    predict: Callable,
+    venv: gym.vector.VectorEnv,
+    seeds: Sequence[int],
+) -> Iterator[tuple[int, dict[str, Any]]]:
+    """The episodes seeded ``seeds`` on the native vector env ``venv``, many at once.
+
+    The batched form of :func:`run_episode`: each of ``venv``'s envs plays one
+    episode after another, reset with the next episode's seed (``reset(seed=[...],
+    options={"reset_mask": ...})``, so ``venv`` must have ``autoreset_mode``
+    DISABLED), and every step asks ``predict`` (a batch predictor,
+    :func:`batch_predictor`) for the actions of the envs that are playing, their
+    memory kept per env and reset at their episode's start (``episode_start``).
+    An episode is what :func:`run_episode` gives for its seed on the single env:
+    the same observations reach the policy, the same actions the envs, the return
+    summed in the same order.
+
+    Yields ``(k, episode)`` as each ends, ``k`` its index in ``seeds`` and
+    ``episode`` :func:`run_episode`'s dict (its ``info`` the last step's, from the
+    vector env's info arrays; no ``frames``).
+    """
+    seeds = [int(s) for s in seeds]
+    n_envs = venv.num_envs
+    if venv.metadata.get("autoreset_mode") != AutoresetMode.DISABLED:
+        raise ValueError("run_batch needs a vector env with autoreset_mode DISABLED")
+    if not seeds:
+        return
+    first = seeds[:n_envs] + [None] * max(0, n_envs - len(seeds))
+    playing = np.arange(n_envs) < len(seeds)
+    episode = np.where(playing, np.arange(n_envs), -1)  # each env's episode index
+    next_episode = int(playing.sum())
+    obs, infos = venv.reset(seed=first)
+    state_now = np.array(infos["state"], dtype=np.float64)
+    starts = np.ones(n_envs, dtype=bool)
+    totals = np.zeros(n_envs)
+    lengths = np.zeros(n_envs, dtype=np.int64)
+    capacity = 256
+    states = np.empty((capacity, n_envs, state_now.shape[1]))
+    torques = np.empty((capacity, n_envs))
+    actions = None  # (n_envs, ...) of the policy's dtype, as the single env gets them
+    memory = None
+    while playing.any():
+        idx = np.flatnonzero(playing)
+        sub = None if memory is None else memory[idx]
+        act, sub = predict(obs[idx], state=sub, episode_start=starts[idx], deterministic=True)
+        if sub is not None:
+            if memory is None:
+                memory = np.zeros((n_envs, *np.shape(sub)[1:]), dtype=np.asarray(sub).dtype)
+            memory[idx] = sub
+        act = np.asarray(act)
+        if actions is None:
+            actions = np.zeros((n_envs, *venv.single_action_space.shape), dtype=act.dtype)
+        actions[idx] = act.reshape(len(idx), *actions.shape[1:])
+        starts[idx] = False
+        if int(lengths.max()) >= capacity:
+            capacity *= 2
+            states = np.concatenate([states, np.empty_like(states)])
+            torques = np.concatenate([torques, np.empty_like(torques)])
+        steps = lengths[idx]
+        states[steps, idx] = state_now[idx]
+        obs, rewards, terminated, truncated, infos = venv.step(actions)
+        torques[steps, idx] = infos["torque"][idx]
+        totals[idx] += np.asarray(rewards, dtype=np.float64)[idx]
+        lengths[idx] += 1
+        state_now = np.array(infos["state"], dtype=np.float64)
+        ended = np.asarray(terminated) | np.asarray(truncated)
+        if not ended.any():
+            continue
+        done = ended & playing  # an idle env may end too: it is only reset
+        again: list[int | None] = [None] * n_envs
+        for i in np.flatnonzero(done):
+            n = int(lengths[i])
+            ep = _episode(
+                _env_info(infos, i),
+                float(totals[i]),
+                states[:n, i].copy(),
+                torques[:n, i].copy(),
+            )
+            yield int(episode[i]), ep
+            totals[i], lengths[i] = 0.0, 0
+            if next_episode < len(seeds):
+                again[i] = seeds[next_episode]
+                episode[i], starts[i] = next_episode, True
+                next_episode += 1
+            else:  # no episode left: reset to keep the env steppable, then idle
+                playing[i], episode[i] = False, -1
+                actions[i] = 0
+        fresh, new_infos = venv.reset(seed=again, options={"reset_mask": ended})
+        obs = np.array(obs, copy=True)
+        obs[ended] = fresh[ended]
+        state_now[ended] = np.asarray(new_infos["state"], dtype=np.float64)[ended]
+
+
+def native_batch(env: gym.Env) -> tuple[gym.envs.registration.EnvSpec, dict] | None:
+    """How a native vector env plays ``env``'s episodes: ``(spec, kwargs)`` for
+    ``gym.make_vec(spec, num_envs=N, vectorization_mode="vector_entry_point",
+    **kwargs)``, or None if it cannot.
+
+    ``env`` must be ``gym.make(id, **kwargs)`` (Gymnasium's OrderEnforcing and
+    PassiveEnvChecker are the only wrappers it may add), or
+    :func:`~pendubot_gym.wrappers.make_condition_env` of it (``kwargs`` then has the
+    ``condition``), of an env whose spec names a ``vector_entry_point``, without a
+    ``render_mode`` or a step limit of Gymnasium's (TimeLimit). Any other wrapper
+    (e.g. a residual or an agent's ``env_wrapper``) has no batch.
+    """
+    from pendubot_gym.wrappers import CONDITIONS, make_condition_env
+
+    base = env.unwrapped
+    spec = base.spec
+    if spec is None or spec.vector_entry_point is None or spec.max_episode_steps is not None:
+        return None
+    kwargs = dict(spec.kwargs)
+    if kwargs.get("render_mode") is not None:
+        return None
+    kwargs.pop("render_mode", None)
+    chain = _condition_chain(env)
+    if chain is None:
+        return None
+    for condition in CONDITIONS:
+        if condition != "nominal" and not chain:
+            break
+        try:
+            ref = make_condition_env(spec.id, condition, **kwargs)
+        except ValueError:  # a condition this env does not model
+            continue
+        try:
+            same = _condition_chain(ref) == chain and _same_kwargs(
+                ref.unwrapped.spec.kwargs, kwargs
+            )
+        finally:
+            ref.close()
+        if same:
+            return spec, {**kwargs, "condition": condition}
+    return None
+
+
+def _same_kwargs(a: dict, b: dict) -> bool:
+    """Whether two envs' make kwargs agree (a condition may set one, e.g. the sensor)."""
+    return a.keys() == b.keys() and all(repr(a[k]) == repr(b[k]) for k in a)
+
+
+#: The wrappers of a model-error condition and the attributes that define each.
+_CONDITION_WRAPPERS = {
+    "PlantPerturbation": ("mass", "length", "friction", "random_friction"),
+    "ActionDelay": ("delay_spec",),
+    "ActionNoise": ("sigma_spec",),
+}
+
+
+def _condition_chain(env: gym.Env) -> list | None:
+    """``env``'s wrappers outermost first, each as (class name, defining attributes),
+    Gymnasium's OrderEnforcing and PassiveEnvChecker left out; None if any other
+    wrapper than a model-error condition's is among them."""
+    from gymnasium.wrappers import OrderEnforcing, PassiveEnvChecker
+
+    from pendubot_gym.wrappers import model_error
+
+    chain = []
+    while isinstance(env, gym.Wrapper):
+        if not isinstance(env, (OrderEnforcing, PassiveEnvChecker)):
+            name = type(env).__name__
+            if name not in _CONDITION_WRAPPERS or type(env) is not getattr(model_error, name):
+                return None
+            chain.append((name, tuple(repr(getattr(env, a)) for a in _CONDITION_WRAPPERS[name])))
+        env = env.env
+    return chain
+
+
+def batch_predictor(policy) -> Callable | None:
+    """A ``predict(obs (B, n), state, episode_start (B,), deterministic)`` whose row
+    ``i`` is, bit for bit, what ``policy.predict`` gives for ``obs[i]`` alone with that
+    row's memory (``state[i]``), or None if ``policy`` has none.
+
+    * A :class:`~pendubot_gym.control.policy.Controller` (every reference controller):
+      its own ``predict``, which computes each row from that row's memory alone.
+    * A stable-baselines3 model (or its policy), not recurrent: one forward pass per
+      row on a batch's row (a forward pass of the batch at once sums in another order
+      in torch's matrix products, and its float32 actions differ in the last bits),
+      the rest of SB3's ``predict`` (scaling, clipping) on the batch.
+    * A :class:`~pendubot_gym.agents.NormalizedAgent`: its normalisation on the batch
+      (element-wise), then its model's.
+    * Any object with ``predicts_batch = True``: its ``predict``.
+    """
+    from pendubot_gym.control.policy import Controller
+
+    if isinstance(policy, Controller) or getattr(policy, "predicts_batch", False) is True:
+        return policy.predict
+    if type(policy).__name__ == "NormalizedAgent":
+        from pendubot_gym.agents import NormalizedAgent
+
+        if isinstance(policy, NormalizedAgent):
+            inner = batch_predictor(policy.model)
+            if inner is None:
+                return None
+
+            def normalized(observation, state=None, episode_start=None, deterministic=True):
+                obs = np.clip(
+                    (np.asarray(observation) - policy.mean) / policy.scale,
+                    -policy.clip,
+                    policy.clip,
+                )
+                return inner(obs.astype(np.float32), state, episode_start, deterministic)
+
+            return normalized
+    if "stable_baselines3" in sys.modules:
+        return _sb3_predictor(policy)
+    return None
+
+
+def _sb3_predictor(model) -> Callable | None:
+    """:func:`batch_predictor` of a stable-baselines3 model or policy (None if ``model``
+    is neither, or is recurrent)."""
+    from stable_baselines3.common.base_class import BaseAlgorithm
+    from stable_baselines3.common.policies import BasePolicy
+
+    policy = model.policy if isinstance(model, BaseAlgorithm) else model
+    if not isinstance(policy, BasePolicy) or "lstm" in type(policy).__name__.lower():
+        return None
+    import torch as th
+
+    space = policy.action_space
+
+    def predict(observation, state=None, episode_start=None, deterministic=True):
+        # SB3's BasePolicy.predict, with its forward pass row by row.
+        policy.set_training_mode(False)
+        obs_tensor, _ = policy.obs_to_tensor(np.asarray(observation))
+        with th.no_grad():
+            rows = [
+                policy._predict(obs_tensor[i : i + 1], deterministic=deterministic)
+                for i in range(obs_tensor.shape[0])
+            ]
+        actions = th.cat(rows).cpu().numpy().reshape((-1, *space.shape))
+        if isinstance(space, gym.spaces.Box):
+            if policy.squash_output:
+                actions = policy.unscale_action(actions)
+            else:
+                actions = np.clip(actions, space.low, space.high)
+        return actions, state
+
+    return predict
 
 
 def evaluate_policy(
@@ -126,6 +433,8 @@ def evaluate_policy(
     env_kwargs: dict | None = None,
     policy_name: str | None = None,
     progress: bool = False,
+    batch: bool | None = None,
+    num_envs: int | None = None,
 ) -> EvaluationResult:
     """Evaluate ``policy`` on ``n_episodes`` episodes seeded ``seed, seed + 1, ...``.
 
@@ -135,12 +444,26 @@ def evaluate_policy(
             or a callable ``env -> policy`` (built once the env exists).
         env: an env or an env id (made with ``env_kwargs``).
         progress: show a progress bar on stderr.
+        batch: None (default): from :data:`MIN_BATCH` episodes on, play them on the
+            env's native vector env (:func:`run_batch`) where there is one for ``env``
+            (:func:`native_batch`) and ``policy`` predicts a batch
+            (:func:`batch_predictor`), else one by one (:func:`run_episode`); False:
+            one by one; True: in a batch, or a ValueError saying why not. Both give
+            the same rows.
+        num_envs: the batch's envs (default: ``n_episodes``, at most
+            :data:`MAX_BATCH`); each plays one episode after another.
 
     Returns an :class:`EvaluationResult`; its episodes carry the env's own
     metrics (``env.unwrapped.episode_metrics``) when it defines them.
     """
-    if not isinstance(n_episodes, int) or n_episodes < 1:
+    if not isinstance(n_episodes, int) or isinstance(n_episodes, bool) or n_episodes < 1:
         raise ValueError(f"n_episodes must be a positive integer, got {n_episodes!r}")
+    if batch not in (None, True, False):
+        raise ValueError(f"batch must be None, True or False, got {batch!r}")
+    if num_envs is not None and (
+        not isinstance(num_envs, int) or isinstance(num_envs, bool) or num_envs < 1
+    ):
+        raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
     env_kwargs = dict(env_kwargs or {})
     own_env = isinstance(env, str)
     env_obj = gym.make(env, **env_kwargs) if own_env else env
@@ -152,22 +475,61 @@ def evaluate_policy(
             env_id=env_id, env_kwargs=env_kwargs, policy=policy_name or type(policy).__name__
         )
         metrics_fn = getattr(env_obj.unwrapped, "episode_metrics", None)
-        episodes = range(n_episodes)
+        seeds = [seed + i for i in range(n_episodes)]
+        bar = None
         if progress:
-            episodes = tqdm(episodes, desc=f"{env_id} {result.policy}", unit="ep", leave=False)
-        for i in episodes:
-            ep = run_episode(policy, env_obj, seed=seed + i)
-            row = {
-                "seed": seed + i,
-                "is_success": ep["is_success"],
-                "return": ep["return"],
-                "length": ep["length"],
-                "diverged": ep["diverged"],
-            }
-            if metrics_fn is not None:
-                row.update(metrics_fn(ep["states"], ep["torques"], ep["info"]))
-            result.episodes.append(row)
+            bar = tqdm(total=n_episodes, desc=f"{env_id} {result.policy}", unit="ep", leave=False)
+        try:
+            venv, predict = None, None
+            if batch or (batch is None and n_episodes >= MIN_BATCH):
+                venv, predict = _batch_of(env_obj, policy, num_envs or min(n_episodes, MAX_BATCH))
+                if venv is None and batch:
+                    raise ValueError(f"no batch for {result.policy} on this env: {predict}")
+            if venv is not None:
+                rows: list = [None] * n_episodes
+                try:
+                    for k, ep in run_batch(predict, venv, seeds):
+                        rows[k] = _row(seeds[k], ep, metrics_fn)
+                        if bar is not None:
+                            bar.update()
+                finally:
+                    venv.close()
+                result.episodes.extend(rows)
+            else:
+                for s in seeds:
+                    result.episodes.append(
+                        _row(s, run_episode(policy, env_obj, seed=s), metrics_fn)
+                    )
+                    if bar is not None:
+                        bar.update()
+        finally:
+            if bar is not None:
+                bar.close()
         return result
     finally:
         if own_env:
             env_obj.close()
+
+
+def _batch_of(env: gym.Env, policy, num_envs: int):
+    """``(vector env, batch predictor)`` that plays ``env``'s episodes under ``policy``
+    (autoreset DISABLED, ``num_envs`` envs), or ``(None, why not)``."""
+    predict = batch_predictor(policy)
+    if predict is None:
+        return None, f"{type(policy).__name__} does not predict a batch"
+    found = native_batch(env)
+    if found is None:
+        return None, "the env has no native vector env (or wrappers a batch does not model)"
+    spec, kwargs = found
+    try:
+        venv = gym.make_vec(
+            spec,
+            num_envs=num_envs,
+            vectorization_mode="vector_entry_point",
+            autoreset_mode=AutoresetMode.DISABLED,
+            **kwargs,
+        )
+    except (gym.error.Error, TypeError, ValueError) as e:
+        log.debug("no native batch of %s with %s: %s", spec.id, kwargs, e)
+        return None, f"its native vector env refuses {kwargs}: {e}"
+    return venv, predict

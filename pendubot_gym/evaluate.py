@@ -153,25 +153,42 @@ def record_gif(
     seed: int = 0,
     fps: float = 25.0,
     size: int = 320,
+    steps: int | None = None,
 ) -> Path:
     """Render one episode of a policy to a GIF at ``fps`` frames per second.
 
     Short episodes (a throw lasts a few tenths of a second) are slowed down to
     at least 30 frames, long ones (a balance of 40 s) sped up to at most 250
-    frames, and the last frame is held for a second.
+    frames, and the last frame is held for a second. Only the frames the GIF shows
+    are rendered: the episode's length (``steps``, e.g. from an evaluation of the
+    same seed; if None, or not this episode's, from a run without rendering) sets
+    which.
     """
     env = gym.make(env_id, render_mode="rgb_array", **env_kwargs)
     try:
-        policy = make_policy(policy_name, env, seed)
         base = env.unwrapped
         base.render_size = size
-        ep = run_episode(policy, env, seed=seed, render=True)
+        if steps is None:
+            steps = run_episode(make_policy(policy_name, env, seed), env, seed=seed)["length"]
+        while True:
+            skip = gif_stride(steps + 1, base.dt, fps)
+            policy = make_policy(policy_name, env, seed)
+            ep = run_episode(policy, env, seed=seed, render=True, render_every=skip)
+            if ep["length"] == steps:
+                break
+            steps = ep["length"]  # the length given was another episode's
         frames = ep["frames"]
-        skip = max(1, min(round(1.0 / (fps * base.dt)), len(frames) // 30), len(frames) // 250)
-        frames = frames[::skip] + [frames[-1]] * int(fps)
-        return write_gif(frames, path, fps=fps)
+        shown = frames if steps % skip == 0 else frames[:-1]  # the frames [::skip]
+        return write_gif(shown + [frames[-1]] * int(fps), path, fps=fps)
     finally:
         env.close()
+
+
+def gif_stride(n_frames: int, dt: float, fps: float) -> int:
+    """Every how many of an episode's ``n_frames`` frames (one per control period of
+    ``dt`` s, and the start) the GIF at ``fps`` shows one: real time, but at least 30
+    frames (slowed down) and at most 250 (sped up)."""
+    return max(1, min(round(1.0 / (fps * dt)), n_frames // 30), n_frames // 250)
 
 
 #: Short titles of the task metrics in the table; others are shown by their key.
@@ -406,8 +423,9 @@ def run_agent(ap: argparse.ArgumentParser, args, env_kwargs: dict) -> tuple[str,
 
 def run_controllers(ap: argparse.ArgumentParser, args, env_kwargs: dict):
     """The controller ``--policy`` on ``--env`` (with ``env_kwargs``) or, with ``--all``,
-    on every demo variant: the table rows and the GIFs to record (:func:`gif_runs`)."""
-    results = []
+    on every demo variant: the table rows and the GIFs to record (:func:`gif_runs`,
+    each with the length of its episode: the first evaluated, of the same seed)."""
+    results, lengths = [], []
     for env_id, label, kw in controller_runs(args, env_kwargs):
         env = gym.make(env_id, **kw)
         episodes = min(args.episodes, DEMO_EPISODES.get(env_id, args.episodes))
@@ -428,9 +446,11 @@ def run_controllers(ap: argparse.ArgumentParser, args, env_kwargs: dict):
         finally:
             env.close()
         results.append((f"{env_id}" + (f" ({label})" if label else ""), r))
+        lengths.append(r.episodes[0]["length"])
     if args.all:
         results += shipped_agent_results(models_dir(args.models), args.episodes, args.seed)
-    return results, gif_runs(args, env_kwargs)
+    gifs = [(*run, steps) for run, steps in zip(gif_runs(args, env_kwargs), lengths, strict=False)]
+    return results, gifs
 
 
 def controller_runs(args, env_kwargs: dict) -> list[tuple[str, str, dict]]:
@@ -459,10 +479,11 @@ def gif_runs(args, env_kwargs: dict) -> list[tuple[str, dict, Path]]:
     return []
 
 
-def report(args, results, gifs: list[tuple[str, dict, Path]], t0: float) -> int:
+def report(args, results, gifs: list[tuple[str, dict, Path, int | None]], t0: float) -> int:
     """Print the table (with ``--all`` also the RealAIGym scores), write the JSON
     (``--json``; with ``--all`` by default ``--out``/results.json), then record the
-    ``gifs`` (:func:`gif_runs`), print the time, and end with one ``wrote PATH`` line
+    ``gifs`` (:func:`gif_runs`' with their episodes' lengths, :func:`record_gif`'s
+    ``steps``), print the time, and end with one ``wrote PATH`` line
     per file written; a file that fails does not stop the others (exit code 1)."""
     print(format_table(results))
     if args.all:
@@ -479,9 +500,14 @@ def report(args, results, gifs: list[tuple[str, dict, Path]], t0: float) -> int:
             "results": [{"label": lab, **r.to_dict()} for lab, r in results],
         }
         writes.append((json_path, lambda: write_json_atomic(json_path, data)))
-    for env_id, kw, gif in gifs:
+    for env_id, kw, gif, steps in gifs:
         writes.append(
-            (gif, lambda e=env_id, k=kw, g=gif: record_gif(e, k, args.policy, g, seed=args.seed))
+            (
+                gif,
+                lambda e=env_id, k=kw, g=gif, n=steps: record_gif(
+                    e, k, args.policy, g, seed=args.seed, steps=n
+                ),
+            )
         )
     written, failed = write_outputs(writes)
     print(f"({time.perf_counter() - t0:.1f} s)")

@@ -118,11 +118,14 @@ class Controller:
                     f"episode_start has {starts.shape[0]} entries for {n} observations"
                 )
             memory[starts] = self.initial_memory()
-        actions = np.empty((n, self.n_actions), dtype=np.float32)
+        # Row by row: each env's torque from its observation and its own memory (a
+        # batch of envs gives each the numbers it would get alone), then the clock and
+        # the scaling to actions of every row at once (element-wise, the same bits).
+        taus = np.empty((n, self.n_actions))
         for i in range(n):
-            tau = self.torque(self.state_from_obs(obs[i]), memory[i])
-            memory[i, 0] += self.dt
-            actions[i] = np.clip(np.asarray(tau, dtype=np.float64) / self.torque_limit, -1.0, 1.0)
+            taus[i] = self.torque(self.state_from_obs(obs[i]), memory[i])
+        memory[:, 0] += self.dt
+        actions = np.clip(taus / self.torque_limit, -1.0, 1.0).astype(np.float32)
         return (actions[0] if single else actions), memory
 
     def __call__(self, observation):
