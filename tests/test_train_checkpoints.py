@@ -286,12 +286,15 @@ def test_a_run_killed_at_any_moment_resumes_to_the_uninterrupted_run(warm, tmp_p
 
 # TD3 with Gaussian action noise and PPO, one env step in 5 a checkpoint's: episodes
 # of 50 steps are in progress at every checkpoint (128 run steps of 2 envs apart).
+# One native batch (train.native), its state pickled whole, with the shipped start and
+# reward shaping (td3, ppo) or without (ppo-batch); a DummyVecEnv of single envs, a
+# condition per env (ppo-dummy).
 MID_EPISODE = {
     "td3": ["learning_starts=100", "batch_size=32", "buffer_size=4000", "action_noise=0.1"],
     "ppo": ["n_steps=64", "batch_size=32", "n_epochs=2"],
-    # Nothing per env: one native batch (train.native), its state pickled whole.
     "ppo-batch": ["n_steps=64", "batch_size=32", "n_epochs=2", "random_starts=0"]
     + ["target_starts=0", "balance_first=0", "top_bonus=0"],
+    "ppo-dummy": ["n_steps=64", "batch_size=32", "n_epochs=2", "condition=[nominal, mass+20]"],
 }
 
 
@@ -327,7 +330,7 @@ def test_killed_mid_episode_the_resumed_run_ends_with_the_uninterrupted_weights(
     assert [r["num_timesteps"] for r in expected["evaluations"]] == [0, 256, 512, 768]
     assert _outcome(killed) == expected
     batch = (killed / "monitor" / "batch.monitor.csv").exists()
-    assert batch == algo.endswith("-batch")
+    assert batch == (not algo.endswith("-dummy"))
 
 
 # --- the lock -------------------------------------------------------------------------
@@ -547,11 +550,12 @@ def test_a_resume_of_another_kind_of_run_and_an_out_that_is_a_file_are_refused(t
     assert "the value is not YAML" in err
 
 
-@pytest.mark.parametrize("algo", ["sac", "ppo"])
+@pytest.mark.parametrize("algo", ["sac", "ppo", "ppo-shaped"])
 def test_a_run_on_the_native_batch_is_the_run_on_dummy_vec_env(tmp_path, monkeypatch, algo):
     """Issue 28: with several training envs and nothing per env, a run trains on one
     native batch (train.native); its final weights, evaluations and Monitor episodes
-    are those of the same run on a DummyVecEnv of single envs, bit for bit."""
+    are those of the same run on a DummyVecEnv of single envs, bit for bit; with the
+    shipped swing-up's start and reward shaping too (ppo-shaped)."""
     from train import run as run_module
     from train.config import load_config
     from train.run import Run
@@ -560,6 +564,10 @@ def test_a_run_on_the_native_batch_is_the_run_on_dummy_vec_env(tmp_path, monkeyp
     over |= {"eval_episodes": 1, "checkpoint_freq": 10**9, "random_starts": 0.0}
     over |= {"target_starts": 0.0, "balance_first": 0, "top_bonus": 0.0}
     over |= {"env_kwargs": {"dt": 0.01, "episode_time": 0.3}, "policy_kwargs": {"net_arch": [8]}}
+    if algo == "ppo-shaped":
+        algo = "ppo"
+        over |= {"random_starts": 0.3, "target_starts": 0.4, "balance_first": 90}
+        over |= {"top_bonus": 1.0}
     if algo == "ppo":
         over |= {"n_steps": 40, "batch_size": 40, "n_epochs": 2}
     else:

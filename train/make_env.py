@@ -25,26 +25,13 @@ from train.shaping import (
 
 __all__ = ["make_env", "make_vec_env", "native_blocker"]
 
-#: The run keys that make something per env (a start or a reward wrapper), which a
-#: native batch does not do.
-_PER_ENV_KEYS = (
-    "top_bonus",
-    "energy_shaping",
-    "action_rate_penalty",
-    "success_bonus",
-    "fixed_start",
-    "random_starts",
-    "target_starts",
-    "balance_first",
-    "env_wrapper",
-)
-
 
 def native_blocker(env_id: str, config: Mapping[str, Any], residual: bool) -> str | None:
     """Why the run's training envs cannot be one native batch
     (:mod:`train.native`), None if they can: the env has a native vector env, the run
-    several training envs, no residual, nothing per env (``env_wrapper``, start and
-    reward shaping) and one condition for all."""
+    several training envs, no residual, no ``env_wrapper`` (a wrapper per env) and
+    one condition for all (the start and reward shaping act on the batch,
+    :mod:`train.native`)."""
     run = RunConfig.from_dict(config)
     if env_id not in VECTOR_ENTRY_POINTS:
         return f"{env_id} has no native vector env"
@@ -52,9 +39,8 @@ def native_blocker(env_id: str, config: Mapping[str, Any], residual: bool) -> st
         return "one training env"
     if residual:
         return "a residual run (its reference acts per env)"
-    for key in _PER_ENV_KEYS:
-        if getattr(run, key) not in (None, 0, 0.0):
-            return f"{key} acts per env"
+    if run.env_wrapper is not None:
+        return "env_wrapper acts per env"
     if len(set(run.conditions)) > 1:
         return "a condition per env"
     return None

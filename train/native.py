@@ -4,8 +4,10 @@ allows it: the same numbers as the DummyVecEnv of single envs, bit for bit
 
 A run trains on the batch when its env has one, it has several training envs, and
 it needs nothing per env that the batch does not do: no residual, no
-``env_wrapper``, no start or reward shaping (:mod:`train.shaping`), one condition
-for all envs (:func:`train.make_env.native_blocker` names what stops it). Its
+``env_wrapper``, one condition for all envs (:func:`train.make_env.native_blocker`
+names what stops it). The start and reward shaping of :mod:`train.shaping` act on
+the batch as they act on each single env: :class:`~train.shaping.BatchStarts` draws
+each env's starts, :class:`~train.shaping.BatchShaping` adds to its rewards. Its
 Monitor log is then one file, ``monitor/batch.monitor.csv`` (the episodes of every
 env in the order they end, each with its ``run_step``), written by
 :class:`BatchMonitor`.
@@ -24,6 +26,7 @@ from stable_baselines3.common.vec_env import VecEnvWrapper
 from pendubot_gym.vector.sb3 import make_sb3_vec_env
 from train.config import RunConfig
 from train.monitor import log_path, monitor_start
+from train.shaping import BatchShaping, BatchStarts, RandomStarts
 
 __all__ = ["LOG", "BatchMonitor", "native_vec_env"]
 
@@ -90,10 +93,32 @@ def native_vec_env(
 ):
     """The run's ``n_envs`` training envs as one batch, env ``i`` seeded ``seed + i``,
     logged (with ``monitor_dir``) to ``monitor_dir/batch.monitor.csv`` (appended to
-    with ``resume``, its times counted from the log's start)."""
+    with ``resume``, its times counted from the log's start). ``start_step``, the
+    run's step count when the batch is built, counts against ``balance_first``."""
     run = RunConfig.from_dict(config)
     venv = make_sb3_vec_env(
         env_id, run.n_envs, seed=seed, condition=run.condition_of(0), **run.env_kwargs
     )
+    batch = venv.venv
+    starts = None
+    if run.random_starts or run.target_starts or run.balance_first:
+        starts = RandomStarts(
+            batch.template,
+            run.random_starts,
+            run.target_starts,
+            run.target_spread,
+            balance_steps=-(-max(0, run.balance_first - start_step) // run.n_envs),
+        )
+    if starts is not None or run.fixed_start is not None:
+        target = batch.template.unwrapped.target_state
+        batch.start_sampler = BatchStarts(run.n_envs, target, starts, run.fixed_start)
+    weights = {
+        "top_bonus": run.top_bonus,
+        "energy_shaping": run.energy_shaping,
+        "action_rate_penalty": run.action_rate_penalty,
+        "success_bonus": run.success_bonus,
+    }
+    if any(weights.values()):
+        venv.venv = BatchShaping(batch, gamma=config.get("gamma", 0.99), **weights)
     path = None if monitor_dir is None else Path(monitor_dir) / LOG
     return BatchMonitor(venv, start_step, path, env_id, resume)

@@ -75,17 +75,31 @@ class RandomStarts(gym.Wrapper):
         self.spread = np.repeat(np.asarray(spread, dtype=np.float64), 2)
         self._rng = np.random.default_rng()
 
+    @staticmethod
+    def generator(seed) -> np.random.Generator:
+        """The starts' generator of an env reset with ``seed``."""
+        return np.random.default_rng([seed, 1])
+
+    def draw(self, rng: np.random.Generator, steps: int, target) -> np.ndarray | None:
+        """One episode's start from ``rng`` after ``steps`` of the env's steps: a state
+        (4,) near ``target`` (4,) or anywhere, None for the env's own start."""
+        u = rng.random()
+        if steps < self.balance_steps or u < self.p_target:
+            return target + rng.uniform(-self.spread, self.spread)
+        if u < self.p_target + self.p:
+            q = rng.uniform(-np.pi, np.pi, 2)
+            dq = rng.uniform(-self.speed, self.speed, 2)
+            return np.concatenate([q, dq])
+        return None
+
     def reset(self, *, seed=None, options=None):
         if seed is not None:
-            self._rng = np.random.default_rng([seed, 1])
-        u = self._rng.random()
-        if options is None and (self.steps < self.balance_steps or u < self.p_target):
-            x0 = self.env.unwrapped.target_state + self._rng.uniform(-self.spread, self.spread)
-            options = {"state": x0}
-        elif options is None and u < self.p_target + self.p:
-            q = self._rng.uniform(-np.pi, np.pi, 2)
-            dq = self._rng.uniform(-self.speed, self.speed, 2)
-            options = {"state": np.concatenate([q, dq])}
+            self._rng = self.generator(seed)
+        if options is None:
+            x0 = self.draw(self._rng, self.steps, self.env.unwrapped.target_state)
+            options = None if x0 is None else {"state": x0}
+        else:
+            self._rng.random()  # the draw of a start it does not need, as ever
         return self.env.reset(seed=seed, options=options)
 
     def step(self, action):
@@ -126,13 +140,20 @@ class TopBonus(gym.Wrapper):
         self._base = require_swingup(env, "top_bonus")
         self.weight = reward_weight("top_bonus", weight)
 
+    @staticmethod
+    def bonus(weight: float, errors, dq1, dq2):
+        """``weight * exp(-c)`` of the errors ``(e1, e2)`` (rad) and speeds (rad/s):
+        floats, or arrays of a batch's envs."""
+        e1, e2 = errors
+        c = (e1 * e1 + e2 * e2) / 0.05 + (dq1 * dq1 + dq2 * dq2) / 2.0
+        return weight * np.exp(-c)
+
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
         x = info["state"]
         # The env's wrapped angle errors from its target.
-        e1, e2 = self._base.angle_errors(x[0], x[1])
-        c = (e1 * e1 + e2 * e2) / 0.05 + (x[2] * x[2] + x[3] * x[3]) / 2.0
-        return obs, reward + self.weight * float(np.exp(-c)), terminated, truncated, info
+        bonus = self.bonus(self.weight, self._base.angle_errors(x[0], x[1]), x[2], x[3])
+        return obs, reward + float(bonus), terminated, truncated, info
 
 
 class EnergyShaping(gym.Wrapper):
@@ -260,3 +281,109 @@ class PrivilegedResidual(gym.Wrapper):
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
         return self._with_friction(obs, info), reward, terminated, truncated, info
+
+
+class BatchStarts:
+    """Where the episodes of a native batch of PendubotSwingUp-v0 envs start in training
+    (:mod:`train.native`): each env's starts as its own :class:`RandomStarts` (the
+    ``starts`` given, a wrapper over the batch's template env that lends its
+    distribution) or :class:`FixedStart` (``fixed``, a state (4,)) would draw them,
+    from each env's own generator. The batch's ``start_sampler``."""
+
+    def __init__(self, num_envs: int, target, starts: RandomStarts | None, fixed=None) -> None:
+        self.target = np.asarray(target, dtype=np.float64)
+        self.starts = starts
+        self.fixed = None if fixed is None else np.asarray(fixed, dtype=np.float64)
+        self.rngs = [np.random.default_rng() for _ in range(num_envs)]
+
+    def seed(self, seeds) -> None:
+        """Each env's generator of a ``reset(seed=...)`` (None: it goes on)."""
+        for i, s in enumerate(seeds):
+            if s is not None:
+                self.rngs[i] = RandomStarts.generator(s)
+
+    def __call__(self, indices: np.ndarray, steps: int) -> np.ndarray:
+        """The starts (k, 4) of the envs ``indices`` (k,) after ``steps`` of each env's
+        steps; a row of NaN for the env's own start."""
+        out = np.full((len(indices), 4), np.nan)
+        for j, i in enumerate(indices):
+            x0 = None
+            if self.starts is not None:
+                x0 = self.starts.draw(self.rngs[i], steps, self.target)
+            if x0 is None:
+                x0 = self.fixed
+            if x0 is not None:
+                out[j] = x0
+        return out
+
+
+class BatchShaping(gym.vector.VectorWrapper):
+    """The training rewards of :class:`TopBonus`, :class:`EnergyShaping`,
+    :class:`ActionRatePenalty` and :class:`SuccessBonus` (a weight of 0 leaves one
+    out) over a native batch in ``SAME_STEP`` autoreset mode (:mod:`train.native`):
+    per env, the numbers those wrappers give its single env, in their order
+    (:func:`train.make_env.make_env`). An env that ends is judged by its final
+    state (``info["final_info"]``), and its next episode starts afresh."""
+
+    def __init__(
+        self,
+        env: gym.vector.VectorEnv,
+        top_bonus: float = 0.0,
+        energy_shaping: float = 0.0,
+        gamma: float = 0.99,
+        action_rate_penalty: float = 0.0,
+        success_bonus: float = 0.0,
+    ) -> None:
+        super().__init__(env)
+        self.top_bonus = reward_weight("top_bonus", top_bonus)
+        self.energy_shaping = reward_weight("energy_shaping", energy_shaping)
+        self.action_rate_penalty = reward_weight("action_rate_penalty", action_rate_penalty)
+        self.success_bonus = reward_weight("success_bonus", success_bonus)
+        template = getattr(env, "template", None)
+        if self.top_bonus or self.energy_shaping:
+            self._base = require_swingup(template, "top_bonus or energy_shaping")
+        if self.energy_shaping:
+            self._energy = EnergyShaping(template, self.energy_shaping, gamma)
+        n = env.num_envs
+        self._phi = np.zeros(n)
+        self._previous = np.zeros((n, env.single_action_space.shape[0]))
+        self._has_previous = np.zeros(n, dtype=bool)
+
+    def _potentials(self, states: np.ndarray) -> np.ndarray:
+        return np.array([self._energy.potential(x) for x in states])
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        if self.energy_shaping:
+            self._phi = self._potentials(info["state"])
+        self._has_previous[:] = False
+        return obs, info
+
+    def step(self, actions):
+        n = self.num_envs
+        a = np.clip(np.asarray(actions, dtype=np.float64).reshape(n, -1), -1.0, 1.0)
+        obs, rewards, terminated, truncated, info = self.env.step(actions)
+        done = terminated | truncated
+        x, success = info["state"], info["is_success"]
+        if done.any():  # an ended env's own last state and success
+            final = info["final_info"]
+            x, success = x.copy(), success.copy()
+            x[done], success[done] = final["state"][done], final["is_success"][done]
+        r = rewards.copy()
+        if self.top_bonus:
+            errors = self._base.angle_errors(x[:, 0], x[:, 1])
+            r = r + TopBonus.bonus(self.top_bonus, errors, x[:, 2], x[:, 3])
+        if self.energy_shaping:
+            phi = np.where(terminated, 0.0, self._potentials(x))
+            r = r + self._energy.gamma * phi - self._phi
+            self._phi = phi
+            if done.any():
+                self._phi[done] = self._potentials(info["state"][done])
+        if self.action_rate_penalty:
+            rate = self.action_rate_penalty * np.sum((a - self._previous) ** 2, axis=1)
+            r[self._has_previous] -= rate[self._has_previous]
+            self._previous = a
+            self._has_previous = ~done
+        if self.success_bonus:
+            r = r + np.where(success, self.success_bonus, 0.0)
+        return obs, r, terminated, truncated, info

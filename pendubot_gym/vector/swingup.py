@@ -630,6 +630,15 @@ class PendubotSwingUpVectorEnv(VectorEnv):
         self._plant_rng: list = [None] * n
         self._delay_rng: list = [None] * n
         self._needs_reset = True
+        #: The ``step()`` calls since construction (what a start sampler counts by).
+        self.steps_taken = 0
+        #: A hook for where episodes start (training's start distributions,
+        #: :class:`train.shaping.BatchStarts`), None for the env's own start: an object
+        #: with ``seed(seeds)`` (each env's seed of a ``reset(seed=...)``, None for an
+        #: env not seeded) and ``__call__(indices, steps_taken)``, the starts (k, 4) of
+        #: the envs ``indices`` (k,) starting without a state option, a row of NaN
+        #: for the env's own start.
+        self.start_sampler = None
 
     # --- seeding and starts ------------------------------------------------------------
     def _seed(self, seed) -> None:
@@ -651,6 +660,8 @@ class PendubotSwingUpVectorEnv(VectorEnv):
             self._noise_rng.set(i, ActionNoise.generator(s))
             self._plant_rng[i] = PlantPerturbation.generator(s)
             self._delay_rng[i] = ActionDelay.generator(s)
+        if self.start_sampler is not None:
+            self.start_sampler.seed(seeds)
 
     def _start(self, mask: np.ndarray, state=None) -> None:
         """Start a new episode in every env of ``mask``: its condition's draws (plant,
@@ -658,6 +669,10 @@ class PendubotSwingUpVectorEnv(VectorEnv):
         plus the single env's start noise from the env's generator."""
         idx = np.flatnonzero(mask)
         hanging = np.array(su.HANGING_STATE)
+        drawn = None
+        if state is None and self.start_sampler is not None:
+            drawn = np.full((self.num_envs, 4), np.nan)
+            drawn[idx] = self.start_sampler(idx, self.steps_taken)
         for i in idx:
             if self._plant is not None:
                 plant = self._plant.draw(self._plant_rng[i])
@@ -666,7 +681,9 @@ class PendubotSwingUpVectorEnv(VectorEnv):
                 self._plants["plant_mass"][i] = plant["mass"]
                 self._plants["plant_length"][i] = plant["length"]
                 self._plants["plant_friction"][i] = plant["friction"]
-            if state is None:
+            if drawn is not None and not np.isnan(drawn[i, 0]):
+                self.states[i] = drawn[i]
+            elif state is None:
                 rng = self._env_rng.sync(i)
                 self.states[i] = hanging + rng.uniform(-0.05, 0.05, size=4)
             if self._delayer is not None:
@@ -735,6 +752,7 @@ class PendubotSwingUpVectorEnv(VectorEnv):
         if self._needs_reset:
             raise RuntimeError(f"{type(self).__name__}: call reset() before step()")
         a = self._actions(actions)
+        self.steps_taken += 1
         active = ~self._autoreset
         if self.autoreset_mode == AutoresetMode.DISABLED and self._terminated.any():
             i = int(np.flatnonzero(self._terminated)[0])
