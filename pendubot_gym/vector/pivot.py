@@ -98,63 +98,6 @@ def _report(i, x, p, q_e, failed, s, ref, obs, error, momentum, success, referen
         obs[i, 2 * n + 1] = dr
 
 
-@numba.njit
-def _step_env(
-    i,
-    X, P, actions, h, n_sub, limit, q_e, max_steps, rule, fall_height, ref, two,
-    steps, torque, obs, rewards, terminated, truncated, fallen, diverged, error, momentum,
-    success, reference, work,
-    noise_on, noise, delay_on, delay, queue, queue_k,
-):  # pragma: no cover - compiled  # fmt: skip
-    """Advance env ``i`` by one control period (:func:`_step_batch`'s arguments)."""
-    speed = pv.MAX_SPEED
-    n = q_e.shape[0]
-    k = torque.shape[1]
-    x, p = X[i], P[i]
-    aa = 0.0  # a @ a, the clipped action's square, in numpy's order
-    for c in range(k):
-        a = _action(i, actions[i, c], noise_on, noise[c], delay_on, delay, queue[c], queue_k[c])
-        torque[i, c] = a * limit
-        aa += a * a
-    _INTEGRATE(x, torque[i], p, h, n_sub, work[i])
-    steps[i] += 1
-    s = steps[i]
-    ok = True
-    for j in range(2 * n):
-        ok = ok and math.isfinite(x[j]) and (j < n or abs(x[j]) <= speed)
-    if not ok:  # NaN 0, +-inf +-speed, the speeds clipped: a finite state
-        for j in range(2 * n):
-            v = _stopped(x[j], speed)
-            x[j] = v if j < n else min(max(v, -speed), speed)
-    cx = cy = 0.0
-    if rule == _BODY_FALL:
-        cx, cy = chain_kernel.center_of_mass(x, p)
-        fell = cy < fall_height or not 0.0 < x[0] < math.pi
-    else:
-        fell = _max_error(x, q_e) > math.pi
-    failed = not ok or fell
-    if s < ref.shape[0] and ref[s, 2] != 0.0:  # the knee bends' cost
-        e2 = x[2] - q_e[2] - ref[s, 0]
-        dd = 0.0
-        for j in range(n, 2 * n):
-            dd += 0.01 * x[j] * x[j]
-        cost = e2 * e2 + (cx / 0.1) ** two + dd
-    else:
-        s1 = 0.0
-        for j in range(n):
-            d = x[j] - q_e[j]
-            s1 += d * d
-        s2 = 0.0
-        for j in range(n, 2 * n):
-            s2 += x[j] * x[j]
-        cost = s1 + 0.01 * s2
-    rewards[i] = math.exp(-cost) - 0.01 * aa - (10.0 if failed else 0.0)
-    terminated[i] = fallen[i] = failed
-    diverged[i] = not ok
-    truncated[i] = not failed and s >= max_steps
-    _report(i, x, p, q_e, failed, s, ref, obs, error, momentum, success, reference)
-
-
 def _step_batch_impl(
     X, P, actions, active, h, n_sub, limit, q_e, max_steps, rule, fall_height, ref, two,
     steps, torque, obs, rewards, terminated, truncated, fallen, diverged, error, momentum,
@@ -180,18 +123,64 @@ def _step_batch_impl(
     (:func:`~pendubot_gym.vector.swingup._action`: ``noise[c]`` (N,) this step's,
     ``delay`` (N,) steps with the rings ``queue[c]`` (N, D) float32 and their counters
     ``queue_k[c]``). ``work`` (N, 5, 2 n) is the integrator's scratch, per env (the
-    envs run on any thread). The single env's ``step``, term for term, env by env
-    (:func:`_step_env`, compiled once); this loop is compiled twice: serial, and with
-    the envs over threads (``prange``).
+    envs run on any thread). The single env's ``step``, term for term. Compiled twice:
+    serial, and with the envs over threads (``prange``).
     """
-    for i in numba.prange(X.shape[0]):
-        if active[i]:
-            _step_env(  # the index as int64 in both loops (prange's is unsigned): one compile
-                np.int64(i), X, P, actions, h, n_sub, limit, q_e, max_steps, rule, fall_height,
-                ref, two, steps, torque, obs, rewards, terminated, truncated, fallen, diverged,
-                error, momentum, success, reference, work,
-                noise_on, noise, delay_on, delay, queue, queue_k,
-            )  # fmt: skip
+    speed = pv.MAX_SPEED
+    n = q_e.shape[0]
+    k = torque.shape[1]
+    for e in numba.prange(X.shape[0]):
+        i = np.int64(e)  # (prange's index is unsigned: the callees' types as serial)
+        if not active[i]:
+            continue
+        x, p = X[i], P[i]
+        aa = 0.0  # a @ a, the clipped action's square, in numpy's order
+        for c in range(k):
+            if noise_on or delay_on:  # the condition's action path
+                a = _action(
+                    i, actions[i, c], noise_on, noise[c], delay_on, delay, queue[c], queue_k[c]
+                )
+            else:  # (its clip alone, without the views of its arrays)
+                a = min(max(actions[i, c], -1.0), 1.0)
+            torque[i, c] = a * limit
+            aa += a * a
+        _INTEGRATE(x, torque[i], p, h, n_sub, work[i])
+        steps[i] += 1
+        s = steps[i]
+        ok = True
+        for j in range(2 * n):
+            ok = ok and math.isfinite(x[j]) and (j < n or abs(x[j]) <= speed)
+        if not ok:  # NaN 0, +-inf +-speed, the speeds clipped: a finite state
+            for j in range(2 * n):
+                v = _stopped(x[j], speed)
+                x[j] = v if j < n else min(max(v, -speed), speed)
+        cx = cy = 0.0
+        if rule == _BODY_FALL:
+            cx, cy = chain_kernel.center_of_mass(x, p)
+            fell = cy < fall_height or not 0.0 < x[0] < math.pi
+        else:
+            fell = _max_error(x, q_e) > math.pi
+        failed = not ok or fell
+        if s < ref.shape[0] and ref[s, 2] != 0.0:  # the knee bends' cost
+            e2 = x[2] - q_e[2] - ref[s, 0]
+            dd = 0.0
+            for j in range(n, 2 * n):
+                dd += 0.01 * x[j] * x[j]
+            cost = e2 * e2 + (cx / 0.1) ** two + dd
+        else:
+            s1 = 0.0
+            for j in range(n):
+                d = x[j] - q_e[j]
+                s1 += d * d
+            s2 = 0.0
+            for j in range(n, 2 * n):
+                s2 += x[j] * x[j]
+            cost = s1 + 0.01 * s2
+        rewards[i] = math.exp(-cost) - 0.01 * aa - (10.0 if failed else 0.0)
+        terminated[i] = fallen[i] = failed
+        diverged[i] = not ok
+        truncated[i] = not failed and s >= max_steps
+        _report(i, x, p, q_e, failed, s, ref, obs, error, momentum, success, reference)
 
 
 _step_batch = numba.njit(_step_batch_impl)
