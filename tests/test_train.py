@@ -182,6 +182,14 @@ def test_residual_warmup_keeps_the_agent_the_reference_while_the_critic_learns(t
             {"env_id": "PendubotSwingUp-v0", "algo": "td3", "overrides": {"gamma": 1.5}},
             r"gamma must be a number in \(0, 1\], got 1.5",
         ),
+        (
+            {
+                "env_id": "PendubotSwingUp-v0",
+                "algo": "ppo",
+                "overrides": {"policy_kwargs": {"activation_fn": "ReLU"}},
+            },
+            "activation_fn \\(if given\\) one of tanh, relu, elu, silu",
+        ),
     ],
 )
 def test_configuration_errors_name_what_is_wrong(kwargs, match):
@@ -781,6 +789,20 @@ def test_every_shipped_hyperparameter_file_builds_its_envs(residual):
         assert env.observation_space.contains(obs), path.name
         env.step(env.action_space.sample())
         env.close()
+
+
+def test_policy_kwargs_name_the_activation(tmp_path):
+    # YAML names the activation; the network is built with the torch.nn class, and
+    # the run's config.yml keeps the name.
+    import torch
+
+    c = tiny_config(
+        "PendubotSwingUp-v0", "ppo", policy_kwargs={"net_arch": [8], "activation_fn": "relu"}
+    )
+    model = Run(tmp_path / "relu", "PendubotSwingUp-v0", "ppo", config=c).build(False)
+    layers = [type(m) for m in model.policy.mlp_extractor.policy_net]
+    assert layers == [torch.nn.Linear, torch.nn.ReLU]
+    assert c["policy_kwargs"]["activation_fn"] == "relu"
 
 
 def test_action_noise_gives_td3_gaussian_exploration(tmp_path):

@@ -15,6 +15,7 @@ YAML and stable-baselines3 are imported only by the functions that need them.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import inspect
 from collections.abc import Callable, Mapping
@@ -31,6 +32,7 @@ from pendubot_gym.realaigym.scoring import torque_rate_wrapper
 from pendubot_gym.wrappers.residual import GATES
 
 __all__ = [
+    "ACTIVATIONS",
     "ALGORITHM_CHECKS",
     "ALGOS",
     "RUN_KEYS",
@@ -292,7 +294,20 @@ class RunConfig:
 RUN_KEYS = tuple(f.name for f in dataclasses.fields(RunConfig))
 
 #: Checks of the algorithm's keys most often given by hand (``--hp``).
+#: The activations a configuration names in ``policy_kwargs: {activation_fn: ...}``
+#: (YAML holds a name, stable-baselines3 takes the torch.nn class).
+ACTIVATIONS = {"tanh": "Tanh", "relu": "ReLU", "elu": "ELU", "silu": "SiLU"}
+
+
+def _policy_kwargs_ok(v) -> bool:
+    return isinstance(v, Mapping) and v.get("activation_fn", "tanh") in ACTIVATIONS
+
+
 ALGORITHM_CHECKS = {
+    "policy_kwargs": Check(
+        f"a mapping, its activation_fn (if given) one of {', '.join(ACTIVATIONS)}",
+        _policy_kwargs_ok,
+    ),
     "learning_rate": Check("a number > 0", lambda v: is_number(v) and v > 0),
     "batch_size": Check("a whole number >= 1", lambda v: is_count(v) and v >= 1),
     "buffer_size": Check("a whole number >= 1", lambda v: is_count(v) and v >= 1),
@@ -314,8 +329,15 @@ def algorithm_class(algo: str):
 
 
 def algorithm_kwargs(config: Mapping[str, Any]) -> dict[str, Any]:
-    """The keys of a configuration that are the algorithm's (not run keys)."""
-    return {k: v for k, v in config.items() if k not in RUN_KEYS}
+    """The keys of a configuration that are the algorithm's (not run keys), a copy,
+    ``policy_kwargs["activation_fn"]`` the torch.nn class it names."""
+    kwargs = copy.deepcopy({k: v for k, v in config.items() if k not in RUN_KEYS})
+    name = (kwargs.get("policy_kwargs") or {}).get("activation_fn")
+    if name is not None:
+        import torch.nn
+
+        kwargs["policy_kwargs"]["activation_fn"] = getattr(torch.nn, ACTIVATIONS[name])
+    return kwargs
 
 
 def hyperparams_dir() -> Path:

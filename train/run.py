@@ -47,7 +47,6 @@ need them.
 
 from __future__ import annotations
 
-import copy
 import logging
 import pickle
 import platform
@@ -382,7 +381,7 @@ class Run:
             else:
                 env = VecNormalize(env, norm_obs=True, norm_reward=True)
         # A copy: stable-baselines3 writes into policy_kwargs (use_sde), the run's config stays.
-        kwargs = copy.deepcopy(algorithm_kwargs(self.config))
+        kwargs = algorithm_kwargs(self.config)
         kwargs.update(self.effective())
         init = None if state is not None else settings.init_model
         if settings.action_noise:
