@@ -581,8 +581,10 @@ class PivotBalanceVectorEnv(_NativeBatch):
         delay, noise level), then its state: ``state`` ((2 n,) or (N, 2 n)), else the
         single env's start plus its start noise from the env's generator."""
         idx = np.flatnonzero(mask)
-        width = self._start_noise
-        for i in idx:
+        width, size, env_rng = self._start_noise, self._state_size, self._env_rng
+        if state is None:
+            noise = np.empty((len(idx), size))
+        for j, i in enumerate(idx.tolist()):
             if self._plant is not None:
                 plant = self._plant.draw(self._plant_rng[i])
                 params = chains.scaled(self.nominal_params, plant["mass"], plant["length"])
@@ -591,14 +593,14 @@ class PivotBalanceVectorEnv(_NativeBatch):
                 self._plants["plant_length"][i] = plant["length"]
                 self._plants["plant_friction"][i] = plant["friction"]
             if state is None:
-                rng = self._env_rng.sync(i)
-                noise = rng.uniform(-width, width, self._state_size)
-                self.states[i] = self._start_state + noise
+                noise[j] = env_rng.sync(i).uniform(-width, width, size)
             if self._delayer is not None:
                 self._delay[i] = self._delayer.draw(self._delay_rng[i])
             if self._noiser is not None:
                 self._sigma[i] = self._noiser.draw(self._noise_rng.sync(i))
-        if state is not None:
+        if state is None:
+            self.states[idx] = self._start_state + noise
+        else:
             self.states[idx] = state if state.ndim == 1 else state[idx]
         _start_batch(
             self.states, self._plants_read_only(), mask, self._q_e, self._ref, self._steps,
