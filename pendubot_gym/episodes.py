@@ -167,8 +167,10 @@ def _row(seed: int, ep: dict, metrics_fn) -> dict[str, Any]:
 
 
 def _env_info(infos: dict, i: int) -> dict[str, Any]:
-    """Env ``i``'s ``info`` from a vector env's (dict of arrays with ``_key`` masks): the
-    keys its mask sets, numpy scalars as Python numbers (as a single env gives them)."""
+    """Env ``i``'s ``info`` from a vector env's (dict of arrays with ``_key`` masks), in
+    the single env's types: the keys its mask sets; numbers as Python numbers, a vector
+    as a tuple; NaN (every entry NaN) as None, the native vector envs' stand-in for the
+    single env's None."""
     out = {}
     for key, values in infos.items():
         if key.startswith("_"):
@@ -177,9 +179,13 @@ def _env_info(infos: dict, i: int) -> dict[str, Any]:
         if mask is not None and not mask[i]:
             continue
         v = values[i]
-        if isinstance(v, dict):  # a nested info (e.g. final_info) is not the env's own
-            continue
-        out[key] = v.item() if isinstance(v, np.generic) else np.array(v, copy=True)
+        if isinstance(v, np.ndarray) and v.dtype.kind == "f" and v.size and np.isnan(v).all():
+            v = None
+        elif isinstance(v, np.ndarray) and v.ndim == 1:
+            v = tuple(v.tolist())
+        elif isinstance(v, np.generic):
+            v = None if v.dtype.kind == "f" and np.isnan(v) else v.item()
+        out[key] = v
     return out
 
 
@@ -221,7 +227,8 @@ def run_batch(
     lengths = np.zeros(n_envs, dtype=np.int64)
     capacity = 256
     states = np.empty((capacity, n_envs, state_now.shape[1]))
-    torques = np.empty((capacity, n_envs))
+    torque = np.asarray(infos["torque"], dtype=np.float64)  # (n_envs, ...) per env
+    torques = np.empty((capacity, *torque.shape))
     actions = None  # (n_envs, ...) of the policy's dtype, as the single env gets them
     memory = None
     while playing.any():

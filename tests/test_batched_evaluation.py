@@ -24,13 +24,23 @@ from pendubot_gym.wrappers import CONDITIONS, ResidualAction, make_condition_env
 SWINGUP, THROW = "PendubotSwingUp-v0", "PendubotThrow-v0"
 
 
+#: The native batches of the envs, until the registry names them all.
+BATCHES = {
+    THROW: "pendubot_gym.vector.throw:PendubotThrowVectorEnv",
+    "TwoLinkFlip-v0": "pendubot_gym.vector.flip:TwoLinkFlipVectorEnv",
+    "SpringAcrobotBalance-v0": "pendubot_gym.vector.pivot:SpringAcrobotBalanceVectorEnv",
+    "ThreeLinkBalance-v0": "pendubot_gym.vector.pivot:ThreeLinkBalanceVectorEnv",
+}
+
+
 @pytest.fixture
-def throw_batch(monkeypatch):
-    """PendubotThrow-v0 registered with its native batch (until the registry names it)."""
-    spec = gym.spec(THROW)
-    if spec.vector_entry_point is None:
-        path = "pendubot_gym.vector.throw:PendubotThrowVectorEnv"
-        monkeypatch.setitem(gym.registry, THROW, dataclasses.replace(spec, vector_entry_point=path))
+def batches(monkeypatch):
+    """Every env registered with its native batch (until the registry names them)."""
+    for env_id, path in BATCHES.items():
+        spec = gym.spec(env_id)
+        if spec.vector_entry_point is None:
+            spec = dataclasses.replace(spec, vector_entry_point=path)
+            monkeypatch.setitem(gym.registry, env_id, spec)
 
 
 def assert_same_rows(batched, looped):
@@ -95,13 +105,28 @@ def test_episodes_that_end_early_are_reset_with_the_next_seed():
 @pytest.mark.parametrize(
     "condition, release", [("nominal", "paper"), ("nominal", "agent"), ("randomized", "agent")]
 )
-def test_the_throw_reference_in_a_batch_gives_the_loops_rows(throw_batch, condition, release):
+def test_the_throw_reference_in_a_batch_gives_the_loops_rows(batches, condition, release):
     """The output zeroing and, with the agent's release, its predicted landing and
     release latch per env; episodes of different lengths (the release ends them)."""
     env = make_condition_env(THROW, condition, release=release)
     assert native_batch(env)[1]["condition"] == condition
     rows = both(pendubot_gym.reference_policy(env), env, 8, seed=4, num_envs=5).episodes
     assert all(np.isfinite(r["landing_x"]) for r in rows)
+
+
+@pytest.mark.parametrize(
+    "env_id, kwargs",
+    [
+        ("TwoLinkFlip-v0", {"case": "D5", "liftoff_noise": (0.02, 0.2)}),
+        ("SpringAcrobotBalance-v0", {"episode_time": 2.0}),
+        ("ThreeLinkBalance-v0", {"episode_time": 1.0, "task": "knee_bends"}),
+    ],
+)
+def test_the_chains_references_in_a_batch_give_the_loops_rows(batches, env_id, kwargs):
+    """The flip (touchdown errors, None before a touchdown, as tuples) and the pivot
+    balances (torques of one and two joints)."""
+    env = gym.make(env_id, **kwargs)
+    both(pendubot_gym.reference_policy(env), env, 3, seed=1, num_envs=2)
 
 
 @pytest.mark.parametrize("algo", ["PPO", "SAC"])
