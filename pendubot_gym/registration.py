@@ -31,6 +31,10 @@ ENTRY_POINTS = {
 #: vectorization_mode="vector_entry_point")``).
 VECTOR_ENTRY_POINTS = {
     "PendubotSwingUp-v0": "pendubot_gym.vector.swingup:PendubotSwingUpVectorEnv",
+    "PendubotThrow-v0": "pendubot_gym.vector.throw:PendubotThrowVectorEnv",
+    "SpringAcrobotBalance-v0": "pendubot_gym.vector.pivot:SpringAcrobotBalanceVectorEnv",
+    "ThreeLinkBalance-v0": "pendubot_gym.vector.pivot:ThreeLinkBalanceVectorEnv",
+    "TwoLinkFlip-v0": "pendubot_gym.vector.flip:TwoLinkFlipVectorEnv",
 }
 
 REFERENCES = {

@@ -4,7 +4,6 @@ autoreset mode and condition, touchdowns and other contacts inside the batch; th
 touchdown time agrees with an independent fine integration; bad input is an error
 naming it."""
 
-import dataclasses
 import math
 
 import gymnasium as gym
@@ -56,13 +55,9 @@ SCALES = np.array([1.2, 0.6, 0.25, 0.1, 0.03, 0.0])
 
 
 def native(n, mode=NEXT, **kwargs):
-    """The native batch through gym.make_vec (the spec's vector entry point set here
-    until the registry has it)."""
-    spec = dataclasses.replace(
-        gym.spec(ID), vector_entry_point="pendubot_gym.vector.flip:TwoLinkFlipVectorEnv"
-    )
+    """The native batch through gym.make_vec (the id's registered vector_entry_point)."""
     return gym.make_vec(
-        spec, num_envs=n, vectorization_mode="vector_entry_point", autoreset_mode=mode, **kwargs
+        ID, num_envs=n, vectorization_mode="vector_entry_point", autoreset_mode=mode, **kwargs
     )
 
 

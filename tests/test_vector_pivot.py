@@ -3,7 +3,6 @@ envs in one compiled call give what Gymnasium's own SyncVectorEnv of N single en
 the same condition) gives, bit for bit, in every autoreset mode, every info key included;
 bad input is a ValueError naming it."""
 
-import dataclasses
 import math
 import pickle
 
@@ -57,14 +56,9 @@ KWARGS_IDS = ["spring", "spring-dt-params", "three", "knee-bends", "knee-bends-d
 
 
 def native(env_id, n, mode=AutoresetMode.NEXT_STEP, **kwargs):
-    """``gym.make_vec`` of the native batch (through a spec naming it until the registry
-    does)."""
-    cls = CLASSES[env_id]
-    spec = dataclasses.replace(
-        gym.spec(env_id), vector_entry_point=f"{cls.__module__}:{cls.__name__}"
-    )
+    """``gym.make_vec`` of the native batch (the id's registered vector_entry_point)."""
     return gym.make_vec(
-        spec, num_envs=n, vectorization_mode="vector_entry_point", autoreset_mode=mode, **kwargs
+        env_id, num_envs=n, vectorization_mode="vector_entry_point", autoreset_mode=mode, **kwargs
     )
 
 

@@ -134,6 +134,15 @@ def test_disabled_autoreset_resets_only_the_masked_envs():
     o2, _ = theirs.reset(options={"reset_mask": mask})
     assert np.array_equal(o1, o2)
     assert np.array_equal(ours.step(a)[0], theirs.step(a)[0])
+    # A seeded masked reset reseeds the masked envs only (env i seed 9 + i); the
+    # others' generators go on, to their next episodes.
+    for m in (~mask, mask):
+        o1, _ = ours.reset(seed=9, options={"reset_mask": m})
+        o2, _ = theirs.reset(seed=9, options={"reset_mask": m})
+        assert np.array_equal(o1, o2)
+    o1, _ = ours.reset(options={"reset_mask": ~mask})
+    o2, _ = theirs.reset(options={"reset_mask": ~mask})
+    assert np.array_equal(o1, o2)
 
 
 def test_seeding_and_spaces():

@@ -4,7 +4,6 @@ observations, rewards, terminations, truncations and every info key, the release
 too), in every autoreset mode and model-error condition; bad input is a ValueError
 naming it."""
 
-import dataclasses
 import math
 import pickle
 
@@ -63,12 +62,9 @@ KWARGS = {
 
 
 def native(n, mode=NEXT, **kwargs):
-    """The native batch through gym.make_vec (its spec's vector_entry_point ours)."""
-    spec = dataclasses.replace(
-        gym.spec(ID), vector_entry_point="pendubot_gym.vector.throw:PendubotThrowVectorEnv"
-    )
+    """The native batch through gym.make_vec (the id's registered vector_entry_point)."""
     return gym.make_vec(
-        spec, num_envs=n, vectorization_mode="vector_entry_point", autoreset_mode=mode, **kwargs
+        ID, num_envs=n, vectorization_mode="vector_entry_point", autoreset_mode=mode, **kwargs
     )
 
 

@@ -6,6 +6,15 @@ builds the env's native vector env (registered as its ``vector_entry_point``,
 its steps are those of N single envs seeded alike, bit for bit.
 """
 
+from pendubot_gym.vector.flip import TwoLinkFlipVectorEnv
+from pendubot_gym.vector.pivot import SpringAcrobotBalanceVectorEnv, ThreeLinkBalanceVectorEnv
 from pendubot_gym.vector.swingup import PendubotSwingUpVectorEnv
+from pendubot_gym.vector.throw import PendubotThrowVectorEnv
 
-__all__ = ["PendubotSwingUpVectorEnv"]
+__all__ = [
+    "PendubotSwingUpVectorEnv",
+    "PendubotThrowVectorEnv",
+    "SpringAcrobotBalanceVectorEnv",
+    "ThreeLinkBalanceVectorEnv",
+    "TwoLinkFlipVectorEnv",
+]

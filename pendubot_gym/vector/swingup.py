@@ -641,9 +641,10 @@ class PendubotSwingUpVectorEnv(VectorEnv):
         self.start_sampler = None
 
     # --- seeding and starts ------------------------------------------------------------
-    def _seed(self, seed) -> None:
-        """Each env's generators, as the single env's ``reset(seed=...)`` and its
-        condition's wrappers make them."""
+    def _seed(self, seed, mask: np.ndarray) -> None:
+        """The generators of each env of ``mask`` (N,) bool, as the single env's
+        ``reset(seed=...)`` and its condition's wrappers make them; the other envs'
+        go on (Gymnasium's ``SyncVectorEnv`` seeds only the envs it resets)."""
         n = self.num_envs
         if seed is None:
             seeds = [None] * n
@@ -653,8 +654,9 @@ class PendubotSwingUpVectorEnv(VectorEnv):
             seeds = list(seed)
         else:
             raise ValueError(f"seed must be None, an int or a list of {n} seeds, got {seed!r}")
+        seeds = [s if m else None for s, m in zip(seeds, mask, strict=True)]
         for i, s in enumerate(seeds):
-            if s is None and self._env_rng.rngs[i] is not None:
+            if not mask[i] or (s is None and self._env_rng.rngs[i] is not None):
                 continue  # no seed: every generator goes on
             self._env_rng.set(i, seeding.np_random(s)[0])
             self._noise_rng.set(i, ActionNoise.generator(s))
@@ -740,8 +742,8 @@ class PendubotSwingUpVectorEnv(VectorEnv):
             raise ValueError(
                 'options["reset_mask"] resets some envs only with autoreset_mode DISABLED'
             )
-        self._seed(seed)
         mask = np.ones(self.num_envs, dtype=bool) if mask is None else mask
+        self._seed(seed, mask)
         self._start(mask, state)
         self._autoreset[mask] = False
         self._terminated[mask] = self._truncated[mask] = False
