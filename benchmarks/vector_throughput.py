@@ -77,6 +77,13 @@ SIZES = (1, 16, 256, 1024)
 ROOT = Path(__file__).resolve().parents[1]
 #: The env the PPO figures train on, and the targets' env.
 SWINGUP = "PendubotSwingUp-v0"
+#: Environment variables recorded with the figures: they change the threaded ones.
+THREAD_SETTINGS = (
+    "OMP_NUM_THREADS",
+    "OMP_WAIT_POLICY",
+    "NUMBA_THREADING_LAYER",
+    "NUMBA_NUM_THREADS",
+)
 #: Random action batches drawn per figure, stepped in turn.
 ACTION_BATCHES = 64
 #: Warm-up before each figure: at most this many calls, or this share of --seconds.
@@ -508,6 +515,8 @@ def main(argv=None) -> int:
             "ppo_steps": args.ppo_steps,
         },
         "threading_layer": threading_layer(),
+        # The settings that change the threaded figures (omp's spinning under a load).
+        "environment": {k: os.environ.get(k) for k in THREAD_SETTINGS},
         "machine": platform.processor() or platform.machine(),
         "python": sys.version.split()[0],
         "numpy": np.__version__,
