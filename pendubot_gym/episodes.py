@@ -20,6 +20,7 @@ from pendubot_gym.metrics import summarize, wilson_interval
 __all__ = [
     "EvaluationResult",
     "batch_predictor",
+    "episode_row",
     "evaluate_policy",
     "native_batch",
     "run_batch",
@@ -150,8 +151,8 @@ def _episode(info: dict, total: float, states, torques, frames=()) -> dict[str, 
     }
 
 
-def _row(seed: int, ep: dict, metrics_fn) -> dict[str, Any]:
-    """The result row of an episode ``ep`` (:func:`_episode`) played from ``seed``:
+def episode_row(seed: int, ep: dict, metrics_fn=None) -> dict[str, Any]:
+    """The result row of an episode ``ep`` (:func:`run_episode`'s dict) played from ``seed``:
     seed, success, return, length, diverged and the env's metrics (``metrics_fn``,
     the env's ``episode_metrics``, if it has one)."""
     row = {
@@ -496,7 +497,7 @@ def evaluate_policy(
                 rows: list = [None] * n_episodes
                 try:
                     for k, ep in run_batch(predict, venv, seeds):
-                        rows[k] = _row(seeds[k], ep, metrics_fn)
+                        rows[k] = episode_row(seeds[k], ep, metrics_fn)
                         if bar is not None:
                             bar.update()
                 finally:
@@ -505,7 +506,7 @@ def evaluate_policy(
             else:
                 for s in seeds:
                     result.episodes.append(
-                        _row(s, run_episode(policy, env_obj, seed=s), metrics_fn)
+                        episode_row(s, run_episode(policy, env_obj, seed=s), metrics_fn)
                     )
                     if bar is not None:
                         bar.update()

@@ -52,9 +52,10 @@ from pendubot_gym.agents import (
     shipped_agent_env,
     shipped_models,
 )
+from pendubot_gym.checks import episode_steps
 from pendubot_gym.compare import compare, markdown_table, write_results
 from pendubot_gym.control.reference import reference_policy
-from pendubot_gym.episodes import EvaluationResult, evaluate_policy, run_episode
+from pendubot_gym.episodes import EvaluationResult, episode_row, evaluate_policy, run_episode
 from pendubot_gym.io import atomic_path, check_writable, write_json_atomic
 from pendubot_gym.metrics import format_value
 
@@ -145,6 +146,27 @@ def write_gif(frames, path: str | Path, fps: float) -> Path:
     return Path(path)
 
 
+def gif_env(env_id: str, env_kwargs: dict, size: int = 320) -> gym.Env:
+    """The env that renders a GIF's episode: ``rgb_array`` frames of ``size`` pixels."""
+    env = gym.make(env_id, render_mode="rgb_array", **env_kwargs)
+    env.unwrapped.render_size = size
+    return env
+
+
+def gif_episode(env: gym.Env, policy, seed: int, steps: int, fps: float = 25.0):
+    """The episode ``seed`` of ``policy`` on ``env`` (:func:`gif_env`), rendered only at
+    the frames a GIF of an episode of ``steps`` steps shows: ``(episode, frames)``, the
+    GIF's frames (every :func:`gif_stride`-th and the last, held for a second), or
+    None if the episode had another length."""
+    skip = gif_stride(steps + 1, env.unwrapped.dt, fps)
+    ep = run_episode(policy, env, seed=seed, render=True, render_every=skip)
+    if ep["length"] != steps:
+        return ep, None
+    frames = ep["frames"]
+    shown = frames if steps % skip == 0 else frames[:-1]  # the frames [::skip]
+    return ep, shown + [frames[-1]] * int(fps)
+
+
 def record_gif(
     env_id: str,
     env_kwargs: dict,
@@ -164,22 +186,15 @@ def record_gif(
     same seed; if None, or not this episode's, from a run without rendering) sets
     which.
     """
-    env = gym.make(env_id, render_mode="rgb_array", **env_kwargs)
+    env = gif_env(env_id, env_kwargs, size)
     try:
-        base = env.unwrapped
-        base.render_size = size
         if steps is None:
             steps = run_episode(make_policy(policy_name, env, seed), env, seed=seed)["length"]
         while True:
-            skip = gif_stride(steps + 1, base.dt, fps)
-            policy = make_policy(policy_name, env, seed)
-            ep = run_episode(policy, env, seed=seed, render=True, render_every=skip)
-            if ep["length"] == steps:
-                break
+            ep, frames = gif_episode(env, make_policy(policy_name, env, seed), seed, steps, fps)
+            if frames is not None:
+                return write_gif(frames, path, fps=fps)
             steps = ep["length"]  # the length given was another episode's
-        frames = ep["frames"]
-        shown = frames if steps % skip == 0 else frames[:-1]  # the frames [::skip]
-        return write_gif(shown + [frames[-1]] * int(fps), path, fps=fps)
     finally:
         env.close()
 
@@ -423,34 +438,89 @@ def run_agent(ap: argparse.ArgumentParser, args, env_kwargs: dict) -> tuple[str,
 
 def run_controllers(ap: argparse.ArgumentParser, args, env_kwargs: dict):
     """The controller ``--policy`` on ``--env`` (with ``env_kwargs``) or, with ``--all``,
-    on every demo variant: the table rows and the GIFs to record (:func:`gif_runs`,
-    each with the length of its episode: the first evaluated, of the same seed)."""
-    results, lengths = [], []
-    for env_id, label, kw in controller_runs(args, env_kwargs):
+    on every demo variant: the table rows and the GIFs to write, ``(path, write)``.
+
+    A run with a GIF (:func:`gif_runs`) plays its first episode on the GIF's env,
+    rendered as the GIF shows it (:func:`first_episode_gif`), and the others through
+    :func:`evaluate_policy`: the rows are the evaluation's, the GIF is
+    :func:`record_gif`'s, and the episode is played once."""
+    results, gifs = [], []
+    paths = [path for _, _, path in gif_runs(args, env_kwargs)]
+    for k, (env_id, label, kw) in enumerate(controller_runs(args, env_kwargs)):
         env = gym.make(env_id, **kw)
-        episodes = min(args.episodes, DEMO_EPISODES.get(env_id, args.episodes))
+        n = (
+            min(args.episodes, DEMO_EPISODES.get(env_id, args.episodes))
+            if args.all
+            else args.episodes
+        )
         try:
             try:
                 policy = make_policy(args.policy, env, args.seed)
             except ValueError as e:  # a policy that has no version for this env
                 ap.error(f"--policy {args.policy} on {env_id}: {e}")
-            r = evaluate_policy(
-                policy,
-                env,
-                n_episodes=episodes if args.all else args.episodes,
-                seed=args.seed,
-                env_kwargs=kw,
-                policy_name=args.policy,
-                progress=True,
-            )
+            first = None
+            if k < len(paths):
+                first, write = first_episode_gif(
+                    env_id, kw, args.policy, policy, args.seed, paths[k]
+                )
+                gifs.append((paths[k], write))
+            r = EvaluationResult(env_id=env.spec.id, env_kwargs=kw, policy=args.policy)
+            if n > (first is not None):
+                r = evaluate_policy(
+                    policy,
+                    env,
+                    n_episodes=n - (first is not None),
+                    seed=args.seed + (first is not None),
+                    env_kwargs=kw,
+                    policy_name=args.policy,
+                    progress=True,
+                )
+            if first is not None:
+                metrics = getattr(env.unwrapped, "episode_metrics", None)
+                r.episodes.insert(0, episode_row(args.seed, first, metrics))
         finally:
             env.close()
         results.append((f"{env_id}" + (f" ({label})" if label else ""), r))
-        lengths.append(r.episodes[0]["length"])
     if args.all:
         results += shipped_agent_results(models_dir(args.models), args.episodes, args.seed)
-    gifs = [(*run, steps) for run, steps in zip(gif_runs(args, env_kwargs), lengths, strict=False)]
     return results, gifs
+
+
+def first_episode_gif(env_id: str, env_kwargs: dict, policy_name: str, policy, seed: int, path):
+    """The episode ``seed`` of ``policy`` (named ``policy_name``) on ``env_id``, played on
+    the GIF's env (:func:`gif_env`) and rendered for its GIF: ``(episode, write)``,
+    ``write()`` giving the GIF's path (:func:`record_gif`'s GIF) or raising the
+    OSError that writing it met.
+
+    The frames rendered are those of an episode of the env's whole ``episode_time``
+    (the balancing envs' episodes): the GIF is written here, from them. An episode of
+    another length is rendered again by ``write`` (:func:`record_gif`, its length
+    given)."""
+    env = gif_env(env_id, env_kwargs)
+    try:
+        base = env.unwrapped
+        steps = None
+        if hasattr(base, "episode_time"):
+            steps = episode_steps(base.dt, base.episode_time)
+        if steps is None:
+            ep, frames = run_episode(policy, env, seed=seed), None
+        else:
+            ep, frames = gif_episode(env, policy, seed, steps)
+    finally:
+        env.close()
+    if frames is None:
+        n = ep["length"]
+        return ep, lambda: record_gif(env_id, env_kwargs, policy_name, path, seed=seed, steps=n)
+    try:
+        write_gif(frames, path, fps=25.0)
+    except OSError as e:  # reported with the other outputs' at the end
+        error = e
+
+        def failed():
+            raise error
+
+        return ep, failed
+    return ep, lambda: Path(path)
 
 
 def controller_runs(args, env_kwargs: dict) -> list[tuple[str, str, dict]]:
@@ -479,11 +549,11 @@ def gif_runs(args, env_kwargs: dict) -> list[tuple[str, dict, Path]]:
     return []
 
 
-def report(args, results, gifs: list[tuple[str, dict, Path, int | None]], t0: float) -> int:
+def report(args, results, gifs: list[tuple[Path, Any]], t0: float) -> int:
     """Print the table (with ``--all`` also the RealAIGym scores), write the JSON
-    (``--json``; with ``--all`` by default ``--out``/results.json), then record the
-    ``gifs`` (:func:`gif_runs`' with their episodes' lengths, :func:`record_gif`'s
-    ``steps``), print the time, and end with one ``wrote PATH`` line
+    (``--json``; with ``--all`` by default ``--out``/results.json), then the ``gifs``
+    (``(path, write)``, :func:`run_controllers`'), print the time, and end with one
+    ``wrote PATH`` line
     per file written; a file that fails does not stop the others (exit code 1)."""
     print(format_table(results))
     if args.all:
@@ -500,15 +570,7 @@ def report(args, results, gifs: list[tuple[str, dict, Path, int | None]], t0: fl
             "results": [{"label": lab, **r.to_dict()} for lab, r in results],
         }
         writes.append((json_path, lambda: write_json_atomic(json_path, data)))
-    for env_id, kw, gif, steps in gifs:
-        writes.append(
-            (
-                gif,
-                lambda e=env_id, k=kw, g=gif, n=steps: record_gif(
-                    e, k, args.policy, g, seed=args.seed, steps=n
-                ),
-            )
-        )
+    writes += gifs
     written, failed = write_outputs(writes)
     print(f"({time.perf_counter() - t0:.1f} s)")
     for path in written:

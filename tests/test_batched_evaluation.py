@@ -232,3 +232,31 @@ def test_run_episode_renders_every_kth_frame_and_the_last():
         assert np.array_equal(got, want)
     with pytest.raises(ValueError, match="render_every"):
         run_episode(policy, env, render=True, render_every=0)
+
+
+@pytest.mark.parametrize(
+    "env_id, kwargs",
+    [(SWINGUP, {"episode_time": 0.3}), (THROW, {"episode_time": 0.5})],
+    ids=["whole-episode", "ends-early"],
+)
+def test_a_gifs_episode_is_the_evaluations_first(tmp_path, env_id, kwargs):
+    """The demo plays a GIF's episode once: rendered as record_gif renders it (the same
+    bytes; an episode shorter than episode_time rendered again at its length), its row
+    the evaluation's."""
+    pytest.importorskip("pygame")
+    pytest.importorskip("PIL")
+    from pendubot_gym import evaluate
+
+    env = gym.make(env_id, **kwargs)
+    policy = evaluate.make_policy("reference", env, 0)
+    ep, write = evaluate.first_episode_gif(
+        env_id, kwargs, "reference", policy, 7, tmp_path / "a.gif"
+    )
+    whole = ep["length"] == round(kwargs["episode_time"] / env.unwrapped.dt)
+    assert whole == (env_id == SWINGUP)  # the throw ends at the release
+    assert write() == tmp_path / "a.gif"
+    want = evaluate.record_gif(env_id, kwargs, "reference", tmp_path / "b.gif", seed=7)
+    assert (tmp_path / "a.gif").read_bytes() == want.read_bytes()
+    row = episodes.episode_row(7, ep, env.unwrapped.episode_metrics)
+    (looped,) = evaluate_policy(policy, env, n_episodes=1, seed=7, batch=False).episodes
+    assert repr(row) == repr(looped)
