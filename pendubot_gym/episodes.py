@@ -3,11 +3,13 @@ task's metrics, one by one or as a native batch."""
 
 from __future__ import annotations
 
+import copy
 import logging
 import math
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 from typing import Any
 
 import gymnasium as gym
@@ -207,9 +209,15 @@ def run_batch(
     the same observations reach the policy, the same actions the envs, the return
     summed in the same order.
 
+    ``predict(obs, state, episode_start, deterministic)`` takes the observations
+    (k, n_obs) of the k envs playing, their memory rows (k, ...) as it returned them
+    (None at first) and (k,) bools, True where an episode starts; it returns actions
+    (k, n_actions) and the memory rows (or None).
+
     Yields ``(k, episode)`` as each ends, ``k`` its index in ``seeds`` and
-    ``episode`` :func:`run_episode`'s dict (its ``info`` the last step's, from the
-    vector env's info arrays; no ``frames``).
+    ``episode`` :func:`run_episode`'s dict (``states`` (N, n), ``torques`` (N,) or
+    (N, joints), its ``info`` the last step's, from the vector env's info arrays in
+    the single env's types; no ``frames``).
     """
     seeds = [int(s) for s in seeds]
     n_envs = venv.num_envs
@@ -294,7 +302,9 @@ def native_batch(env: gym.Env) -> tuple[gym.envs.registration.EnvSpec, dict] | N
     :func:`~pendubot_gym.wrappers.make_condition_env` of it (``kwargs`` then has the
     ``condition``), of an env whose spec names a ``vector_entry_point``, without a
     ``render_mode`` or a step limit of Gymnasium's (TimeLimit). Any other wrapper
-    (e.g. a residual or an agent's ``env_wrapper``) has no batch.
+    (e.g. a residual or an agent's ``env_wrapper``) has no batch. The batch is built
+    from the spec's kwargs: an env changed after ``make`` (an attribute set) is not
+    seen (evaluate such an env with ``batch=False``).
     """
     from pendubot_gym.wrappers import CONDITIONS, make_condition_env
 
@@ -385,16 +395,9 @@ def batch_predictor(policy) -> Callable | None:
             inner = batch_predictor(policy.model)
             if inner is None:
                 return None
-
-            def normalized(observation, state=None, episode_start=None, deterministic=True):
-                obs = np.clip(
-                    (np.asarray(observation) - policy.mean) / policy.scale,
-                    -policy.clip,
-                    policy.clip,
-                )
-                return inner(obs.astype(np.float32), state, episode_start, deterministic)
-
-            return normalized
+            rows = copy.copy(policy)  # its own normalisation, then the model's rows
+            rows.model = SimpleNamespace(predict=inner)
+            return rows.predict
     if "stable_baselines3" in sys.modules:
         return _sb3_predictor(policy)
     return None
@@ -409,6 +412,8 @@ def _sb3_predictor(model) -> Callable | None:
     policy = model.policy if isinstance(model, BaseAlgorithm) else model
     if not isinstance(policy, BasePolicy) or "lstm" in type(policy).__name__.lower():
         return None
+    if not isinstance(policy.observation_space, gym.spaces.Box):
+        return None  # (dict observations: not the package's)
     import torch as th
 
     space = policy.action_space
