@@ -504,7 +504,7 @@ def test_bad_kwargs_are_value_errors_naming_them(kwargs, match):
 
 
 def test_bad_actions_and_options_are_errors():
-    with pytest.raises(ValueError, match="reset every env first"):
+    with pytest.raises(ValueError, match="only after a reset of every env"):
         native(3, DISABLED).reset(options={"reset_mask": np.array([True, False, True])})
     v = native(3)
     with pytest.raises(RuntimeError, match="call reset"):
@@ -524,11 +524,11 @@ def test_bad_actions_and_options_are_errors():
         v.reset(options={"reset_mask": np.array([True, False, True])})
     with pytest.raises(ValueError, match="reset_mask"):
         v.reset(options={"reset_mask": np.array([1, 0, 1])})
-    with pytest.raises(ValueError, match=r"options\['state'\]"):
+    with pytest.raises(ValueError, match=r'options\["state"\]'):
         v.reset(options={"state": np.zeros((2, 8))})
-    with pytest.raises(ValueError, match=r"options\['state'\]"):
+    with pytest.raises(ValueError, match=r'options\["state"\]'):
         v.reset(options={"state": np.full(8, np.inf)})
-    with pytest.raises(ValueError, match=r"options\['liftoff'\]"):
+    with pytest.raises(ValueError, match=r'options\["liftoff"\]'):
         v.reset(options={"liftoff": np.zeros(3)})
     with pytest.raises(ValueError, match="seed must be"):
         v.reset(seed=[1, 2])

@@ -336,7 +336,7 @@ def test_two_threads_give_the_same_bits_as_one():
         ({"torque_delay": -1}, "torque_delay"),
         ({"condition": "storm"}, "unknown condition 'storm'"),
         ({"render_mode": "rgb_array"}, "render_mode"),
-        ({"max_episode_steps": 10}, "max_episode_steps"),
+        ({"max_episode_steps": 0}, "max_episode_steps must be a positive integer"),
     ],
 )
 def test_bad_kwargs_are_value_errors_naming_them(kwargs, match):
@@ -349,7 +349,7 @@ def test_bad_actions_and_options_are_value_errors():
     v = native(3, release="agent")
     with pytest.raises(RuntimeError, match="call reset"):
         v.step(np.zeros((3, 2)))
-    with pytest.raises(ValueError, match="first reset starts every env"):
+    with pytest.raises(ValueError, match="only after a reset of every env"):
         native(3, DISABLED).reset(options={"reset_mask": np.array([True, False, True])})
     v.reset(seed=0)
     for bad in (np.zeros((3, 1)), np.zeros((2, 2)), np.zeros(3), np.zeros((3, 2, 1))):

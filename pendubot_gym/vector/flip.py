@@ -27,19 +27,13 @@ from typing import Any
 
 import numba
 import numpy as np
-from gymnasium.utils import seeding
-from gymnasium.vector import AutoresetMode, VectorEnv
-from gymnasium.vector.utils import batch_space
 
-from pendubot_gym.checks import finite_vector, positive_integer
 from pendubot_gym.envs import flip as fl
 from pendubot_gym.models import chain_kernel, chains
 from pendubot_gym.models.flight import LIFTOFF, TARGET, liftoff_state
 from pendubot_gym.sim import rk4_integrator
-from pendubot_gym.vector.streams import NormalStreams
-from pendubot_gym.vector.swingup import PendubotSwingUpVectorEnv, _action, _masked, _wrappers
-from pendubot_gym.vector.throw import _batch_settings, _seed_list
-from pendubot_gym.wrappers import ActionDelay, ActionNoise, PlantPerturbation, make_condition_env
+from pendubot_gym.vector.batch import NativeBatch
+from pendubot_gym.vector.swingup import _action
 
 __all__ = ["TwoLinkFlipVectorEnv"]
 
@@ -156,7 +150,7 @@ def _observe(obs, i, x, t, lo, hi):  # pragma: no cover - compiled
 
 @numba.njit(inline="always")
 def _step_env(
-    i, a, X, P, h, n_sub, dt, limit, max_steps, time_limit, lo, hi, two,
+    i, a, X, P, h, n_sub, dt, limit, max_steps, lo, hi, two,
     steps, t, torque, obs, rewards, terminated, truncated, diverged, contact, error,
     success, momentum, status, scratch,
 ):  # pragma: no cover - compiled  # fmt: skip
@@ -224,7 +218,7 @@ def _step_env(
     trunc = not terminated[i] and steps[i] >= max_steps
     if trunc:
         reward -= 10.0
-    truncated[i] = trunc or steps[i] >= time_limit
+    truncated[i] = trunc
     rewards[i] = reward
     _observe(obs, i, x, t[i], lo, hi)
     momentum[i] = chain_kernel.momentum(x, p)
@@ -232,7 +226,7 @@ def _step_env(
 
 @numba.njit(nogil=True)
 def _step_batch(
-    i0, i1, X, P, actions, active, h, n_sub, dt, limit, max_steps, time_limit, lo, hi,
+    i0, i1, X, P, actions, active, h, n_sub, dt, limit, max_steps, lo, hi,
     two, steps, t, torque, applied, obs, rewards, terminated, truncated, diverged,
     contact, error, success, momentum, status, scratch,
     noise_on, noise, delay_on, delay, queue, queue_k,
@@ -242,11 +236,11 @@ def _step_batch(
 
     ``X`` (N, 8) states (rad, m, rad/s, m/s), ``P`` (N, 9) each env's chain parameters
     (:attr:`~pendubot_gym.models.chains.ChainParams.vector`, read only), ``actions``
-    (N,) normalised torques (float64, finite), ``h`` the RK4 step (s), ``n_sub`` the
+    (N, 1) normalised torques (float64, finite), ``h`` the RK4 step (s), ``n_sub`` the
     steps per period ``dt`` (s), ``limit`` the torque limit (N m), ``max_steps`` the
-    episode's steps (the env's truncation, -10), ``time_limit`` a TimeLimit's steps,
-    ``(lo, hi)`` (7,) the observation's bounds, ``two`` the float 2.0 (the exponent of
-    the touchdown score, a run-time value). Updates ``steps``, ``t`` (s), and writes
+    episode's steps (the env's truncation, -10), ``(lo, hi)`` (7,) the observation's
+    bounds, ``two`` the float 2.0 (the exponent of the touchdown score, a run-time
+    value). Updates ``steps``, ``t`` (s), and writes
     ``torque`` (N m), ``applied`` (the action acted on), ``rewards``, ``terminated``,
     ``truncated``, ``diverged``, ``contact`` (-1 none, else the mass that touched
     first), ``error`` (N, 3) (the touchdown's errors of m2), ``success``,
@@ -262,10 +256,10 @@ def _step_batch(
     for i in range(i0, i1):
         if not active[i]:
             continue
-        a = _action(i, actions[i], noise_on, noise, delay_on, delay, queue, queue_k)
+        a = _action(i, actions[i, 0], noise_on, noise, delay_on, delay, queue, queue_k)
         applied[i] = a
         _step_env(
-            i, a, X, P, h, n_sub, dt, limit, max_steps, time_limit, lo, hi, two,
+            i, a, X, P, h, n_sub, dt, limit, max_steps, lo, hi, two,
             steps, t, torque, obs, rewards, terminated, truncated, diverged, contact,
             error, success, momentum, status, scratch,
         )  # fmt: skip
@@ -274,19 +268,16 @@ def _step_batch(
 @numba.njit
 def _start_batch(
     X, P, mask, lo, hi, steps, t, torque, obs, diverged, contact, error, success,
-    momentum, queue, queue_k,
+    momentum,
 ):  # pragma: no cover - compiled  # fmt: skip
     """The start of an episode for every env ``i`` with ``mask[i]`` (its state set in
-    ``X`` and its parameters in ``P`` already): the counters, the delay's ring, the
-    episode's end cleared (no contact, NaN touchdown errors), the observation and the
-    momentum."""
+    ``X`` and its parameters in ``P`` already): the counters, the episode's end
+    cleared (no contact, NaN touchdown errors), the observation and the momentum."""
     for i in range(X.shape[0]):
         if not mask[i]:
             continue
         steps[i] = 0
         t[i] = torque[i] = 0.0
-        queue[i, :] = 0.0
-        queue_k[i] = 0
         diverged[i] = success[i] = False
         contact[i] = -1
         error[i, :] = math.nan
@@ -294,134 +285,66 @@ def _start_batch(
         momentum[i] = chain_kernel.momentum(X[i], P[i])
 
 
-def _batch_option(name: str, value, k: int, n: int) -> np.ndarray:
-    """A reset option of every env, ``(k,)`` for all or ``(n, k)`` one each, as a
-    float64 array; a ValueError naming it unless finite numbers of those shapes."""
-    arr = np.asarray(value, dtype=np.float64) if not isinstance(value, (str, dict)) else None
-    if arr is not None and arr.ndim == 2:
-        if arr.shape != (n, k) or not np.all(np.isfinite(arr)):
-            raise ValueError(
-                f"options[{name!r}] must be {k} finite numbers or ({n}, {k}), got shape {arr.shape}"
-            )
-        return arr
-    return finite_vector(f"options[{name!r}]", value, k)
+class TwoLinkFlipVectorEnv(NativeBatch):
+    """``num_envs`` TwoLinkFlip-v0 envs stepped together in compiled code; what every
+    native batch shares (the arguments, seeding, reset options and masks, autoreset
+    modes, ``max_episode_steps``, the infos' masks, threads, the start sampler) is
+    :class:`~pendubot_gym.vector.batch.NativeBatch`'s.
 
-
-class TwoLinkFlipVectorEnv(VectorEnv):
-    """``num_envs`` TwoLinkFlip-v0 envs stepped together in compiled code.
-
-    The kwargs are the single env's (:class:`~pendubot_gym.envs.flip.TwoLinkFlipEnv`,
-    checked by building one), for every env of the batch, but ``render_mode`` (the
-    batch does not render: render a single env); ``max_episode_steps`` as
-    ``gym.make``'s (a TimeLimit: truncation after that many steps, no penalty).
-
-    Args:
-        num_envs: the number of envs N, a positive integer.
-        autoreset_mode: Gymnasium's :class:`~gymnasium.vector.AutoresetMode` (or its
-            value): ``NEXT_STEP`` (default; the step after an episode's end resets that
-            env, its action ignored, reward 0), ``SAME_STEP`` (the ending step resets it
-            and returns the start's observation, the last one in
-            ``info["final_obs"]`` and its info in ``info["final_info"]``) or
-            ``DISABLED`` (reset envs yourself, ``reset(options={"reset_mask": m})``; a
-            step after a termination that was not reset is a RuntimeError, a truncated
-            env steps on as the single env does).
-        condition: a model-error condition of :data:`pendubot_gym.wrappers.CONDITIONS`
-            that the flip models (``nominal``, ``mass+20``, ``mass-20``, ``delay``,
-            ``noise``, ``randomized``), each env drawing its own per episode: the batch
-            of N :func:`~pendubot_gym.wrappers.make_condition_env` envs.
-        num_threads: the threads that step the batch, 1 (default: the calling thread)
-            up to numba's ``NUMBA_NUM_THREADS``; more than 1 splits the envs into that
-            many ranges of at least 64 envs, the calling thread stepping one and a
-            pool of Python threads the others, in the same compiled kernel (which
-            releases the GIL): the same numbers bit for bit.
-        **kwargs: the single env's.
+    The kwargs are the single env's (:class:`~pendubot_gym.envs.flip.TwoLinkFlipEnv`);
+    the conditions those the flip models (``nominal``, ``mass+20``, ``mass-20``,
+    ``delay``, ``noise``, ``randomized``). ``num_threads`` more than 1 splits the envs
+    into that many ranges of at least 64 envs, the calling thread stepping one and a
+    pool of Python threads the others, in the same compiled kernel (which releases the
+    GIL): the same numbers bit for bit.
 
     Spaces: ``single_observation_space`` (7,) and ``single_action_space`` (1,) are
     the single env's; ``observation_space`` (N, 7), ``action_space`` (N, 1).
 
-    ``reset(seed=s)`` seeds env ``i`` with ``s + i`` (a list seeds each; with a
-    ``reset_mask`` only the masked envs), as Gymnasium's ``SyncVectorEnv`` does, its
-    condition's generators too. ``options={"state": x0}`` starts every env (x0 of
-    shape (8,)) or each (N, 8) from exactly that state, ``options={"liftoff": l}``
-    from that lift-off ``(q0, q1, dq0, dq1)``, (4,) or (N, 4), as the single env.
+    Reset options: ``"state"``, (8,) or (N, 8); ``"liftoff"``, the lift-off ``(q0, q1,
+    dq0, dq1)``, (4,) or (N, 4), as the single env's (read without a state only);
+    without either, each env lifts off as the single env does (the case's lift-off plus
+    its lift-off noise from the env's generator, on the env's plant, by the single env's
+    :func:`~pendubot_gym.models.flight.liftoff_state`).
 
-    ``info`` after every step and reset, each an array over the envs with its
-    ``_key`` mask: ``state`` (N, 8) float64 copies of the true states, ``time`` (s),
+    ``info``: ``state`` (N, 8) float64 copies of the true states, ``time`` (s),
     ``torque`` (N m), ``momentum`` (kg m^2/s), ``touchdown``, ``contact`` (object:
     None, ``"m0"``, ``"m1"`` or ``"m2"``, the single env's values),
     ``touchdown_error`` (N, 3) (rad, rad, rad/s; NaN where the single env's is None),
     ``diverged``, ``is_success``; under a condition that changes the plant,
     ``plant_mass``, ``plant_length`` (scales) and ``plant_friction`` (N, 2) (N m, zero:
-    the chains have no friction) (the single env's ``info["plant"]``).
+    the chains have no friction).
 
     A touchdown whose root finding fails in the single env (scipy's ``brentq``: no sign
     change over the step, which one RK4 step of ``dt`` and ``substeps`` steps can
     disagree on) fails here too: the same ValueError (or RuntimeError), naming the
-    env; the batch then needs a ``reset()``.
+    env; the batch then needs a ``reset()`` of every env.
     """
 
-    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+    ID = ID
+    _start_options = {"liftoff": 4}
 
-    def __init__(
-        self,
-        num_envs: int = 1,
-        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
-        condition: str = "nominal",
-        num_threads: int = 1,
-        **kwargs: Any,
-    ) -> None:
-        limit = kwargs.pop("max_episode_steps", None)  # a TimeLimit, as gym.make's
-        if limit is not None:
-            positive_integer("max_episode_steps", limit)
-        n, mode, threads = _batch_settings(num_envs, autoreset_mode, num_threads, kwargs)
-        #: Threads the kernel runs on (1: the calling thread; more: a thread pool too).
-        self.num_threads = threads
-        self._pool = None
-        #: One env under the condition, built from the kwargs: their checks, the
-        #: constants, the spaces and the condition's wrappers (what each env draws).
-        self.template = make_condition_env(ID, condition, **kwargs)
-        self.condition = condition
-        wrappers = _wrappers(self.template)
-        self._plant = wrappers.get(PlantPerturbation)
-        self._delayer = wrappers.get(ActionDelay)
-        self._noiser = wrappers.get(ActionNoise)
-        t: fl.TwoLinkFlipEnv = self.template.unwrapped
-        self.num_envs = n
-        self.metadata = {**self.metadata, "autoreset_mode": mode}
-        self.autoreset_mode = mode
-        self.single_observation_space = t.observation_space
-        self.single_action_space = t.action_space
-        self.observation_space = batch_space(t.observation_space, n)
-        self.action_space = batch_space(t.action_space, n)
+    def _setup(self, t: fl.TwoLinkFlipEnv) -> None:
+        n = self.num_envs
+        self._pool = None  # the threads of the ranges but the first (num_threads > 1)
         self.case, self.dt, self.substeps = t.case, t.dt, t.substeps
         self.torque_limit, self.liftoff_noise = t.torque_limit, t.liftoff_noise
         self.nominal_params = t.nominal_params
         self._h = t.dt / t.substeps
         self._max_steps = t._max_steps
-        self._time_limit = int(limit) if limit is not None else np.iinfo(np.int64).max
         self._lo, self._hi = t._obs_low, t._obs_high
         #: The true states (N, 8), each env's chain (its parameter vectors (N, 9)).
         self.states = np.zeros((n, 8))
         self.params = [t.params] * n
         self._params = np.tile(t.params.vector, (n, 1))
-        self._plants = {
-            "plant_mass": np.ones(n),
-            "plant_length": np.ones(n),
-            "plant_friction": np.zeros((n, 2)),
-        }
         self._steps = np.zeros(n, dtype=np.int64)
         self._t, self._torque, self._applied = np.zeros(n), np.zeros(n), np.zeros(n)
-        self._obs = np.zeros((n, 7), dtype=np.float32)
-        self._rewards = np.zeros(n)
-        self._terminated = np.zeros(n, dtype=bool)
-        self._truncated = np.zeros(n, dtype=bool)
         self._diverged = np.zeros(n, dtype=bool)
         self._contact = np.full(n, -1, dtype=np.int64)
         self._error = np.full((n, 3), math.nan)
         self._success = np.zeros(n, dtype=bool)
         self._momentum = np.zeros(n)
         self._status = np.zeros(n, dtype=np.int64)
-        self._autoreset = np.zeros(n, dtype=bool)
         # The envs' ranges, one a thread, and each range's scratch for the kernel.
         parts = max(1, min(self.num_threads, n // _PER_THREAD))
         ends = [n * k // parts for k in range(parts + 1)]
@@ -430,27 +353,7 @@ class TwoLinkFlipVectorEnv(VectorEnv):
             (np.zeros(8), np.zeros(8), np.zeros(1), np.zeros((5, 8)), np.zeros((3, 2)))
             for _ in self._parts
         ]
-        # The condition's action path: noise levels and delays per episode.
-        self._sigma = np.zeros(n)
-        self._no_noise = np.zeros(n)
-        self._delay = np.zeros(n, dtype=np.int64)
-        longest = 0
-        if self._delayer is not None:
-            spec = self._delayer.delay_spec
-            longest = int(max(spec) if isinstance(spec, (tuple, list)) else spec)
-        self._queue = np.zeros((n, max(longest, 1)), dtype=np.float32)
-        self._queue_k = np.zeros(n, dtype=np.int64)
-        #: The mask of every env, read only (shared by the infos of every step).
-        self._every = np.ones(n, dtype=bool)
-        self._every.flags.writeable = False
-        # Each env's generators: the env's own (lift-off noise) and its condition's
-        # (plants, delays, action noise), as the single env's wrappers hold them.
-        self._env_rng: list = [None] * n
-        self._noise_rng = NormalStreams(n)
-        self._plant_rng: list = [None] * n
-        self._delay_rng: list = [None] * n
         self._liftoffs: dict = {}
-        self._needs_reset = True
 
     @property
     def plant_params(self) -> np.ndarray:
@@ -460,59 +363,29 @@ class TwoLinkFlipVectorEnv(VectorEnv):
         view.flags.writeable = False
         return view
 
-    # --- seeding and starts ------------------------------------------------------------
-    def _seed(self, seed, mask: np.ndarray) -> None:
-        """Each env's generators of ``mask``, as the single env's ``reset(seed=...)`` and
-        its condition's wrappers make them; an unseeded env that has none gets fresh
-        entropy."""
-        seeds = _seed_list(seed, self.num_envs)
-        for i in np.flatnonzero(mask):
-            s = seeds[i]
-            if s is None and self._env_rng[i] is not None:
-                continue  # no seed: every generator goes on
-            self._env_rng[i] = seeding.np_random(s)[0]
-            self._noise_rng.set(i, ActionNoise.generator(s))
-            self._plant_rng[i] = PlantPerturbation.generator(s)
-            self._delay_rng[i] = ActionDelay.generator(s)
+    # --- starts ----------------------------------------------------------------------
+    def _set_plant(self, i: int, plant: dict) -> None:
+        self.params[i] = chains.scaled(self.nominal_params, plant["mass"], plant["length"])
+        self._params[i] = self.params[i].vector
 
-    def _start(self, mask: np.ndarray, state=None, liftoff=None) -> None:
-        """Start a new episode in every env of ``mask``: its condition's draws (plant,
-        delay, noise level), then its state: ``state`` ((8,) or (N, 8)), else the
-        lift-off ``liftoff`` ((4,) or (N, 4)), else the case's lift-off plus the single
-        env's noise from the env's generator, on the env's plant. (Without lift-off
-        noise the single env's draws are zeros, its lift-off the case's to the bit, and
-        its generator serves nothing else: the batch draws none.)"""
+    def _own_starts(self, idx: np.ndarray, liftoff=None) -> None:
+        """The lift-off state of each env of ``idx`` on its plant: from ``liftoff``
+        ((4,) or (N, 4)), else the case's lift-off plus the single env's noise from the
+        env's generator. (Without lift-off noise the single env's draws are zeros, its
+        lift-off the case's to the bit, and its generator serves nothing else: the
+        batch draws none.)"""
         a, b = self.liftoff_noise
         nominal = np.array(LIFTOFF[self.case])
         noisy = a != 0.0 or b != 0.0
-        for i in np.flatnonzero(mask):
-            if self._plant is not None:
-                plant = self._plant.draw(self._plant_rng[i])
-                self.params[i] = chains.scaled(self.nominal_params, plant["mass"], plant["length"])
-                self._params[i] = self.params[i].vector
-                self._plants["plant_mass"][i] = plant["mass"]
-                self._plants["plant_length"][i] = plant["length"]
-                self._plants["plant_friction"][i] = plant["friction"]
-            if state is not None:
-                self.states[i] = state if state.ndim == 1 else state[i]
+        for i in idx.tolist():
+            if liftoff is not None:
+                lift = liftoff if liftoff.ndim == 1 else liftoff[i]
+            elif not noisy:
+                lift = nominal
             else:
-                if liftoff is not None:
-                    lift = liftoff if liftoff.ndim == 1 else liftoff[i]
-                elif not noisy:
-                    lift = nominal
-                else:
-                    rng = self._env_rng[i]
-                    lift = nominal + np.concatenate([rng.uniform(-a, a, 2), rng.uniform(-b, b, 2)])
-                self.states[i] = self._liftoff_state(self.params[i], lift)
-            if self._delayer is not None:
-                self._delay[i] = self._delayer.draw(self._delay_rng[i])
-            if self._noiser is not None:
-                self._sigma[i] = self._noiser.draw(self._noise_rng.sync(i))
-        _start_batch(
-            self.states, self.plant_params, mask, self._lo, self._hi, self._steps,
-            self._t, self._torque, self._obs, self._diverged, self._contact, self._error,
-            self._success, self._momentum, self._queue, self._queue_k,
-        )  # fmt: skip
+                rng = self._env_rng.sync(i)
+                lift = nominal + np.concatenate([rng.uniform(-a, a, 2), rng.uniform(-b, b, 2)])
+            self.states[i] = self._liftoff_state(self.params[i], lift)
 
     def _liftoff_state(self, params: chains.ChainParams, lift: np.ndarray) -> np.ndarray:
         """:func:`~pendubot_gym.models.flight.liftoff_state` of ``params`` and ``lift``
@@ -528,80 +401,27 @@ class TwoLinkFlipVectorEnv(VectorEnv):
             self._liftoffs[key] = x0
         return x0
 
-    def _reset_options(self, options: dict | None):
-        """``(state, liftoff, reset_mask)`` of the reset options, each None if not
-        given: ``state`` (8,) or (N, 8), ``liftoff`` (4,) or (N, 4) float64, the mask
-        (N,) bool."""
-        if options is not None and not isinstance(options, dict):
-            raise ValueError(f"reset options must be a dict, got {options!r}")
-        options = dict(options or {})
-        mask = options.pop("reset_mask", None)
-        unknown = set(options) - {"state", "liftoff"}
-        if unknown:
-            raise ValueError(
-                f"unknown reset option(s) {sorted(map(str, unknown))}; "
-                "supported: 'state', 'liftoff', 'reset_mask'"
-            )
-        n = self.num_envs
-        state, liftoff = options.get("state"), options.get("liftoff")
-        if state is not None:
-            state = _batch_option("state", state, 8, n)
-        elif liftoff is not None:  # the single env reads it only without a state
-            liftoff = _batch_option("liftoff", liftoff, 4, n)
-        if mask is not None:
-            mask = np.asarray(mask)
-            if mask.dtype != np.bool_ or mask.shape != (n,):
-                raise ValueError(
-                    f'options["reset_mask"] must be a bool array of shape ({n},), got {mask!r}'
-                )
-        return state, liftoff, mask
+    def _begin(self, mask: np.ndarray) -> None:
+        _start_batch(
+            self.states, self.plant_params, mask, self._lo, self._hi, self._steps,
+            self._t, self._torque, self._obs, self._diverged, self._contact, self._error,
+            self._success, self._momentum,
+        )  # fmt: skip
 
-    # --- the VectorEnv API ---------------------------------------------------------------
-    def reset(self, *, seed=None, options: dict | None = None):
-        state, liftoff, mask = self._reset_options(options)
-        if mask is not None and self.autoreset_mode != AutoresetMode.DISABLED and not mask.all():
-            raise ValueError(
-                'options["reset_mask"] resets some envs only with autoreset_mode DISABLED'
-            )
-        if self._needs_reset and mask is not None and not mask.all():
-            raise ValueError(
-                'options["reset_mask"]: reset every env first (the batch has not been reset, '
-                "or a step failed)"
-            )
-        mask = np.ones(self.num_envs, dtype=bool) if mask is None else mask
-        self._seed(seed, mask)
-        self._start(mask, state, liftoff)
-        self._autoreset[mask] = False
-        self._terminated[mask] = self._truncated[mask] = False
-        self._status[mask] = _CONVERGED
-        self._needs_reset = False
-        return self._obs.copy(), self._info(mask)
-
-    def step(self, actions):
-        if self._needs_reset:
-            raise RuntimeError(f"{type(self).__name__}: call reset() before step()")
-        a = self._actions(actions)
-        active = ~self._autoreset
-        if self.autoreset_mode == AutoresetMode.DISABLED and self._terminated.any():
-            i = int(np.flatnonzero(self._terminated)[0])
-            raise RuntimeError(
-                f"{type(self).__name__}: step() after env {i} terminated with "
-                'autoreset_mode DISABLED; reset it: reset(options={"reset_mask": mask})'
-            )
-        if self._noiser is not None:
-            noise = self._noise_rng.take(active & (self._sigma != 0.0)) * self._sigma
-        else:
-            noise = self._no_noise
+    # --- steps -----------------------------------------------------------------------
+    def _advance(self, actions: np.ndarray, active: np.ndarray) -> None:
+        """:func:`_step_batch` over the ranges of envs, the first on the calling thread,
+        the others on the pool's; a failed touchdown is the single env's error."""
         head = (
-            self.states, self.plant_params, a, active, self._h, self.substeps, self.dt,
-            self.torque_limit, self._max_steps, self._time_limit, self._lo, self._hi, 2.0,
+            self.states, self.plant_params, actions, active, self._h, self.substeps, self.dt,
+            self.torque_limit, self._max_steps, self._lo, self._hi, 2.0,
             self._steps, self._t, self._torque, self._applied, self._obs, self._rewards,
             self._terminated, self._truncated, self._diverged, self._contact, self._error,
             self._success, self._momentum, self._status,
         )  # fmt: skip
         tail = (
-            self._noiser is not None, noise, self._delayer is not None, self._delay,
-            self._queue, self._queue_k,
+            self._noiser is not None, self._noise[0], self._delayer is not None, self._delay,
+            self._queue[0], self._queue_k[0],
         )  # fmt: skip
         (i0, i1), *others = self._parts
         if others and self._pool is None:
@@ -615,32 +435,26 @@ class TwoLinkFlipVectorEnv(VectorEnv):
             job.result()
         if self._status.any():
             self._fail()
-        if self.autoreset_mode == AutoresetMode.NEXT_STEP and self._autoreset.any():
-            restart = self._autoreset.copy()
-            self._start(restart)
-            self._rewards[restart] = 0.0
-            self._terminated[restart] = self._truncated[restart] = False
-        infos = self._info(self._every)
-        obs = self._obs.copy()
-        done = self._terminated | self._truncated
-        if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
-            infos["final_obs"] = np.full(self.num_envs, None, dtype=object)
-            for i in np.flatnonzero(done):
-                infos["final_obs"][i] = obs[i].copy()
-            infos["_final_obs"] = done.copy()
-            infos["final_info"] = _masked(infos, done)
-            infos["_final_info"] = done.copy()
-            self._start(done)
-            obs = self._obs.copy()
-            fresh = self._info(done)
-            for key in fresh:  # the ended envs' infos are their starts'
-                if not key.startswith("_"):
-                    infos[key][done] = fresh[key][done]
-        rewards = self._rewards.copy()
-        terminated, truncated = self._terminated.copy(), self._truncated.copy()
-        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
-            self._autoreset = done
-        return obs, rewards, terminated, truncated, infos
+
+    def _fail(self) -> None:
+        """Raise the single env's error of the first env whose touchdown's root finding
+        failed (scipy's ``brentq``'s ValueError or RuntimeError); the batch needs a
+        reset of every env."""
+        self._needs_reset = True
+        i = int(np.flatnonzero(self._status)[0])
+        outcome, x = int(self._status[i]), float(self._error[i, 0])
+        self._status[:] = _CONVERGED
+        where = f"{type(self).__name__}: env {i}'s touchdown (root finding over the step): "
+        if outcome == _SIGN_ERROR:
+            raise ValueError(where + "f(a) and f(b) must have different signs")
+        if outcome == _NAN:
+            raise ValueError(where + f"The function value at x={x} is NaN; solver cannot continue.")
+        raise RuntimeError(where + f"Failed to converge after {_MAXITER} iterations, value is {x}")
+
+    def _ended(self, i: int) -> str:
+        if self._diverged[i]:
+            return "diverged"
+        return f"{_CONTACTS[self._contact[i] + 1]} touched the ground"
 
     def close(self, **kwargs: Any) -> None:
         """Stop the thread pool (if ``num_threads`` made one)."""
@@ -655,31 +469,8 @@ class TwoLinkFlipVectorEnv(VectorEnv):
         state["_pool"] = None
         return state
 
-    def __setstate__(self, state: dict) -> None:
-        self.__dict__.update(state)
-        self._every.flags.writeable = False  # (a pickle's arrays come back writeable)
-
-    def _fail(self) -> None:
-        """Raise the single env's error of the first env whose touchdown's root finding
-        failed (scipy's ``brentq``'s ValueError or RuntimeError); the batch needs a
-        reset."""
-        self._needs_reset = True
-        i = int(np.flatnonzero(self._status)[0])
-        outcome, x = int(self._status[i]), float(self._error[i, 0])
-        where = f"{type(self).__name__}: env {i}'s touchdown (root finding over the step): "
-        if outcome == _SIGN_ERROR:
-            raise ValueError(where + "f(a) and f(b) must have different signs")
-        if outcome == _NAN:
-            raise ValueError(where + f"The function value at x={x} is NaN; solver cannot continue.")
-        raise RuntimeError(where + f"Failed to converge after {_MAXITER} iterations, value is {x}")
-
-    #: The actions as (N,) float64, a ValueError for a wrong shape or a non-finite one
-    #: (the swing-up batch's check: its actions have the same shape).
-    _actions = PendubotSwingUpVectorEnv._actions
-
-    def _info(self, mask: np.ndarray) -> dict[str, np.ndarray]:
-        """The info arrays of every env (their masks ``mask``), the single env's keys."""
-        info = {
+    def _info_arrays(self) -> dict[str, np.ndarray]:
+        return {
             "state": self.states.copy(),
             "time": self._t.copy(),
             "torque": self._torque.copy(),
@@ -690,11 +481,3 @@ class TwoLinkFlipVectorEnv(VectorEnv):
             "diverged": self._diverged.copy(),
             "is_success": self._success.copy(),
         }
-        if self._plant is not None:
-            info.update({k: v.copy() for k, v in self._plants.items()})
-        if mask is not self._every:
-            mask = mask.copy()
-            mask.flags.writeable = False  # one mask for every key: read only
-        for key in list(info):
-            info[f"_{key}"] = mask
-        return info

@@ -29,22 +29,16 @@ they are certainly libm's float32s, from libm elsewhere (:func:`_observe_chunk`)
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numba
 import numpy as np
-from gymnasium.utils import seeding
-from gymnasium.vector import AutoresetMode, VectorEnv
-from gymnasium.vector.utils import batch_space
 
-from pendubot_gym.checks import finite_vector
 from pendubot_gym.envs import swingup as su
 from pendubot_gym.envs.hardware import EncoderSensor
 from pendubot_gym.models import pendubot as pb
 from pendubot_gym.models import trig
 from pendubot_gym.sim import rk4_integrator
-from pendubot_gym.vector.streams import NormalStreams
-from pendubot_gym.wrappers import ActionDelay, ActionNoise, PlantPerturbation, make_condition_env
+from pendubot_gym.vector.batch import NativeBatch, compiled_twice
 
 __all__ = ["PendubotSwingUpVectorEnv"]
 
@@ -334,7 +328,7 @@ def _step_batch_impl(
     """Advance every env ``i`` with ``active[i]`` by one control period.
 
     ``X`` (N, 4) states (rad, rad/s), ``P`` (N, p) each env's model parameters
-    (:attr:`~pendubot_gym.models.pendubot.PendubotParams.vector`), ``actions`` (N,)
+    (:attr:`~pendubot_gym.models.pendubot.PendubotParams.vector`), ``actions`` (N, 1)
     normalised torques (float64, finite), ``h`` the RK4 step (s) and ``n_sub`` the
     substeps per period, ``target`` (4,) the target state, ``limit`` the torque limit,
     ``max_steps`` the episode's steps, ``(v1, v2)`` the observation's velocity bounds.
@@ -367,7 +361,7 @@ def _step_batch_impl(
         for i in range(i0, i0 + m):
             if not active[i]:
                 continue
-            a = _action(i, actions[i], noise_on, noise, delay_on, delay, queue, queue_k)
+            a = _action(i, actions[i, 0], noise_on, noise, delay_on, delay, queue, queue_k)
             applied[i] = a
             command[i] = a * limit
             if ideal_io:
@@ -432,17 +426,16 @@ def _step_batch_impl(
             in_region[i] = inside
 
 
-_step_batch = numba.njit(_step_batch_impl)
-_step_batch_threads = numba.njit(parallel=True)(_step_batch_impl)
+_step_batch, _step_batch_threads = compiled_twice(_step_batch_impl)
 
 
 @numba.njit
 def _start_batch(
     X, mask, target, entered, steps, torque, command, obs, in_region, v1, v2,
-    queue, queue_k, lag_queue, lag_k, encoder, enc_step, enc_last, enc_diffs, enc_k,
+    lag_queue, lag_k, encoder, enc_step, enc_last, enc_diffs, enc_k,
 ):  # pragma: no cover - compiled  # fmt: skip
     """The start of an episode for every env ``i`` with ``mask[i]`` (its state set in
-    ``X`` already): the counters, the rings of the delays, the encoders' reading, the
+    ``X`` already): the counters, the actuator's delay ring, the encoders' reading, the
     region and the observation (of the quantised angles and zero velocities with
     ``encoder``)."""
     for i in range(X.shape[0]):
@@ -450,8 +443,6 @@ def _start_batch(
             continue
         steps[i] = 0
         torque[i] = command[i] = 0.0
-        queue[i, :] = 0.0
-        queue_k[i] = 0
         lag_queue[i, :] = 0.0
         lag_k[i] = 0
         inside = _in_region(X[i], target)
@@ -473,148 +464,35 @@ def _start_batch(
             _observe(obs, i, X[i, 0], X[i, 1], X[i, 2], X[i, 3], v1, v2)
 
 
-class PendubotSwingUpVectorEnv(VectorEnv):
-    """``num_envs`` PendubotSwingUp-v0 envs stepped together in compiled code.
+class _PendubotBatch(NativeBatch):
+    """The Pendubot's part of a native batch, shared by the swing-up's and the throw's:
+    the true states (N, 4) and each env's model parameters (N, 10) on its plant
+    (:func:`~pendubot_gym.models.pendubot.scaled` of the nominal model), the actuator
+    (``torque_delay``, ``torque_noise``: :func:`_actuate`, its normals from each env's
+    own generator), the sensor (``sensor="encoder"``: :func:`_measure`) and the scratch
+    of the chunked kernels (:data:`_LANES` envs a chunk, one thread a chunk)."""
 
-    The kwargs are the single env's (:class:`~pendubot_gym.envs.swingup.PendubotSwingUpEnv`,
-    checked by building one), for every env of the batch, but ``render_mode`` (the
-    batch does not render: render a single env).
+    _serial_envs = _LANES  # one chunk: one thread
 
-    Args:
-        num_envs: the number of envs N, a positive integer.
-        autoreset_mode: Gymnasium's :class:`~gymnasium.vector.AutoresetMode` (or its
-            value): ``NEXT_STEP`` (default; the step after an episode's end resets that
-            env, its action ignored, reward 0), ``SAME_STEP`` (the ending step resets it
-            and returns the start's observation, the last one in
-            ``info["final_obs"]`` and its info in ``info["final_info"]``) or
-            ``DISABLED`` (reset envs yourself, ``reset(options={"reset_mask": m})``).
-        condition: a model-error condition of :data:`pendubot_gym.wrappers.CONDITIONS`,
-            each env drawing its own per episode: the batch of N
-            :func:`~pendubot_gym.wrappers.make_condition_env` envs (default ``"nominal"``).
-        num_threads: the threads that step the batch, 1 (default: the calling thread)
-            up to numba's ``NUMBA_NUM_THREADS``; more than 1 splits the chunks of 64
-            envs (from 65 envs on) over numba's threading layer (``prange``;
-            ``NUMBA_THREADING_LAYER`` chooses, e.g. ``omp`` or ``workqueue``). The
-            numbers are the same bit for bit: every env is computed by the same code
-            whatever thread runs it.
-        **kwargs: the single env's.
-
-    Spaces: ``single_observation_space`` (6,) and ``single_action_space`` (1,) are
-    the single env's; ``observation_space`` (N, 6), ``action_space`` (N, 1).
-
-    ``reset(seed=s)`` seeds env ``i`` with ``s + i`` (a list seeds each), as
-    Gymnasium's ``SyncVectorEnv`` does, its condition's generators too;
-    ``options={"state": x0}`` starts every env (x0 of shape (4,)) or each (N, 4) from
-    exactly that state.
-
-    ``info`` after every step and reset, each an array over the envs with its
-    ``_key`` mask: ``state`` (N, 4) float64 copies of the true states, ``time`` (s),
-    ``torque``, ``torque_command``, ``in_region``, ``is_success``, ``swingup_time``
-    (s; NaN where the single env's is None), ``diverged``; under a condition that
-    changes the plant, ``plant_mass``, ``plant_length`` (scales) and
-    ``plant_friction`` (N, 2) (the single env's ``info["plant"]``).
-    """
-
-    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
-
-    def __init__(
-        self,
-        num_envs: int = 1,
-        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
-        condition: str = "nominal",
-        num_threads: int = 1,
-        **kwargs: Any,
-    ) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
-        if num_envs < 1:
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
-        try:
-            mode = AutoresetMode(autoreset_mode)
-        except ValueError:
-            choices = ", ".join(m.value for m in AutoresetMode)
-            raise ValueError(
-                f"autoreset_mode must be one of {choices}, got {autoreset_mode!r}"
-            ) from None
-        most = numba.config.NUMBA_NUM_THREADS
-        if (
-            isinstance(num_threads, bool)
-            or not isinstance(num_threads, (int, np.integer))
-            or not 1 <= num_threads <= most
-        ):
-            raise ValueError(
-                f"num_threads must be an integer from 1 to {most} (numba's threads), "
-                f"got {num_threads!r}"
-            )
-        #: Threads the kernel runs on (1: the calling thread; more: numba's ``prange``).
-        self.num_threads = int(num_threads)
-        kwargs.pop("max_episode_steps", None)  # gym.make_vec passes the spec's (none)
-        if kwargs.get("render_mode") is not None:
-            raise ValueError(
-                "render_mode: the native vector env does not render; render a single env"
-            )
-        #: One env under the condition, built from the kwargs: their checks, the
-        #: constants, the spaces and the condition's wrappers (what each env draws).
-        self.template = make_condition_env(ID, condition, **kwargs)
-        self.condition = condition
-        wrappers = _wrappers(self.template)
-        self._plant = wrappers.get(PlantPerturbation)
-        self._delayer = wrappers.get(ActionDelay)
-        self._noiser = wrappers.get(ActionNoise)
-        t: su.PendubotSwingUpEnv = self.template.unwrapped
-        self.num_envs = n = int(num_envs)
-        self.metadata = {**self.metadata, "autoreset_mode": mode}
-        self.autoreset_mode = mode
-        self.single_observation_space = t.observation_space
-        self.single_action_space = t.action_space
-        self.observation_space = batch_space(t.observation_space, n)
-        self.action_space = batch_space(t.action_space, n)
-        self.dt, self.substeps, self.torque_limit = t.dt, t.substeps, t.torque_limit
+    def _setup(self, t) -> None:
+        n = self.num_envs
+        self.dt, self.torque_limit = t.dt, t.torque_limit
         self.nominal_params = t.nominal_params
-        self._h = t.dt / t.substeps
-        self._target = np.array(t.target_state, dtype=np.float64)
-        self._max_steps, self._hold_steps = t._max_steps, t._hold_steps
-        self._v1, self._v2 = su.VELOCITY_BOUNDS
-        #: The true states (N, 4) (rad, rad/s) and each env's model parameters (N, p).
+        #: The true states (N, 4) (rad, rad/s) and each env's model parameters (N, 10).
         self.states = np.zeros((n, 4))
         self.plant_params = np.tile(t.params.vector, (n, 1))
-        self._plants = {
-            "plant_mass": np.ones(n),
-            "plant_length": np.ones(n),
-            "plant_friction": np.zeros((n, 2)),
-        }
         self._steps = np.zeros(n, dtype=np.int64)
-        self._entered = np.full(n, -1, dtype=np.int64)
-        self._torque, self._command, self._applied = np.zeros(n), np.zeros(n), np.zeros(n)
-        self._obs = np.zeros((n, 6), dtype=np.float32)
-        self._rewards = np.zeros(n)
-        self._terminated = np.zeros(n, dtype=bool)
-        self._truncated = np.zeros(n, dtype=bool)
-        self._in_region = np.zeros(n, dtype=bool)
-        self._autoreset = np.zeros(n, dtype=bool)
+        self._torque, self._command = np.zeros(n), np.zeros(n)
         # The kernel's scratch, per chunk of _LANES envs: its work rows, the Coulomb
         # impulse's state, the single env integrator's work.
         chunks = (n + _LANES - 1) // _LANES
         self._chunk_work = np.zeros((chunks, _ROWS * _LANES))
         self._kick_state = np.zeros((chunks, 4))
         self._work = np.zeros((chunks, 5, 4))
-        # The condition's action path: noise levels per episode, delays per episode.
-        self._sigma = np.zeros(n)
-        self._no_noise = np.zeros(n)
-        #: The mask of every env, read only (shared by the infos of every step).
-        self._every = np.ones(n, dtype=bool)
-        self._every.flags.writeable = False
-        self._delay = np.zeros(n, dtype=np.int64)
-        longest = 0
-        if self._delayer is not None:
-            spec = self._delayer.delay_spec
-            longest = int(max(spec) if isinstance(spec, (tuple, list)) else spec)
-        self._queue = np.zeros((n, max(longest, 1)), dtype=np.float32)
-        self._queue_k = np.zeros(n, dtype=np.int64)
         # The env's actuator (torque_delay, torque_noise) and sensor (encoder).
         act = t.actuator
-        self._ideal_io = t._ideal_io
         self._lag, self._torque_noise = act.delay_steps, act.noise_std
+        self._ideal_io = not (self._lag or self._torque_noise)  # the command as it is
         self._lag_queue = np.zeros((n, max(self._lag, 1)))
         self._lag_k = np.zeros(n, dtype=np.int64)
         self._encoder = isinstance(t.sensor, EncoderSensor)
@@ -623,218 +501,97 @@ class PendubotSwingUpVectorEnv(VectorEnv):
         self._enc_last = np.zeros((n, 2))
         self._enc_diffs = np.zeros((n, n_average, 2))
         self._enc_k = np.zeros(n, dtype=np.int64)
-        # Each env's generators: the env's own (start states, torque noise) and its
-        # condition's (plants, delays, action noise), as the single env's wrappers hold.
-        self._env_rng = NormalStreams(n)
-        self._noise_rng = NormalStreams(n)
-        self._plant_rng: list = [None] * n
-        self._delay_rng: list = [None] * n
-        self._needs_reset = True
-        #: The ``step()`` calls since construction (what a start sampler counts by).
-        self.steps_taken = 0
-        #: A hook for where episodes start (training's start distributions,
-        #: :class:`train.shaping.BatchStarts`), None for the env's own start: an object
-        #: with ``seed(seeds)`` (each env's seed of a ``reset(seed=...)``, None for an
-        #: env not seeded) and ``__call__(indices, steps_taken)``, the starts (k, 4) of
-        #: the envs ``indices`` (k,) starting without a state option, a row of NaN
-        #: for the env's own start.
-        self.start_sampler = None
 
-    # --- seeding and starts ------------------------------------------------------------
-    def _seed(self, seed, mask: np.ndarray) -> None:
-        """The generators of each env of ``mask`` (N,) bool, as the single env's
-        ``reset(seed=...)`` and its condition's wrappers make them; the other envs'
-        go on (Gymnasium's ``SyncVectorEnv`` seeds only the envs it resets)."""
-        n = self.num_envs
-        if seed is None:
-            seeds = [None] * n
-        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            seeds = [int(seed) + i for i in range(n)]
-        elif isinstance(seed, (list, tuple)) and len(seed) == n:
-            seeds = list(seed)
-        else:
-            raise ValueError(f"seed must be None, an int or a list of {n} seeds, got {seed!r}")
-        seeds = [s if m else None for s, m in zip(seeds, mask, strict=True)]
-        for i, s in enumerate(seeds):
-            if not mask[i] or (s is None and self._env_rng.rngs[i] is not None):
-                continue  # no seed: every generator goes on
-            self._env_rng.set(i, seeding.np_random(s)[0])
-            self._noise_rng.set(i, ActionNoise.generator(s))
-            self._plant_rng[i] = PlantPerturbation.generator(s)
-            self._delay_rng[i] = ActionDelay.generator(s)
-        if self.start_sampler is not None:
-            self.start_sampler.seed(seeds)
+    def _set_plant(self, i: int, plant: dict) -> pb.PendubotParams:
+        """Env ``i``'s model on its plant ``plant``; returns its parameters."""
+        params = pb.scaled(self.nominal_params, **plant)
+        self.plant_params[i] = params.vector
+        return params
 
-    def _start(self, mask: np.ndarray, state=None) -> None:
-        """Start a new episode in every env of ``mask``: its condition's draws (plant,
-        delay, noise level), then its state: ``state`` ((4,) or (N, 4)), else hanging
-        plus the single env's start noise from the env's generator."""
-        idx = np.flatnonzero(mask)
-        hanging = np.array(su.HANGING_STATE)
-        drawn = None
-        if state is None and self.start_sampler is not None:
-            drawn = np.full((self.num_envs, 4), np.nan)
-            drawn[idx] = self.start_sampler(idx, self.steps_taken)
-        for i in idx:
-            if self._plant is not None:
-                plant = self._plant.draw(self._plant_rng[i])
-                params = pb.scaled(self.nominal_params, **plant)
-                self.plant_params[i] = params.vector
-                self._plants["plant_mass"][i] = plant["mass"]
-                self._plants["plant_length"][i] = plant["length"]
-                self._plants["plant_friction"][i] = plant["friction"]
-            if drawn is not None and not np.isnan(drawn[i, 0]):
-                self.states[i] = drawn[i]
-            elif state is None:
-                rng = self._env_rng.sync(i)
-                self.states[i] = hanging + rng.uniform(-0.05, 0.05, size=4)
-            if self._delayer is not None:
-                self._delay[i] = self._delayer.draw(self._delay_rng[i])
-            if self._noiser is not None:
-                self._sigma[i] = self._noiser.draw(self._noise_rng.sync(i))
-        if state is not None:
-            self.states[idx] = state if state.ndim == 1 else state[idx]
+    def _start_arm(self, mask, target, entered, in_region, v1, v2) -> None:
+        """:func:`_start_batch` of the envs of ``mask``: the counters, the actuator's
+        delay ring, the encoders, the region of
+        ``target`` (``entered`` and ``in_region``) and the observation (velocity bounds
+        ``v1``, ``v2``)."""
         _start_batch(
-            self.states, mask, self._target, self._entered, self._steps, self._torque,
-            self._command, self._obs, self._in_region, self._v1, self._v2, self._queue,
-            self._queue_k, self._lag_queue, self._lag_k, self._encoder, self._enc_step,
-            self._enc_last, self._enc_diffs, self._enc_k,
+            self.states, mask, target, entered, self._steps, self._torque, self._command,
+            self._obs, in_region, v1, v2, self._lag_queue, self._lag_k, self._encoder,
+            self._enc_step, self._enc_last, self._enc_diffs, self._enc_k,
         )  # fmt: skip
 
-    def _reset_state_option(self, options: dict | None):
-        """``options["state"]`` as (4,) or (N, 4) float64, None if not given; the
-        option ``reset_mask`` too (N,) bool, None if not given."""
-        if options is not None and not isinstance(options, dict):
-            raise ValueError(f"reset options must be a dict, got {options!r}")
-        options = dict(options or {})
-        mask = options.pop("reset_mask", None)
-        unknown = set(options) - {"state"}
-        if unknown:
-            raise ValueError(
-                f"unknown reset option(s) {sorted(map(str, unknown))}; "
-                "supported: 'state', 'reset_mask'"
-            )
-        state = options.get("state")
-        if state is not None:
-            arr = np.asarray(state, dtype=np.float64)
-            if arr.ndim == 2:
-                if arr.shape != (self.num_envs, 4) or not np.all(np.isfinite(arr)):
-                    raise ValueError(
-                        f'options["state"] must be 4 finite numbers or ({self.num_envs}, 4), '
-                        f"got shape {arr.shape}"
-                    )
-                state = arr
-            else:
-                state = finite_vector('options["state"]', state, 4)
-        if mask is not None:
-            mask = np.asarray(mask)
-            if mask.dtype != np.bool_ or mask.shape != (self.num_envs,):
-                raise ValueError(
-                    f'options["reset_mask"] must be a bool array of shape ({self.num_envs},), '
-                    f"got {mask!r}"
-                )
-        return state, mask
-
-    # --- the VectorEnv API ---------------------------------------------------------------
-    def reset(self, *, seed=None, options: dict | None = None):
-        state, mask = self._reset_state_option(options)
-        if mask is not None and self.autoreset_mode != AutoresetMode.DISABLED and not (mask.all()):
-            raise ValueError(
-                'options["reset_mask"] resets some envs only with autoreset_mode DISABLED'
-            )
-        mask = np.ones(self.num_envs, dtype=bool) if mask is None else mask
-        self._seed(seed, mask)
-        self._start(mask, state)
-        self._autoreset[mask] = False
-        self._terminated[mask] = self._truncated[mask] = False
-        self._needs_reset = False
-        return self._obs.copy(), self._info(mask)
-
-    def step(self, actions):
-        if self._needs_reset:
-            raise RuntimeError(f"{type(self).__name__}: call reset() before step()")
-        a = self._actions(actions)
-        self.steps_taken += 1
-        active = ~self._autoreset
-        if self.autoreset_mode == AutoresetMode.DISABLED and self._terminated.any():
-            i = int(np.flatnonzero(self._terminated)[0])
-            raise RuntimeError(
-                f"{type(self).__name__}: step() after env {i} terminated (diverged) with "
-                'autoreset_mode DISABLED; reset it: reset(options={"reset_mask": mask})'
-            )
-        if self._noiser is not None:
-            noise = self._noise_rng.take(active & (self._sigma != 0.0)) * self._sigma
-        else:
-            noise = self._no_noise
-        z = self._env_rng.take(active) if self._torque_noise else noise
-        args = (
-            self.states, self.plant_params, a, active, self._h, self.substeps, self._target,
-            self.torque_limit, self._max_steps, self._v1, self._v2, self._steps, self._entered,
-            self._torque, self._command, self._applied, self._obs, self._rewards,
-            self._terminated, self._truncated, self._in_region, self._chunk_work,
-            self._kick_state, self._work,
-            self._noiser is not None, noise, self._delayer is not None, self._delay,
-            self._queue, self._queue_k,
+    def _io_args(self, active: np.ndarray) -> tuple:
+        """The kernel's last arguments: the actuator's (its torque noise's normals of the
+        ``active`` envs this step) and the sensor's."""
+        # (without torque noise the normals are not read: any (N,) array)
+        z = self._env_rng.take(active) if self._torque_noise else self._sigma
+        return (
             self._ideal_io, self._lag, self._lag_queue, self._lag_k, self._torque_noise, z,
             self._encoder, self.dt, self._enc_step, self._enc_last, self._enc_diffs,
             self._enc_k,
         )  # fmt: skip
-        if self.num_threads == 1 or self.num_envs <= _LANES:  # one chunk: one thread
-            _step_batch(*args)
-        else:
-            threads = numba.get_num_threads()
-            numba.set_num_threads(self.num_threads)
-            try:
-                _step_batch_threads(*args)
-            finally:
-                numba.set_num_threads(threads)  # the caller's again
-        if self.autoreset_mode == AutoresetMode.NEXT_STEP and self._autoreset.any():
-            restart = self._autoreset.copy()
-            self._start(restart)
-            self._rewards[restart] = 0.0
-            self._terminated[restart] = self._truncated[restart] = False
-        infos = self._info(self._every)
-        obs = self._obs.copy()
-        done = self._terminated | self._truncated
-        if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
-            infos["final_obs"] = np.full(self.num_envs, None, dtype=object)
-            for i in np.flatnonzero(done):
-                infos["final_obs"][i] = obs[i].copy()
-            infos["_final_obs"] = done.copy()
-            infos["final_info"] = _masked(infos, done)
-            infos["_final_info"] = done.copy()
-            self._start(done)
-            obs = self._obs.copy()
-            fresh = self._info(done)
-            for key in fresh:  # the ended envs' infos are their starts'
-                if not key.startswith("_"):
-                    infos[key][done] = fresh[key][done]
-        rewards = self._rewards.copy()
-        terminated, truncated = self._terminated.copy(), self._truncated.copy()
-        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
-            self._autoreset = done
-        return obs, rewards, terminated, truncated, infos
 
-    def _actions(self, actions) -> np.ndarray:
-        """The actions as (N,) float64, a ValueError for a wrong shape or a non-finite one."""
-        try:
-            a = np.asarray(actions, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"actions must be numbers of shape ({self.num_envs}, 1), got {actions!r}"
-            ) from None
-        if a.shape not in ((self.num_envs, 1), (self.num_envs,)):
-            raise ValueError(f"actions must have shape ({self.num_envs}, 1), got {a.shape}")
-        a = a.reshape(self.num_envs)
-        # A finite sum says every action is finite (an overflow of large ones is checked)
-        if not math.isfinite(a.sum()) and not np.isfinite(a).all():
-            raise ValueError(f"actions must be finite, got {actions!r}")
-        return np.ascontiguousarray(a)
 
-    def _info(self, mask: np.ndarray) -> dict[str, np.ndarray]:
-        """The info arrays of every env (their masks ``mask``), the single env's keys."""
+class PendubotSwingUpVectorEnv(_PendubotBatch):
+    """``num_envs`` PendubotSwingUp-v0 envs stepped together in compiled code; what every
+    native batch shares (the arguments, seeding, reset options and masks, autoreset
+    modes, ``max_episode_steps``, the infos' masks, threads, the start sampler) is
+    :class:`~pendubot_gym.vector.batch.NativeBatch`'s.
+
+    The kwargs are the single env's (:class:`~pendubot_gym.envs.swingup.PendubotSwingUpEnv`).
+    ``num_threads`` more than 1 splits the chunks of 64 envs (from 65 envs on) over
+    numba's threading layer (``prange``; ``NUMBA_THREADING_LAYER`` chooses, e.g.
+    ``omp`` or ``workqueue``): every env is computed by the same code whatever thread
+    runs it.
+
+    Spaces: ``single_observation_space`` (6,) and ``single_action_space`` (1,) are the
+    single env's; ``observation_space`` (N, 6), ``action_space`` (N, 1).
+
+    Reset options: ``"state"``, (4,) or (N, 4) (rad, rad/s); without it, each env starts
+    hanging plus the single env's start noise (uniform, +-0.05) from its generator.
+
+    ``info``: ``state`` (N, 4) float64 copies of the true states, ``time`` (s),
+    ``torque`` and ``torque_command`` (N m), ``in_region``, ``is_success``,
+    ``swingup_time`` (s; NaN where the single env's is None), ``diverged``; under a
+    condition that changes the plant, ``plant_mass``, ``plant_length`` (scales) and
+    ``plant_friction`` (N, 2).
+    """
+
+    ID = ID
+
+    def _setup(self, t: su.PendubotSwingUpEnv) -> None:
+        super()._setup(t)
+        n = self.num_envs
+        self.substeps = t.substeps
+        self._h = t.dt / t.substeps
+        self._target = np.array(t.target_state, dtype=np.float64)
+        self._max_steps, self._hold_steps = t._max_steps, t._hold_steps
+        self._v1, self._v2 = su.VELOCITY_BOUNDS
+        self._start_state, self._start_noise = np.array(su.HANGING_STATE), 0.05
+        self._entered = np.full(n, -1, dtype=np.int64)
+        self._applied = np.zeros(n)
+        self._in_region = np.zeros(n, dtype=bool)
+
+    def _begin(self, mask: np.ndarray) -> None:
+        self._start_arm(mask, self._target, self._entered, self._in_region, self._v1, self._v2)
+
+    def _advance(self, actions: np.ndarray, active: np.ndarray) -> None:
+        args = (
+            self.states, self.plant_params, actions, active, self._h, self.substeps, self._target,
+            self.torque_limit, self._max_steps, self._v1, self._v2, self._steps, self._entered,
+            self._torque, self._command, self._applied, self._obs, self._rewards,
+            self._terminated, self._truncated, self._in_region, self._chunk_work,
+            self._kick_state, self._work,
+            self._noiser is not None, self._noise[0], self._delayer is not None, self._delay,
+            self._queue[0], self._queue_k[0], *self._io_args(active),
+        )  # fmt: skip
+        self._run(_step_batch, _step_batch_threads, args)
+
+    def _ended(self, i: int) -> str:
+        return "diverged"
+
+    def _info_arrays(self) -> dict[str, np.ndarray]:
         entered = self._entered
-        info = {
+        return {
             "state": self.states.copy(),
             "time": self._steps * self.dt,
             "torque": self._torque.copy(),
@@ -844,31 +601,3 @@ class PendubotSwingUpVectorEnv(VectorEnv):
             "swingup_time": np.where(entered >= 0, entered * self.dt, np.nan),
             "diverged": self._terminated.copy(),
         }
-        if self._plant is not None:
-            info.update({k: v.copy() for k, v in self._plants.items()})
-        if mask is not self._every:
-            mask = mask.copy()
-            mask.flags.writeable = False  # one mask for every key: read only
-        for key in list(info):
-            info[f"_{key}"] = mask
-        return info
-
-
-def _wrappers(env) -> dict[type, object]:
-    """The wrappers of ``env`` by type, outermost first."""
-    found = {}
-    while hasattr(env, "env"):
-        found.setdefault(type(env), env)
-        env = env.env
-    return found
-
-
-def _masked(infos: dict, mask: np.ndarray) -> dict:
-    """Copies of the info arrays (not the masks), their masks ``mask``: ``final_info``."""
-    out = {}
-    for key, value in infos.items():
-        if key.startswith("_") or key == "final_obs":
-            continue
-        out[key] = np.array(value, copy=True)
-        out[f"_{key}"] = mask.copy()
-    return out
