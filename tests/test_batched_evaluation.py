@@ -2,8 +2,6 @@
 and bit for bit, as the one-by-one loop with the same seeds, for the reference controllers
 and stable-baselines3 agents; policies and envs without a batch fall back to the loop."""
 
-import dataclasses
-
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -22,25 +20,6 @@ from pendubot_gym.episodes import (
 from pendubot_gym.wrappers import CONDITIONS, ResidualAction, make_condition_env
 
 SWINGUP, THROW = "PendubotSwingUp-v0", "PendubotThrow-v0"
-
-
-#: The native batches of the envs, until the registry names them all.
-BATCHES = {
-    THROW: "pendubot_gym.vector.throw:PendubotThrowVectorEnv",
-    "TwoLinkFlip-v0": "pendubot_gym.vector.flip:TwoLinkFlipVectorEnv",
-    "SpringAcrobotBalance-v0": "pendubot_gym.vector.pivot:SpringAcrobotBalanceVectorEnv",
-    "ThreeLinkBalance-v0": "pendubot_gym.vector.pivot:ThreeLinkBalanceVectorEnv",
-}
-
-
-@pytest.fixture
-def batches(monkeypatch):
-    """Every env registered with its native batch (until the registry names them)."""
-    for env_id, path in BATCHES.items():
-        spec = gym.spec(env_id)
-        if spec.vector_entry_point is None:
-            spec = dataclasses.replace(spec, vector_entry_point=path)
-            monkeypatch.setitem(gym.registry, env_id, spec)
 
 
 def assert_same_rows(batched, looped):
@@ -105,7 +84,7 @@ def test_episodes_that_end_early_are_reset_with_the_next_seed():
 @pytest.mark.parametrize(
     "condition, release", [("nominal", "paper"), ("nominal", "agent"), ("randomized", "agent")]
 )
-def test_the_throw_reference_in_a_batch_gives_the_loops_rows(batches, condition, release):
+def test_the_throw_reference_in_a_batch_gives_the_loops_rows(condition, release):
     """The output zeroing and, with the agent's release, its predicted landing and
     release latch per env; episodes of different lengths (the release ends them)."""
     env = make_condition_env(THROW, condition, release=release)
@@ -122,7 +101,7 @@ def test_the_throw_reference_in_a_batch_gives_the_loops_rows(batches, condition,
         ("ThreeLinkBalance-v0", {"episode_time": 1.0, "task": "knee_bends"}),
     ],
 )
-def test_the_chains_references_in_a_batch_give_the_loops_rows(batches, env_id, kwargs):
+def test_the_chains_references_in_a_batch_give_the_loops_rows(env_id, kwargs):
     """The flip (touchdown errors, None before a touchdown, as tuples) and the pivot
     balances (torques of one and two joints)."""
     env = gym.make(env_id, **kwargs)
