@@ -10,15 +10,18 @@ the names the comparison looks for. stable-baselines3 is imported only to load o
 
 from __future__ import annotations
 
+import copy
 import json
 import logging
 import os
 import zipfile
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 
+from pendubot_gym.episodes import batch_predictor
 from pendubot_gym.registration import ENTRY_POINTS
 from pendubot_gym.wrappers import make_agent_env
 
@@ -223,6 +226,17 @@ class NormalizedAgent:
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         obs = np.clip((np.asarray(observation) - self.mean) / self.scale, -self.clip, self.clip)
         return self.model.predict(obs.astype(np.float32), state, episode_start, deterministic)
+
+    def batch_predictor(self):
+        """Its ``predict`` on a batch, row ``i`` bit for bit ``predict(obs[i])``: the
+        normalisation (element-wise) on the batch, then the model's batch predictor
+        (:func:`pendubot_gym.episodes.batch_predictor`); None if the model has none."""
+        inner = batch_predictor(self.model)
+        if inner is None:
+            return None
+        rows = copy.copy(self)
+        rows.model = SimpleNamespace(predict=inner)
+        return rows.predict
 
 
 def shipped_agent_env(env_id: str, meta: dict, condition: str = "nominal", env_kwargs=None):

@@ -3,18 +3,17 @@ task's metrics, one by one or as a native batch."""
 
 from __future__ import annotations
 
-import copy
 import logging
 import math
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
-from types import SimpleNamespace
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
+from gymnasium.wrappers import OrderEnforcing, PassiveEnvChecker
 from tqdm import tqdm
 
 from pendubot_gym.metrics import summarize, wilson_interval
@@ -299,74 +298,31 @@ def native_batch(env: gym.Env) -> tuple[gym.envs.registration.EnvSpec, dict] | N
 
     ``env`` must be ``gym.make(id, **kwargs)`` (Gymnasium's OrderEnforcing and
     PassiveEnvChecker are the only wrappers it may add), or
-    :func:`~pendubot_gym.wrappers.make_condition_env` of it (``kwargs`` then has the
-    ``condition``), of an env whose spec names a ``vector_entry_point``, without a
-    ``render_mode`` or a step limit of Gymnasium's (TimeLimit). Any other wrapper
-    (e.g. a residual or an agent's ``env_wrapper``) has no batch. The batch is built
-    from the spec's kwargs: an env changed after ``make`` (an attribute set) is not
-    seen (evaluate such an env with ``batch=False``).
+    :func:`~pendubot_gym.wrappers.make_condition_env` of it (which names its
+    condition in the outermost wrapper's ``model_error_condition``; ``kwargs`` then
+    has the ``condition``), of an env whose spec names a ``vector_entry_point``,
+    without a ``render_mode`` or a step limit of Gymnasium's (TimeLimit). Any other
+    wrapper (a residual, an agent's ``env_wrapper``, a condition's wrapper built by
+    hand) has no batch. The batch is built from the spec's kwargs: an env changed
+    after ``make`` (an attribute set) is not seen (evaluate such an env with
+    ``batch=False``).
     """
-    from pendubot_gym.wrappers import CONDITIONS, make_condition_env
-
     base = env.unwrapped
     spec = base.spec
     if spec is None or spec.vector_entry_point is None or spec.max_episode_steps is not None:
         return None
     kwargs = dict(spec.kwargs)
-    if kwargs.get("render_mode") is not None:
+    if kwargs.pop("render_mode", None) is not None:
         return None
-    kwargs.pop("render_mode", None)
-    chain = _condition_chain(env)
-    if chain is None:
-        return None
-    for condition in CONDITIONS:
-        if condition != "nominal" and not chain:
-            break
-        try:
-            ref = make_condition_env(spec.id, condition, **kwargs)
-        except ValueError:  # a condition this env does not model
-            continue
-        try:
-            same = _condition_chain(ref) == chain and _same_kwargs(
-                ref.unwrapped.spec.kwargs, kwargs
-            )
-        finally:
-            ref.close()
-        if same:
-            return spec, {**kwargs, "condition": condition}
-    return None
-
-
-def _same_kwargs(a: dict, b: dict) -> bool:
-    """Whether two envs' make kwargs agree (a condition may set one, e.g. the sensor)."""
-    return a.keys() == b.keys() and all(repr(a[k]) == repr(b[k]) for k in a)
-
-
-#: The wrappers of a model-error condition and the attributes that define each.
-_CONDITION_WRAPPERS = {
-    "PlantPerturbation": ("mass", "length", "friction", "random_friction"),
-    "ActionDelay": ("delay_spec",),
-    "ActionNoise": ("sigma_spec",),
-}
-
-
-def _condition_chain(env: gym.Env) -> list | None:
-    """``env``'s wrappers outermost first, each as (class name, defining attributes),
-    Gymnasium's OrderEnforcing and PassiveEnvChecker left out; None if any other
-    wrapper than a model-error condition's is among them."""
-    from gymnasium.wrappers import OrderEnforcing, PassiveEnvChecker
-
-    from pendubot_gym.wrappers import model_error
-
-    chain = []
-    while isinstance(env, gym.Wrapper):
-        if not isinstance(env, (OrderEnforcing, PassiveEnvChecker)):
-            name = type(env).__name__
-            if name not in _CONDITION_WRAPPERS or type(env) is not getattr(model_error, name):
-                return None
-            chain.append((name, tuple(repr(getattr(env, a)) for a in _CONDITION_WRAPPERS[name])))
-        env = env.env
-    return chain
+    condition = vars(env).get("model_error_condition", "nominal")
+    inner = env
+    while isinstance(inner, gym.Wrapper):
+        if not isinstance(inner, (OrderEnforcing, PassiveEnvChecker)) and not (
+            condition != "nominal" and getattr(type(inner), "model_error_wrapper", False)
+        ):
+            return None
+        inner = inner.env
+    return spec, {**kwargs, "condition": condition}
 
 
 def batch_predictor(policy) -> Callable | None:
@@ -374,30 +330,22 @@ def batch_predictor(policy) -> Callable | None:
     ``i`` is, bit for bit, what ``policy.predict`` gives for ``obs[i]`` alone with that
     row's memory (``state[i]``), or None if ``policy`` has none.
 
-    * A :class:`~pendubot_gym.control.policy.Controller` (every reference controller):
-      its own ``predict``, which computes each row from that row's memory alone.
+    * An object with a ``batch_predictor()`` method: what it returns (a
+      :class:`~pendubot_gym.agents.NormalizedAgent`: its normalisation on the batch,
+      element-wise, then its model's).
+    * An object with ``predicts_batch = True``: its ``predict`` (a
+      :class:`~pendubot_gym.control.policy.Controller`, every reference controller,
+      computes each row from that row's memory alone).
     * A stable-baselines3 model (or its policy), not recurrent: one forward pass per
       row on a batch's row (a forward pass of the batch at once sums in another order
       in torch's matrix products, and its float32 actions differ in the last bits),
       the rest of SB3's ``predict`` (scaling, clipping) on the batch.
-    * A :class:`~pendubot_gym.agents.NormalizedAgent`: its normalisation on the batch
-      (element-wise), then its model's.
-    * Any object with ``predicts_batch = True``: its ``predict``.
     """
-    from pendubot_gym.control.policy import Controller
-
-    if isinstance(policy, Controller) or getattr(policy, "predicts_batch", False) is True:
+    own = getattr(policy, "batch_predictor", None)
+    if callable(own):
+        return own()
+    if getattr(policy, "predicts_batch", False) is True:
         return policy.predict
-    if type(policy).__name__ == "NormalizedAgent":
-        from pendubot_gym.agents import NormalizedAgent
-
-        if isinstance(policy, NormalizedAgent):
-            inner = batch_predictor(policy.model)
-            if inner is None:
-                return None
-            rows = copy.copy(policy)  # its own normalisation, then the model's rows
-            rows.model = SimpleNamespace(predict=inner)
-            return rows.predict
     if "stable_baselines3" in sys.modules:
         return _sb3_predictor(policy)
     return None

@@ -17,7 +17,7 @@ from pendubot_gym.episodes import (
     run_batch,
     run_episode,
 )
-from pendubot_gym.wrappers import CONDITIONS, ResidualAction, make_condition_env
+from pendubot_gym.wrappers import CONDITIONS, PlantPerturbation, ResidualAction, make_condition_env
 
 SWINGUP, THROW = "PendubotSwingUp-v0", "PendubotThrow-v0"
 
@@ -167,14 +167,11 @@ def test_the_default_batches_from_min_batch_episodes(monkeypatch):
 def test_every_condition_maps_to_its_batch():
     for condition in CONDITIONS:
         found = native_batch(make_condition_env(SWINGUP, condition, episode_time=1.0))
-        if condition == "encoder":  # the nominal env with the encoders: the same env
-            assert found[1] == {"episode_time": 1.0, "sensor": "encoder", "condition": "nominal"}
-        else:
-            assert found is not None and found[1]["condition"] == condition
-    # The same wrappers over an env without the condition's sensor are no condition.
-    env = make_condition_env(SWINGUP, "randomized")
-    env.unwrapped.spec.kwargs.pop("sensor")
-    assert native_batch(env) is None
+        assert found is not None and found[1]["condition"] == condition
+    # A condition's wrapper built by hand, or a condition's env wrapped again, is
+    # no condition the batch knows.
+    assert native_batch(PlantPerturbation(gym.make(SWINGUP), mass=1.2)) is None
+    assert native_batch(gym.wrappers.ClipAction(make_condition_env(SWINGUP, "delay"))) is None
 
 
 def test_run_batch_needs_disabled_autoreset_and_plays_each_seed_once():

@@ -58,6 +58,9 @@ class Controller:
     memory_size = 1
     #: Number of torques (the action's length).
     n_actions = 1
+    #: ``predict`` takes a batch (B, n) of observations, each row with its own
+    #: memory row: :func:`pendubot_gym.episodes.batch_predictor` uses it as it is.
+    predicts_batch = True
 
     def __init__(self, dt: float, torque_limit: float, state_from_obs=pendubot_state_from_obs):
         if not (dt > 0 and math.isfinite(dt)):

@@ -66,6 +66,8 @@ class _Seeded(gym.Wrapper):
     """A wrapper with its own generator, reseeded by ``reset(seed=s)`` (stream ``salt``)."""
 
     salt = 0
+    #: A model-error condition's wrapper, which the native batches draw themselves.
+    model_error_wrapper = True
 
     def __init__(self, env):
         super().__init__(env)
@@ -265,4 +267,7 @@ def make_condition_env(env_id: str, condition: str, **env_kwargs) -> gym.Env:
         )
         env = ActionDelay(env, (0, 1))
         env = ActionNoise(env, (0.0, NOISE))
+    # Named for the native batches (pendubot_gym.episodes.native_batch): a batch
+    # with this condition draws what these wrappers draw.
+    env.model_error_condition = condition
     return env
