@@ -120,6 +120,30 @@ def test_a_diverged_env_is_terminated_and_reset_alone_as_in_the_sync_env():
     assert np.array_equal(obs[1], restarted)
 
 
+def test_a_diverged_env_restarts_in_the_same_step_with_its_new_episodes_info():
+    """SAME_STEP: the step that diverges env 1 restarts it; its info is its new
+    episode's (diverged False, as the single env's reset info), the diverged step's is
+    in final_info, as SyncVectorEnv gives them."""
+    n = 3
+    start = np.array([[-1.5, 0.0, 0.0, 0.0], [0.0, 0.0, 500.0, 0.0], [1.0, 0.2, 0.0, 0.0]])
+    ours, theirs = native(n, AutoresetMode.SAME_STEP), sync(n, AutoresetMode.SAME_STEP)
+    ours.reset(seed=3, options={"state": start})
+    for i, env in enumerate(theirs.envs):
+        env.reset(seed=3 + i, options={"state": start[i]})
+    a = np.full((n, 1), 0.5, dtype=np.float32)
+    r1, r2 = ours.step(a), theirs.step(a)
+    for k in range(4):
+        assert_same(r1[k], r2[k], k)
+    assert r1[2].tolist() == [False, True, False]
+    i1, i2 = r1[4], r2[4]
+    for key in ("state", "time", "torque", "torque_command", "in_region", "is_success"):
+        assert_same(i1[key], i2[key], key)
+    assert i1["diverged"].tolist() == i2["diverged"].tolist() == [False, False, False]
+    f1, f2 = i1["final_info"], i2["final_info"]
+    assert f1["_diverged"].tolist() == [False, True, False] and f1["diverged"][1]
+    assert f2["diverged"][1] and np.array_equal(f1["state"][1], f2["state"][1])
+
+
 def test_disabled_autoreset_resets_only_the_masked_envs():
     n = 4
     ours, theirs = native(n, AutoresetMode.DISABLED), sync(n, AutoresetMode.DISABLED)

@@ -301,13 +301,13 @@ class NativeBatch(VectorEnv):
         raise NotImplementedError
 
     # --- seeding and starts ----------------------------------------------------------
-    def _seed(self, seed, mask: np.ndarray) -> list:
+    def _seed(self, seeds: list, mask: np.ndarray) -> None:
         """The generators of the envs of ``mask``, as the single env's
-        ``reset(seed=...)`` and its condition's wrappers make them (SyncVectorEnv
-        reseeds the envs a ``reset_mask`` resets only); an unseeded env that has none
-        gets fresh entropy. Returns each env's seed (None for an env not in ``mask``),
-        which the start sampler is given too."""
-        seeds = _seeds(seed, self.num_envs)
+        ``reset(seed=...)`` and its condition's wrappers make them from each env's seed
+        ``seeds[i]`` (SyncVectorEnv reseeds the envs a ``reset_mask`` resets only); an
+        unseeded env that has none gets fresh entropy. The start sampler is given the
+        seeds too (None for an env not in ``mask``)."""
+        seeds = list(seeds)
         for i in range(self.num_envs):
             s = seeds[i]
             if not mask[i]:
@@ -319,13 +319,21 @@ class NativeBatch(VectorEnv):
                 self._delay_rng[i] = ActionDelay.generator(s)
         if self.start_sampler is not None:
             self.start_sampler.seed(seeds)
-        return seeds
 
     def _start(self, mask: np.ndarray, state=None, **options) -> None:
         """Start a new episode in every env of ``mask`` (N,): its condition's draws (its
         plant first, which its start may be built on; its delay and noise level), then
         its state: ``state`` ((S,) or (N, S)), else the start sampler's, else the env's
-        own (:meth:`_own_starts`, with the other start ``options``); then :meth:`_begin`."""
+        own (:meth:`_own_starts`, with the other start ``options``); then :meth:`_begin`.
+        A start that fails (a start sampler's error) leaves the batch to a reset of
+        every env."""
+        try:
+            self._start_envs(mask, state, **options)
+        except BaseException:
+            self._needs_reset = True
+            raise
+
+    def _start_envs(self, mask: np.ndarray, state, **options) -> None:
         idx = np.flatnonzero(mask)
         if self._plant is not None:
             for i in idx.tolist():
@@ -417,7 +425,7 @@ class NativeBatch(VectorEnv):
                     "(the batch has not been reset, or a step failed)"
                 )
         mask = np.ones(self.num_envs, dtype=bool) if mask is None else mask
-        self._seed(seed, mask)
+        self._seed(_seeds(seed, self.num_envs), mask)
         self._start(mask, state, **others)
         self._autoreset[mask] = False
         self._rewards[mask] = 0.0
