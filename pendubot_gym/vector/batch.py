@@ -125,7 +125,7 @@ class NativeBatch(VectorEnv):
     after a reset of every env). Bad options are a ValueError naming them.
 
     Infos: a dict of arrays over the envs, each key's mask ``_key``, after every reset
-    and step: the single env's keys (its None as NaN, its dict ``plant`` as
+    and step: the single env's keys (a number's None as NaN, its dict ``plant`` as
     ``plant_mass``, ``plant_length`` and ``plant_friction`` under a condition that
     changes the plant). The values are the batch's copies; the masks are read only, one
     array shared by the keys of one mask (a key that the single env gives only at some
@@ -291,10 +291,9 @@ class NativeBatch(VectorEnv):
         (copies)."""
         raise NotImplementedError
 
-    def _narrow_masks(self, mask: np.ndarray) -> dict[str, np.ndarray] | None:
-        """The read-only masks of the info keys that the single env gives at some
-        steps only (within ``mask``), None for none."""
-        return None
+    #: A method ``(mask) -> dict``: the read-only masks of the info keys that the
+    #: single env gives at some steps only (within ``mask``); None for none.
+    _narrow_masks = None
 
     def _ended(self, i: int) -> str:
         """Why env ``i`` terminated, for an error message."""
@@ -523,9 +522,13 @@ class NativeBatch(VectorEnv):
             info.update({k: v.copy() for k, v in self._plants.items()})
         if mask is not self._every:
             mask = _read_only(mask)
-        narrow = self._narrow_masks(mask)
-        for key in list(info):
-            info[f"_{key}"] = mask if narrow is None else narrow.get(key, mask)
+        if self._narrow_masks is None:
+            for key in list(info):
+                info[f"_{key}"] = mask
+        else:
+            narrow = self._narrow_masks(mask)
+            for key in list(info):
+                info[f"_{key}"] = narrow.get(key, mask)
         return info
 
     def _final_info(self, infos: dict, ended: np.ndarray) -> dict[str, np.ndarray]:

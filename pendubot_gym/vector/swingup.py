@@ -321,9 +321,8 @@ def _step_batch_impl(
     X, P, actions, active, h, n_sub, target, limit, max_steps, v1, v2,
     steps, entered, torque, command, applied, obs, rewards, terminated, truncated,
     in_region, W, tmp, work,
-    noise_on, noise, delay_on, delay, queue, queue_k,
-    ideal_io, lag, lag_queue, lag_k, sigma, z,
-    encoder, dt, enc_step, enc_last, enc_diffs, enc_k,
+    noise_on, noise, delay_on, delay, queue, queue_k, z,
+    ideal_io, lag, lag_queue, lag_k, sigma, encoder, dt, enc_step, enc_last, enc_diffs, enc_k,
 ):  # pragma: no cover - compiled  # fmt: skip
     """Advance every env ``i`` with ``active[i]`` by one control period.
 
@@ -501,6 +500,13 @@ class _PendubotBatch(NativeBatch):
         self._enc_last = np.zeros((n, 2))
         self._enc_diffs = np.zeros((n, n_average, 2))
         self._enc_k = np.zeros(n, dtype=np.int64)
+        #: The kernels' last arguments, the actuator's and the sensor's (the arrays
+        #: updated in place: a pickle keeps them these very arrays).
+        self._io = (
+            self._ideal_io, self._lag, self._lag_queue, self._lag_k, self._torque_noise,
+            self._encoder, self.dt, self._enc_step, self._enc_last, self._enc_diffs,
+            self._enc_k,
+        )  # fmt: skip
 
     def _set_plant(self, i: int, plant: dict) -> pb.PendubotParams:
         """Env ``i``'s model on its plant ``plant``; returns its parameters."""
@@ -519,16 +525,10 @@ class _PendubotBatch(NativeBatch):
             self._enc_step, self._enc_last, self._enc_diffs, self._enc_k,
         )  # fmt: skip
 
-    def _io_args(self, active: np.ndarray) -> tuple:
-        """The kernel's last arguments: the actuator's (its torque noise's normals of the
-        ``active`` envs this step) and the sensor's."""
-        # (without torque noise the normals are not read: any (N,) array)
-        z = self._env_rng.take(active) if self._torque_noise else self._sigma
-        return (
-            self._ideal_io, self._lag, self._lag_queue, self._lag_k, self._torque_noise, z,
-            self._encoder, self.dt, self._enc_step, self._enc_last, self._enc_diffs,
-            self._enc_k,
-        )  # fmt: skip
+    def _normals(self, active: np.ndarray) -> np.ndarray:
+        """The torque noise's standard normals of the ``active`` envs this step (N,), from
+        each env's generator (without torque noise: any (N,) array, not read)."""
+        return self._env_rng.take(active) if self._torque_noise else self._sigma
 
 
 class PendubotSwingUpVectorEnv(_PendubotBatch):
@@ -582,7 +582,7 @@ class PendubotSwingUpVectorEnv(_PendubotBatch):
             self._terminated, self._truncated, self._in_region, self._chunk_work,
             self._kick_state, self._work,
             self._noiser is not None, self._noise[0], self._delayer is not None, self._delay,
-            self._queue[0], self._queue_k[0], *self._io_args(active),
+            self._queue[0], self._queue_k[0], self._normals(active), *self._io,
         )  # fmt: skip
         self._run(_step_batch, _step_batch_threads, args)
 

@@ -131,9 +131,8 @@ def _step_batch_impl(
     X, P, actions, active, h, n_sub, limit, max_steps, speed, vb, agent, height, geo, reach,
     floor_y, two, steps, torque, command, let_go, M, held, diverged, success, R, obs,
     rewards, terminated, truncated, W, tmp, work,
-    noise_on, noise0, noise1, delay_on, delay, queue0, queue1, queue_k0, queue_k1,
-    ideal_io, lag, lag_queue, lag_k, sigma, z,
-    encoder, dt, enc_step, enc_last, enc_diffs, enc_k,
+    noise_on, noise0, noise1, delay_on, delay, queue0, queue1, queue_k0, queue_k1, z,
+    ideal_io, lag, lag_queue, lag_k, sigma, encoder, dt, enc_step, enc_last, enc_diffs, enc_k,
 ):  # pragma: no cover - compiled  # fmt: skip
     """Advance every env ``i`` with ``active[i]`` by one control period.
 
@@ -154,10 +153,11 @@ def _step_batch_impl(
     (:data:`_RELEASE`). ``let_go`` (N,) is scratch: the agent's release this step.
     The action path is the swing-up batch's, per action entry (:func:`_action` on
     ``noise0``/``queue0`` for the torque, ``noise1``/``queue1`` for the release
-    command), then :func:`_actuate` unless ``ideal_io``, and with ``encoder`` the
-    measurement (:func:`_measure`). The single env's ``step``, term for term: a
-    release ends the episode with the observation of the last measurement (the
-    held flag 0); a divergence with the stopped true state's, reward 0.
+    command, unread with ``agent`` false), then :func:`_actuate` unless ``ideal_io``,
+    and with ``encoder`` the measurement (:func:`_measure`). The single env's
+    ``step``, term for term: a release ends the episode with the observation of the
+    last measurement (the held flag 0); a divergence with the stopped true state's,
+    reward 0.
 
     The envs go in chunks of :data:`_LANES` (chunk ``c`` owns the scratch ``W[c]``,
     ``tmp[c]``, ``work[c]``), integrated together by :func:`_rk4_chunk` (an agent's
@@ -335,7 +335,6 @@ class PendubotThrowVectorEnv(_PendubotBatch):
         )  # fmt: skip
 
     def _advance(self, actions: np.ndarray, active: np.ndarray) -> None:
-        # (entry 1, the release command's, is entry 0 again with release="paper": unread)
         args = (
             self.states, self.plant_params, actions, active, self._h, self.substeps,
             self.torque_limit, self._max_steps, th.ESCAPE_SPEED, th.VELOCITY_BOUND, self._agent,
@@ -346,7 +345,7 @@ class PendubotThrowVectorEnv(_PendubotBatch):
             self._kick_state, self._work,
             self._noiser is not None, self._noise[0], self._noise[-1],
             self._delayer is not None, self._delay, self._queue[0], self._queue[-1],
-            self._queue_k[0], self._queue_k[-1], *self._io_args(active),
+            self._queue_k[0], self._queue_k[-1], self._normals(active), *self._io,
         )  # fmt: skip
         self._run(_step_batch, _step_batch_threads, args)
 
