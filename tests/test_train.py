@@ -305,7 +305,16 @@ def test_a_resume_past_a_lost_checkpoint_marks_what_it_redoes(tmp_path):
 
     env_id = "TwoLinkFlip-v0"
     out = tmp_path / "run"
-    c = tiny_config(env_id, "sac", learning_starts=16, eval_freq=32, n_timesteps=96, n_envs=2)
+    # A condition per env: a DummyVecEnv, a Monitor log per env (not one native batch).
+    c = tiny_config(
+        env_id,
+        "sac",
+        learning_starts=16,
+        eval_freq=32,
+        n_timesteps=96,
+        n_envs=2,
+        condition=["nominal", "mass+20"],
+    )
     Run(out, env_id, "sac", config=c).train(progress=False)
     assert c["policy_kwargs"] == {"net_arch": [16]}  # the caller's config is left as it was
     shutil.copytree(out / "checkpoint", tmp_path / "at96")  # the link's folder

@@ -51,8 +51,8 @@ def test_ppo_trains_on_it_under_vec_normalize_and_vec_monitor():
 def test_bad_input_is_a_value_error():
     with pytest.raises(ValueError, match="n_envs"):
         make_sb3_vec_env(ID, 0)
-    with pytest.raises(ValueError, match="TwoLinkFlip-v0: no native vector env"):
-        make_sb3_vec_env("TwoLinkFlip-v0", 2)
+    with pytest.raises(ValueError, match="Acrobot-v1: no native vector env"):
+        make_sb3_vec_env("Acrobot-v1", 2)  # every package env has one; Gymnasium's not
     with pytest.raises(ValueError, match="autoreset_mode"):
         make_sb3_vec_env(ID, 2, autoreset_mode="NextStep")
     with pytest.raises(ValueError, match="unknown condition"):
