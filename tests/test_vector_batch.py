@@ -9,11 +9,11 @@ import pickle
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.vector import AutoresetMode, SyncVectorEnv
+from gymnasium.vector import AutoresetMode
 
 import pendubot_gym  # noqa: F401 - registers the envs
 from pendubot_gym.vector.batch import NativeBatch
-from pendubot_gym.wrappers import make_condition_env
+from tests import vector_envs
 
 NEXT, SAME, DISABLED = AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP, AutoresetMode.DISABLED
 #: Each batch's env with short episodes (the throw's paper release: no release within
@@ -29,19 +29,12 @@ IDS = list(ENVS)
 
 
 def native(env_id, n, mode=NEXT, **kwargs):
-    """The env's native batch through gym.make_vec (its registered vector_entry_point)."""
-    kwargs = {**ENVS[env_id], **kwargs}
-    return gym.make_vec(
-        env_id, num_envs=n, vectorization_mode="vector_entry_point", autoreset_mode=mode, **kwargs
-    )
+    """The env's native batch with its kwargs of ENVS (and ``kwargs``)."""
+    return vector_envs.native(env_id, n, mode, **{**ENVS[env_id], **kwargs})
 
 
 def sync(env_id, n, mode=NEXT, condition="nominal", **kwargs):
-    kwargs = {**ENVS[env_id], **kwargs}
-    return SyncVectorEnv(
-        [lambda: make_condition_env(env_id, condition, **kwargs) for _ in range(n)],
-        autoreset_mode=mode,
-    )
+    return vector_envs.sync(env_id, n, mode, condition, **{**ENVS[env_id], **kwargs})
 
 
 def actions(rng, venv, scale=0.3):

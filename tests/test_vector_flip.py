@@ -5,13 +5,14 @@ touchdown time agrees with an independent fine integration; bad input is an erro
 naming it."""
 
 import math
+from functools import partial
 
 import gymnasium as gym
 import numba
 import numpy as np
 import pytest
 import scipy.optimize
-from gymnasium.vector import AutoresetMode, SyncVectorEnv
+from gymnasium.vector import AutoresetMode
 from scipy.integrate import solve_ivp
 
 import pendubot_gym
@@ -20,6 +21,7 @@ from pendubot_gym.models import chains
 from pendubot_gym.vector import flip as vflip
 from pendubot_gym.vector.flip import TwoLinkFlipVectorEnv
 from pendubot_gym.wrappers import CONDITIONS, make_condition_env
+from tests import vector_envs
 
 ID = "TwoLinkFlip-v0"
 NEXT, SAME, DISABLED = AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP, AutoresetMode.DISABLED
@@ -54,18 +56,8 @@ KWARGS = {
 SCALES = np.array([1.2, 0.6, 0.25, 0.1, 0.03, 0.0])
 
 
-def native(n, mode=NEXT, **kwargs):
-    """The native batch through gym.make_vec (the id's registered vector_entry_point)."""
-    return gym.make_vec(
-        ID, num_envs=n, vectorization_mode="vector_entry_point", autoreset_mode=mode, **kwargs
-    )
-
-
-def sync(n, mode=NEXT, condition="nominal", **kwargs):
-    return SyncVectorEnv(
-        [lambda: make_condition_env(ID, condition, **kwargs) for _ in range(n)],
-        autoreset_mode=mode,
-    )
+native = partial(vector_envs.native, ID)
+sync = partial(vector_envs.sync, ID)
 
 
 def bits(a):

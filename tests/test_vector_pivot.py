@@ -9,7 +9,7 @@ import pickle
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.vector import AutoresetMode, SyncVectorEnv
+from gymnasium.vector import AutoresetMode
 
 import pendubot_gym  # noqa: F401 - registers the envs
 from pendubot_gym.vector.pivot import (
@@ -17,7 +17,8 @@ from pendubot_gym.vector.pivot import (
     SpringAcrobotBalanceVectorEnv,
     ThreeLinkBalanceVectorEnv,
 )
-from pendubot_gym.wrappers import CONDITIONS, make_condition_env
+from pendubot_gym.wrappers import CONDITIONS
+from tests import vector_envs
 
 SPRING, THREE = "SpringAcrobotBalance-v0", "ThreeLinkBalance-v0"
 CLASSES = {SPRING: SpringAcrobotBalanceVectorEnv, THREE: ThreeLinkBalanceVectorEnv}
@@ -55,18 +56,7 @@ KWARGS = [
 KWARGS_IDS = ["spring", "spring-dt-params", "three", "knee-bends", "knee-bends-dt"]
 
 
-def native(env_id, n, mode=AutoresetMode.NEXT_STEP, **kwargs):
-    """``gym.make_vec`` of the native batch (the id's registered vector_entry_point)."""
-    return gym.make_vec(
-        env_id, num_envs=n, vectorization_mode="vector_entry_point", autoreset_mode=mode, **kwargs
-    )
-
-
-def sync(env_id, n, mode=AutoresetMode.NEXT_STEP, condition="nominal", **kwargs):
-    return SyncVectorEnv(
-        [lambda: make_condition_env(env_id, condition, **kwargs) for _ in range(n)],
-        autoreset_mode=mode,
-    )
+native, sync = vector_envs.native, vector_envs.sync
 
 
 def bits(a):

@@ -5,17 +5,19 @@ autoreset mode; bad input is a ValueError naming it."""
 import math
 import platform
 import re
+from functools import partial
 
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.vector import AutoresetMode, SyncVectorEnv
+from gymnasium.vector import AutoresetMode
 
 import pendubot_gym  # noqa: F401 - registers the envs
 from pendubot_gym.models import trig
 from pendubot_gym.vector import PendubotSwingUpVectorEnv
 from pendubot_gym.vector import swingup as vswingup
-from pendubot_gym.wrappers import CONDITIONS, make_condition_env
+from pendubot_gym.wrappers import CONDITIONS
+from tests import vector_envs
 
 ID = "PendubotSwingUp-v0"
 #: Short episodes (many resets), friction (the Coulomb impulse), other targets and periods.
@@ -27,17 +29,8 @@ KWARGS = [
 ]
 
 
-def native(n, mode=AutoresetMode.NEXT_STEP, **kwargs):
-    return gym.make_vec(
-        ID, num_envs=n, vectorization_mode="vector_entry_point", autoreset_mode=mode, **kwargs
-    )
-
-
-def sync(n, mode=AutoresetMode.NEXT_STEP, condition="nominal", **kwargs):
-    return SyncVectorEnv(
-        [lambda: make_condition_env(ID, condition, **kwargs) for _ in range(n)],
-        autoreset_mode=mode,
-    )
+native = partial(vector_envs.native, ID)
+sync = partial(vector_envs.sync, ID)
 
 
 def assert_same(a, b, what):

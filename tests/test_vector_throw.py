@@ -6,16 +6,18 @@ naming it."""
 
 import math
 import pickle
+from functools import partial
 
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.vector import AutoresetMode, SyncVectorEnv
+from gymnasium.vector import AutoresetMode
 
 import pendubot_gym  # noqa: F401 - registers the envs
 from pendubot_gym.models import pendubot as pb
 from pendubot_gym.vector.throw import PendubotThrowVectorEnv
-from pendubot_gym.wrappers import CONDITIONS, make_condition_env
+from pendubot_gym.wrappers import CONDITIONS
+from tests import vector_envs
 
 ID = "PendubotThrow-v0"
 NEXT, SAME, DISABLED = AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP, AutoresetMode.DISABLED
@@ -61,18 +63,8 @@ KWARGS = {
 }
 
 
-def native(n, mode=NEXT, **kwargs):
-    """The native batch through gym.make_vec (the id's registered vector_entry_point)."""
-    return gym.make_vec(
-        ID, num_envs=n, vectorization_mode="vector_entry_point", autoreset_mode=mode, **kwargs
-    )
-
-
-def sync(n, mode=NEXT, condition="nominal", **kwargs):
-    return SyncVectorEnv(
-        [lambda: make_condition_env(ID, condition, **kwargs) for _ in range(n)],
-        autoreset_mode=mode,
-    )
+native = partial(vector_envs.native, ID)
+sync = partial(vector_envs.sync, ID)
 
 
 def bits(a):
