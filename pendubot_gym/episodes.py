@@ -26,6 +26,7 @@ __all__ = [
     "native_batch",
     "run_batch",
     "run_episode",
+    "vector_forms",
 ]
 
 log = logging.getLogger(__name__)
@@ -303,7 +304,8 @@ def native_batch(env: gym.Env) -> tuple[gym.envs.registration.EnvSpec, dict] | N
     has the ``condition``), of an env whose spec names a ``vector_entry_point``,
     without a ``render_mode`` or a step limit of Gymnasium's (TimeLimit). Any other
     wrapper (a residual, an agent's ``env_wrapper``, a condition's wrapper built by
-    hand) has no batch. The batch is built from the spec's kwargs: an env changed
+    hand) has no batch here (a residual's batch is its vector form over the batch of
+    the env it wraps: :func:`vector_forms`). The batch is built from the spec's kwargs: an env changed
     after ``make`` (an attribute set) is not seen (evaluate such an env with
     ``batch=False``).
     """
@@ -407,7 +409,8 @@ def evaluate_policy(
         progress: show a progress bar on stderr.
         batch: None (default): from :data:`MIN_BATCH` episodes on, play them on the
             env's native vector env (:func:`run_batch`) where there is one for ``env``
-            (:func:`native_batch`) and ``policy`` predicts a batch
+            (:func:`native_batch`, under the wrappers that have a vector form,
+            :func:`vector_forms`: the residual ones) and ``policy`` predicts a batch
             (:func:`batch_predictor`), else one by one (:func:`run_episode`); False:
             one by one; True: in a batch, or a ValueError saying why not. Both give
             the same rows.
@@ -472,13 +475,38 @@ def evaluate_policy(
             env_obj.close()
 
 
+def vector_forms(env: gym.Env) -> tuple[gym.Env, list[Callable]] | None:
+    """The wrappers over ``env`` that say how a batch plays them, peeled off: ``(inner,
+    builds)``, ``inner`` the env under them and ``builds`` (innermost first) the
+    functions that wrap a native vector env of ``inner`` into one of ``env``; None if
+    a wrapper says it has no batch.
+
+    A wrapper says so by a ``vector_form()`` method returning ``(inner, build)``, the
+    env it wraps (it may take more wrappers under it along) and ``build(venv)`` its
+    vector form over ``venv`` (autoreset DISABLED), or None
+    (:meth:`pendubot_gym.wrappers.ResidualAction.vector_form`). ``(env, [])`` for an
+    env without such wrappers.
+    """
+    builds: list[Callable] = []
+    while isinstance(env, gym.Wrapper) and callable(getattr(env, "vector_form", None)):
+        form = env.vector_form()
+        if form is None:
+            return None
+        env, build = form
+        builds.append(build)
+    return env, builds[::-1]
+
+
 def _batch_of(env: gym.Env, policy, num_envs: int):
     """``(vector env, batch predictor)`` that plays ``env``'s episodes under ``policy``
-    (autoreset DISABLED, ``num_envs`` envs), or ``(None, why not)``."""
+    (autoreset DISABLED, ``num_envs`` envs), or ``(None, why not)``: the native vector
+    env of the env under the wrappers that have a vector form (:func:`vector_forms`),
+    in those forms."""
     predict = batch_predictor(policy)
     if predict is None:
         return None, f"{type(policy).__name__} does not predict a batch"
-    found = native_batch(env)
+    peeled = vector_forms(env)
+    found = None if peeled is None else native_batch(peeled[0])
     if found is None:
         return None, "the env has no native vector env (or wrappers a batch does not model)"
     spec, kwargs = found
@@ -493,4 +521,6 @@ def _batch_of(env: gym.Env, policy, num_envs: int):
     except (gym.error.Error, TypeError, ValueError) as e:
         log.debug("no native batch of %s with %s: %s", spec.id, kwargs, e)
         return None, f"its native vector env refuses {kwargs}: {e}"
+    for build in peeled[1]:
+        venv = build(venv)
     return venv, predict

@@ -17,7 +17,14 @@ from pendubot_gym.episodes import (
     run_batch,
     run_episode,
 )
-from pendubot_gym.wrappers import CONDITIONS, PlantPerturbation, ResidualAction, make_condition_env
+from pendubot_gym.wrappers import (
+    CONDITIONS,
+    PlantPerturbation,
+    ResidualAction,
+    SwitchResidual,
+    make_agent_env,
+    make_condition_env,
+)
 
 SWINGUP, THROW = "PendubotSwingUp-v0", "PendubotThrow-v0"
 
@@ -129,6 +136,84 @@ def test_an_sb3_agent_in_a_batch_gives_the_loops_rows(algo, normalized):
     both(policy, env, 5, seed=2, num_envs=3)
 
 
+class Wiggle:
+    """Actions that depend on the whole observation (the reference's action in it too),
+    swinging between -1 and 1 (a last entry below -0.5 now and then: a switch that
+    closes and latches), for any batch."""
+
+    predicts_batch = True
+
+    def __init__(self, n_actions: int = 1):
+        self.n_actions = n_actions
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        obs = np.asarray(observation, dtype=np.float64)
+        phase = obs.sum(axis=-1, keepdims=True) * np.arange(1.0, self.n_actions + 1.0)
+        return np.sin(3.0 * phase).astype(np.float32), state
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: ResidualAction(gym.make(SWINGUP, episode_time=4.0), scale=0.3),
+        lambda: ResidualAction(gym.make(SWINGUP, episode_time=4.0), gate="swingup"),
+        lambda: SwitchResidual(
+            gym.make(SWINGUP, episode_time=4.0, dt=0.01), gate="balance", latch=True, history=3
+        ),
+        lambda: make_agent_env(
+            SWINGUP, {"episode_time": 3.0, "target": "mid"}, True, 0.5, "randomized"
+        ),
+        lambda: ResidualAction(gym.make(THROW, release="agent")),
+        lambda: ResidualAction(gym.make("SpringAcrobotBalance-v0", episode_time=1.0)),
+    ],
+    ids=["always", "swingup-gate", "switch-latch-history", "randomized", "throw", "spring-arm"],
+)
+def test_a_residual_in_a_batch_gives_the_loops_rows(make):
+    """The residual wrappers' vector forms: the reference's action and memory per env
+    (its clock, its supervisor's mode behind the gate), the history and the latch per
+    env, under a condition too; 7 episodes on 3 envs."""
+    env = make()
+    assert native_batch(env) is None and episodes.vector_forms(env)[1]  # a vector form
+    rows = both(Wiggle(env.action_space.shape[0]), env, 7, seed=3, num_envs=3).episodes
+    assert len({r["return"] for r in rows}) == 7  # seven different episodes
+
+
+def test_a_latched_switch_and_an_sb3_agent_on_a_residual_batch():
+    """The shipped residual agents' setting (SwitchResidual, gate balance, latch,
+    history 8): the batch's observations, rewards and latches are each single env's,
+    step for step, the switch latching in two envs and not in the two others; and an
+    untrained SB3 agent's rows the loop's."""
+    sb3 = pytest.importorskip("stable_baselines3")
+
+    def make(episode_time=6.0):
+        wrapper = {"gate": "balance", "latch": True, "history": 8}
+        return make_agent_env(
+            SWINGUP,
+            {"episode_time": episode_time, "dt": 0.01},
+            residual=True,
+            env_wrapper={"pendubot_gym.wrappers:SwitchResidual": wrapper},
+        )
+
+    env = make()
+    venv, _ = episodes._batch_of(env, Wiggle(2), 4)
+    singles = [make() for _ in range(4)]
+    obs = venv.reset(seed=0)[0]
+    for i, single in enumerate(singles):
+        assert np.array_equal(single.reset(seed=i)[0], obs[i])
+    actions = np.array([[0.3, -0.9], [-0.2, -0.9], [0.3, 0.9], [-0.2, 0.9]])
+    for _ in range(500):
+        obs, rewards, terminated, truncated, info = venv.step(actions)
+        assert not (terminated.any() or truncated.any())
+        for i, single in enumerate(singles):
+            o, r, _, _, inf = single.step(actions[i])
+            assert np.array_equal(o, obs[i]) and r == rewards[i]
+            assert inf["latched"] == info["latched"][i]
+    assert info["latched"].tolist() == [True, True, False, False]
+    env = make(episode_time=1.5)
+    model = sb3.PPO("MlpPolicy", env, seed=0, device="cpu", policy_kwargs={"net_arch": [16, 16]})
+    both(model, env, 5, seed=2, num_envs=3)
+
+
 def test_a_policy_without_a_batch_or_an_env_without_one_runs_the_loop():
     class OneAtATime:
         def predict(self, observation, state=None, episode_start=None, deterministic=True):
@@ -142,9 +227,10 @@ def test_a_policy_without_a_batch_or_an_env_without_one_runs_the_loop():
     assert_same_rows(default, looped)
     with pytest.raises(ValueError, match="OneAtATime does not predict a batch"):
         evaluate_policy(OneAtATime(), env, n_episodes=3, batch=True)
-    # A wrapper a batch does not model (a residual, Gymnasium's TimeLimit), or rendering.
+    # A wrapper a batch does not model (Gymnasium's TimeLimit, a residual over one),
+    # or rendering.
     for other in (
-        ResidualAction(gym.make(SWINGUP, episode_time=0.5)),
+        ResidualAction(gym.wrappers.RecordEpisodeStatistics(gym.make(SWINGUP, episode_time=0.5))),
         gym.make(SWINGUP, episode_time=0.5, max_episode_steps=30),
         gym.make(SWINGUP, episode_time=0.5, render_mode="rgb_array"),
     ):

@@ -17,18 +17,35 @@ observation is the env's with ``a_ref`` appended (k more entries in [-1, 1]), so
 the agent sees what the reference is about to do. With ``a = 0`` the episode is
 exactly the reference's, bit for bit (tested), which is why a residual agent
 should start with a zero output layer and without random warm-up actions.
+
+Batched evaluation: each wrapper has a :meth:`~ResidualAction.vector_form`, the same
+wrapper over a native vector env of the env it wraps (:class:`ResidualActionBatch`,
+:class:`SwitchResidualBatch`: the reference's memory and the latch per env), so that
+:func:`pendubot_gym.episodes.evaluate_policy` plays a residual agent's episodes many
+at once, each the one-by-one loop's bit for bit.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv, VectorWrapper
+from gymnasium.vector.utils import batch_space
 
 from pendubot_gym.control.reference import reference_policy
+from pendubot_gym.episodes import batch_predictor
 from pendubot_gym.wrappers.history import ObservationHistory
 
-__all__ = ["GATES", "ResidualAction", "SwitchResidual"]
+__all__ = [
+    "GATES",
+    "ResidualAction",
+    "ResidualActionBatch",
+    "SwitchResidual",
+    "SwitchResidualBatch",
+]
 
 #: Gates of the residual: None (always on), ``"swingup"`` (off while balancing) or
 #: ``"balance"`` (on only while balancing).
@@ -41,6 +58,16 @@ def _finite(action, shape) -> np.ndarray:
     if not np.all(np.isfinite(a)):
         raise ValueError(f"action must be finite, got {action!r}")
     return a
+
+
+def _gate_open(reference, gate, memory: np.ndarray) -> np.ndarray:
+    """Whether the residual acts on the next step, per memory row (k,) bool: always
+    without a gate, else while the reference balances (``gate="balance"``) or while it
+    does not (``"swingup"``)."""
+    if gate is None:
+        return np.ones(memory.shape[0], dtype=bool)
+    balancing = np.array([reference.balancing(row) for row in memory], dtype=bool)
+    return balancing == (gate == "balance")
 
 
 class ResidualAction(gym.Wrapper):
@@ -109,8 +136,20 @@ class ResidualAction(gym.Wrapper):
         """Whether the residual acts on the next step (always without a gate)."""
         if self.gate is None:
             return True
-        balancing = self.reference.balancing(self._memory[0])
-        return balancing == (self.gate == "balance")
+        return bool(_gate_open(self.reference, self.gate, self._memory[:1])[0])
+
+    def vector_form(self) -> tuple[gym.Env, Callable[[VectorEnv], VectorEnv]] | None:
+        """How a native vector env plays this env: ``(inner, build)``, ``inner`` the env
+        under this wrapper (under its :class:`ObservationHistory`, if it wraps one) and
+        ``build(venv)`` this wrapper over ``venv``, a native vector env of ``inner``
+        (:class:`ResidualActionBatch`); None if the reference predicts no batch."""
+        predict = batch_predictor(self.reference)
+        if predict is None:
+            return None
+        inner, history = self.env, 0
+        if type(inner) is ObservationHistory:
+            inner, history = inner.env, inner.n
+        return inner, lambda venv: ResidualActionBatch(venv, self, predict, history)
 
     def step(self, action):
         a = np.clip(_finite(action, self.action_space.shape), -1.0, 1.0)
@@ -168,6 +207,12 @@ class SwitchResidual(gym.Wrapper):
         self._latched = False
         return self.env.reset(**kwargs)
 
+    def vector_form(self) -> tuple[gym.Env, Callable[[VectorEnv], VectorEnv]]:
+        """``(inner, build)`` as :meth:`ResidualAction.vector_form`: ``inner`` the
+        :class:`ResidualAction` under this wrapper, ``build(venv)`` this wrapper over
+        its batch (:class:`SwitchResidualBatch`)."""
+        return self.env, lambda venv: SwitchResidualBatch(venv, self)
+
     def step(self, action):
         a = _finite(action, self.action_space.shape)
         residual, switch = a[:-1], a[-1]
@@ -178,3 +223,163 @@ class SwitchResidual(gym.Wrapper):
             residual if opened else np.zeros_like(residual)
         )
         return obs, reward, terminated, truncated, dict(info, latched=self._latched)
+
+
+def _all_true(n: int) -> np.ndarray:
+    """A read-only (n,) mask of every env, for the infos the wrappers add."""
+    mask = np.ones(n, dtype=bool)
+    mask.flags.writeable = False
+    return mask
+
+
+def _batch_actions(actions, n: int, k: int) -> np.ndarray:
+    """The actions as (n, k) float64; a ValueError for another size or a non-finite entry."""
+    a = np.asarray(actions, dtype=np.float64)
+    if a.size != n * k:
+        raise ValueError(f"actions must have shape ({n}, {k}), got {a.shape}")
+    a = a.reshape(n, k)
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"actions must be finite, got {actions!r}")
+    return a
+
+
+def _reset_mask(options, n: int) -> np.ndarray:
+    """The envs a ``reset`` resets: its ``reset_mask`` option, or every env."""
+    mask = (options or {}).get("reset_mask")
+    return np.ones(n, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
+
+
+class ResidualActionBatch(VectorWrapper):
+    """:class:`ResidualAction` over a native vector env of the env it wraps: every env's
+    action is its residual on the reference's action for its own observation and
+    memory; each env's episode is the single wrapped env's, bit for bit.
+
+    Args:
+        env: the native vector env of ``wrapper``'s inner env (under its
+            :class:`ObservationHistory` if ``history``), with autoreset ``DISABLED``
+            (reset the envs that end yourself, ``reset(options={"reset_mask": m})``).
+        wrapper: the :class:`ResidualAction` of one env (its reference, scale, gate and
+            spaces).
+        predict: the reference's batch predictor
+            (:func:`pendubot_gym.episodes.batch_predictor`), row ``i`` bit for bit its
+            ``predict`` of env ``i``'s observation and memory row.
+        history: the length of the :class:`ObservationHistory` between ``wrapper`` and
+            the env (0 for none): the observation history is kept here, per env.
+
+    Observations (N, n_obs + k): the (stacked) observation and the reference's
+    normalised action; ``info`` gains ``base_action`` (N, k) and ``residual`` (N, k),
+    as the single wrapper's.
+    """
+
+    def __init__(
+        self, env: VectorEnv, wrapper: ResidualAction, predict: Callable, history: int = 0
+    ) -> None:
+        super().__init__(env)
+        if env.metadata.get("autoreset_mode") != AutoresetMode.DISABLED:
+            raise ValueError("ResidualActionBatch needs a vector env with autoreset_mode DISABLED")
+        n = env.num_envs
+        self.reference, self.scale, self.gate = wrapper.reference, wrapper.scale, wrapper.gate
+        self._predict = predict
+        self.history = int(history)
+        self.single_observation_space = wrapper.observation_space
+        self.observation_space = batch_space(wrapper.observation_space, n)
+        self.single_action_space = wrapper.action_space
+        self.action_space = batch_space(wrapper.action_space, n)
+        self._k = wrapper.action_space.shape[0]
+        self._every = _all_true(n)
+        self._base = np.zeros((n, self._k), dtype=np.float32)
+        self._memory: np.ndarray | None = None
+        self._seen: np.ndarray | None = None  # what the reference sees (N, ...)
+        self._obs: np.ndarray | None = None
+
+    def _observe(self, obs, rows: np.ndarray, start: bool) -> None:
+        """The envs ``rows``' new observation ``obs`` (N, n): their history, the
+        reference's action (a new episode's memory if ``start``) and the observation."""
+        obs = np.asarray(obs)
+        seen = obs
+        if self.history:  # newest first; a new episode repeats its first observation
+            if self._seen is None:
+                self._seen = np.zeros((obs.shape[0], self.history * obs.shape[1]), obs.dtype)
+            d = obs.shape[1]
+            if start:
+                self._seen[rows] = np.tile(obs[rows], self.history)
+            else:
+                self._seen[rows, d:] = self._seen[rows, :-d]
+                self._seen[rows, :d] = obs[rows]
+            seen = self._seen
+        memory = None if start else self._memory[rows]
+        starts = np.full(len(rows), start)
+        base, memory = self._predict(seen[rows], state=memory, episode_start=starts)
+        if self._memory is None:
+            self._memory = np.zeros((obs.shape[0], *np.shape(memory)[1:]))
+        self._memory[rows] = memory
+        self._base[rows] = np.asarray(base, dtype=np.float32).reshape(len(rows), self._k)
+        observation = np.concatenate(
+            [np.asarray(seen[rows], dtype=np.float32), self._base[rows]], 1
+        )
+        if self._obs is None:
+            self._obs = np.zeros((obs.shape[0], observation.shape[1]), dtype=np.float32)
+        self._obs[rows] = observation
+
+    def gate_open(self) -> np.ndarray:
+        """Whether the residual acts on the next step, per env (N,) bool."""
+        return _gate_open(self.reference, self.gate, self._memory)
+
+    def reset(self, *, seed=None, options=None):
+        obs, info = self.env.reset(seed=seed, options=options)
+        rows = np.flatnonzero(_reset_mask(options, self.num_envs))
+        self._observe(obs, rows, start=True)
+        return self._obs.copy(), info
+
+    def step(self, actions):
+        if self._memory is None:
+            raise RuntimeError("ResidualActionBatch: call reset() before step()")
+        a = np.clip(_batch_actions(actions, self.num_envs, self._k), -1.0, 1.0)
+        a[~self.gate_open()] = 0.0
+        base = self._base.copy()
+        # With a = 0 this is base exactly (float32 -> float64 -> float32 round-trips).
+        u = np.clip(base + self.scale * a, -1.0, 1.0).astype(np.float32)
+        obs, rewards, terminated, truncated, info = self.env.step(u)
+        info = dict(info, base_action=base, _base_action=self._every)
+        info.update(residual=a, _residual=self._every)
+        self._observe(obs, np.arange(self.num_envs), start=False)
+        return self._obs.copy(), rewards, terminated, truncated, info
+
+
+class SwitchResidualBatch(VectorWrapper):
+    """:class:`SwitchResidual` over a :class:`ResidualActionBatch`: each env's last action
+    entry switches its residual, and its latch is its own.
+
+    Args:
+        env: the :class:`ResidualActionBatch` of ``wrapper``'s :class:`ResidualAction`.
+        wrapper: the :class:`SwitchResidual` of one env (its threshold and latch).
+
+    ``info`` gains ``latched`` (N,) bool.
+    """
+
+    def __init__(self, env: ResidualActionBatch, wrapper: SwitchResidual) -> None:
+        super().__init__(env)
+        n = env.num_envs
+        self.open_above, self.latch = wrapper.open_above, wrapper.latch
+        self.single_action_space = wrapper.action_space
+        self.action_space = batch_space(wrapper.action_space, n)
+        self._k = wrapper.action_space.shape[0]
+        self._latched = np.zeros(n, dtype=bool)
+        self._every = _all_true(n)
+
+    def reset(self, *, seed=None, options=None):
+        out = self.env.reset(seed=seed, options=options)
+        self._latched[_reset_mask(options, self.num_envs)] = False
+        return out
+
+    def step(self, actions):
+        a = _batch_actions(actions, self.num_envs, self._k)
+        residual, switch = a[:, :-1], a[:, -1]
+        opened = (switch > self.open_above) & ~self._latched
+        if self.latch:
+            self._latched |= ~opened & self.env.gate_open()
+        obs, rewards, terminated, truncated, info = self.env.step(
+            np.where(opened[:, None], residual, 0.0)
+        )
+        info = dict(info, latched=self._latched.copy(), _latched=self._every)
+        return obs, rewards, terminated, truncated, info
