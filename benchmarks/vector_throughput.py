@@ -32,8 +32,9 @@ an env's figures, 1000 steps of its single env compile that one's).
 Then PPO's training env-steps per second on ``PendubotSwingUp-v0`` (64x64 tanh,
 ``n_epochs`` 10, torch on one thread): ``adapter_256``, on the SB3 adapter
 (:func:`pendubot_gym.vector.sb3.make_sb3_vec_env`, 256 envs, ``n_steps`` 64, batch
-4096); ``dummy_16``, on SB3's ``DummyVecEnv`` of 16 single envs (``n_steps`` 256,
-batch 64, rl-baselines3-zoo's style); and ``shipped``, the configuration
+4096); ``adapter_256_relu``, the same with ReLU and 5 epochs (the cheapest update
+tried in ``docs/lessons.md``); ``dummy_16``, on SB3's ``DummyVecEnv`` of 16 single
+envs (``n_steps`` 256, batch 64, rl-baselines3-zoo's style); and ``shipped``, the configuration
 ``python -m train --algo ppo`` trains with (``baselines/hyperparams/ppo.yml`` as
 :func:`train.config.load_config` reads it at run time: its envs, env kwargs, start
 and reward shaping, VecNormalize and algorithm kwargs; no evaluations or
@@ -296,11 +297,17 @@ def _ppo_run(name: str):
     """PPO's run ``name`` (``adapter_256``, ``dummy_16`` or ``shipped``): ``(its VecEnv,
     PPO's kwargs, a description)``."""
     base = {"policy": "MlpPolicy", "n_epochs": 10}
-    if name == "adapter_256":
+    if name in ("adapter_256", "adapter_256_relu"):
+        import torch
+
         from pendubot_gym.vector.sb3 import make_sb3_vec_env
 
         kwargs = {**base, "n_steps": 64, "batch_size": 4096}
-        return make_sb3_vec_env(SWINGUP, 256, seed=0), kwargs, "SB3 adapter, 256 envs"
+        what = "SB3 adapter, 256 envs"
+        if name == "adapter_256_relu":
+            kwargs.update(n_epochs=5, policy_kwargs={"activation_fn": torch.nn.ReLU})
+            what += ", ReLU"
+        return make_sb3_vec_env(SWINGUP, 256, seed=0), kwargs, what
     if name == "dummy_16":
         from stable_baselines3.common.env_util import make_vec_env
 
@@ -331,7 +338,7 @@ def _ppo_run(name: str):
 
 
 #: The PPO runs, the reference (``dummy_16``) among them, and their shape in the table.
-PPO_RUNS = ("adapter_256", "dummy_16", "shipped")
+PPO_RUNS = ("adapter_256", "adapter_256_relu", "dummy_16", "shipped")
 PPO_SHAPE = ("n_envs", "n_steps", "batch_size", "n_epochs")
 
 
@@ -422,8 +429,9 @@ def targets(rows: list[dict], ppo: dict) -> list[dict]:
             add(f"{SWINGUP} native / bare kernel at 1024 envs >= 0.7", r["native_over_bare"], 0.7)
         if r["num_envs"] == 256:
             add(f"{r['env']} native / SyncVectorEnv at 256 envs >= 20", r["native_over_sync"], 20)
-    adapter = (ppo.get("adapter_256") or {}).get("over_dummy_16")
-    add("PPO's env-steps/s, adapter (256 envs) / DummyVecEnv(16) >= 20", adapter, 20)
+    for name, what in (("adapter_256", "tanh, 10 epochs"), ("adapter_256_relu", "ReLU, 5 epochs")):
+        adapter = (ppo.get(name) or {}).get("over_dummy_16")
+        add(f"PPO's env-steps/s, adapter (256 envs, {what}) / DummyVecEnv(16) >= 20", adapter, 20)
     return out
 
 
