@@ -22,6 +22,7 @@ from pendubot_gym.vector import flip as vflip
 from pendubot_gym.vector.flip import TwoLinkFlipVectorEnv
 from pendubot_gym.wrappers import CONDITIONS, make_condition_env
 from tests import vector_envs
+from tests.test_vector_pivot import assert_specialised_kernels_are_the_general_ones
 
 ID = "TwoLinkFlip-v0"
 NEXT, SAME, DISABLED = AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP, AutoresetMode.DISABLED
@@ -350,6 +351,13 @@ def test_the_brent_port_is_scipys_brentq():
         scipy.optimize.brentq(_test_function, -1.0, 3.0, (few,), 1e-14, maxiter=3)
     root, outcome = vflip._brentq(_test_function, -1.0, 3.0, 1e-14, vflip._RTOL, 3, few)
     assert outcome == vflip._NOT_CONVERGED
+
+
+def test_the_batchs_chain_kernels_are_the_single_envs_bit_for_bit():
+    """The flip's kernels with the two-link free chain's shape compiled in (its RK4,
+    momentum and positions, which the touchdown's root finding calls) are the single
+    env's general ones, bit for bit, beyond the states a flight reaches."""
+    assert_specialised_kernels_are_the_general_ones(2, "free", 2, ("momentum", "positions"))
 
 
 def test_disabled_autoreset_resets_only_the_masked_envs():

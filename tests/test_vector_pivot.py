@@ -12,6 +12,8 @@ import pytest
 from gymnasium.vector import AutoresetMode
 
 import pendubot_gym  # noqa: F401 - registers the envs
+from pendubot_gym.models import chain_kernel
+from pendubot_gym.sim import rk4_integrator
 from pendubot_gym.vector.pivot import (
     PivotBalanceVectorEnv,
     SpringAcrobotBalanceVectorEnv,
@@ -19,6 +21,7 @@ from pendubot_gym.vector.pivot import (
 )
 from pendubot_gym.wrappers import CONDITIONS
 from tests import vector_envs
+from tests.test_chain_kernel import random_chain, random_state
 
 SPRING, THREE = "SpringAcrobotBalance-v0", "ThreeLinkBalance-v0"
 CLASSES = {SPRING: SpringAcrobotBalanceVectorEnv, THREE: ThreeLinkBalanceVectorEnv}
@@ -327,6 +330,75 @@ def test_two_threads_give_the_same_bits_as_one():
             assert_same(r1[j], r2[j], f"{j} at {t}")
         for key in ("state", "momentum", "reference", "plant_mass"):
             assert_same(r1[4][key], r2[4][key], f"{key} at {t}")
+
+
+def assert_same_or_nan(a, b, what):
+    """The same bits, or NaN both: IEEE leaves a NaN's sign and payload to the operands'
+    order, which LLVM may commute in either kernel (a product or sum is the same number
+    either way); no batch returns a NaN (a diverged state is restored or clamped)."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
+    nan = np.isnan(a)
+    assert np.array_equal(nan, np.isnan(b)), (what, a, b)
+    assert np.array_equal(bits(a[~nan]), bits(b[~nan])), (what, a, b)
+
+
+def assert_specialised_kernels_are_the_general_ones(n_links, base, seed, names, draws=200):
+    """The chain kernels of one shape that a batch runs
+    (:func:`~pendubot_gym.models.chain_kernel.specialised`: its RK4, and the kernels
+    ``names`` of ``momentum``, ``center_of_mass`` and ``positions``) give the single
+    env's general kernels' numbers bit for bit, at ``draws`` random chains of
+    ``n_links`` links on ``base`` (lengths, masses, g, spring), states (a third with
+    huge, tiny, infinite or NaN entries: the divergences the batches meet), torques,
+    steps and substep counts."""
+    sp = chain_kernel.specialised(n_links, base)
+    ours, theirs = (
+        rk4_integrator(sp.state_derivative),
+        rk4_integrator(chain_kernel.state_derivative),
+    )
+    rng = np.random.default_rng(seed)
+    for k in range(draws):
+        p = random_chain(rng, n_links, base)
+        x = random_state(rng, p)
+        if k % 3 == 0:
+            picks = rng.integers(0, x.size, 2)
+            x[picks] = rng.choice([1e8, -1e12, 1e-310, np.inf, -np.inf, np.nan], 2)
+        u = rng.normal(0.0, 20.0, p.n_inputs)
+        h, n_sub = float(rng.uniform(1e-4, 0.05)), int(rng.integers(1, 4))
+        x1, x2 = x.copy(), x.copy()
+        ours(x1, u, p.vector, h, n_sub, np.zeros((5, x.size)))
+        theirs(x2, u, p.vector, h, n_sub, np.zeros((5, x.size)))
+        where = f"draw {k}: {x}"
+        assert_same_or_nan(x1, x2, f"RK4 at {where}")
+        for y in (x, x1):
+            for name in names:
+                mine, general = getattr(sp, name), getattr(chain_kernel, name)
+                if name == "positions":
+                    r1, r2 = np.zeros((n_links + 1, 2)), np.zeros((n_links + 1, 2))
+                    mine(y, p.vector, r1)
+                    general(y, p.vector, r2)
+                else:
+                    r1, r2 = mine(y, p.vector), general(y, p.vector)
+                assert_same_or_nan(r1, r2, f"{name} at {where}")
+
+
+@pytest.mark.parametrize("n_links", [2, 3])
+def test_the_batches_chain_kernels_are_the_single_envs_bit_for_bit(n_links):
+    """The spring arm's and the three links' kernels with their shapes compiled in are the
+    single env's general ones, bit for bit, beyond the states an episode reaches."""
+    names = ("momentum", "center_of_mass")  # (the pivots' batch calls no positions)
+    assert_specialised_kernels_are_the_general_ones(n_links, "pivot", n_links, names)
+
+
+def test_specialised_refuses_a_shape_the_kernels_do_not_handle():
+    for n_links, base, match in [
+        (2, "fixed", "base"),
+        (1, "pivot", "2 or more links"),
+        (2.5, "pivot", "2 or more links"),
+        (9, "pivot", "at most 8"),
+        (7, "free", "at most 8"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            chain_kernel.specialised(n_links, base)
 
 
 def test_a_pickled_batch_goes_on_as_the_original():

@@ -24,11 +24,22 @@ for a chain of ``n`` links::
 
 The kernels allocate nothing on the heap: their scratch is a fixed buffer on the
 stack (:data:`MAX_DOF` bounds ``N``).
+
+The kernels read the chain's shape (``n`` and its base) from ``p``, or take it as
+their last two arguments, ``n`` and ``free`` (True for a free base). Given as
+constants, as in the kernels that :func:`specialised` makes for the native batches
+(whose chains share one shape), the shape is compiled in: the same operations in the
+same order, so the same numbers bit for bit, but loops of known lengths, which LLVM
+unrolls, the scratch in registers and the calls inlined (about twice as fast).
 """
 
 from __future__ import annotations
 
+import inspect
 import math
+from collections.abc import Callable
+from functools import cache
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -38,10 +49,12 @@ from numba.extending import intrinsic, overload, register_jitable
 
 __all__ = [
     "MAX_DOF",
+    "SpecialisedChain",
     "center_of_mass",
     "momentum",
     "parameter_vector",
     "positions",
+    "specialised",
     "state_derivative",
 ]
 
@@ -76,6 +89,23 @@ def parameter_vector(params) -> np.ndarray:
     p[5 + n :] = params.masses
     p.setflags(write=False)
     return p
+
+
+def _shaped(fn):
+    """``register_jitable`` for a kernel whose last two arguments are the chain's shape
+    ``(n, free)``: called from compiled code with both literal (constants, as
+    :func:`specialised`'s kernels pass them), it is compiled with their values (one
+    specialisation per shape) and inlined into its caller (LLVM's ``alwaysinline``);
+    called otherwise, it is the general function (as ``register_jitable`` makes it)."""
+    arity = len(inspect.signature(fn).parameters)
+
+    @overload(fn, prefer_literal=True, strict=False, jit_options={"forceinline": True})
+    def _literal_shape(*args, **kwargs):
+        if len(args) == arity and all(isinstance(a, types.Literal) for a in args[-2:]):
+            return fn
+        return None
+
+    return register_jitable(fn)
 
 
 @intrinsic
@@ -114,12 +144,13 @@ def _torque_overload(u, j):
     return vector
 
 
-@register_jitable
-def _jacobians(x, p, jac, acc):  # pragma: no cover - compiled
+@_shaped
+def _jacobians(x, p, jac, acc, n, free):  # pragma: no cover - compiled
     """Jacobians ``J_i = d r_i / d q`` of the point masses into ``jac`` (M, 2, N),
     flattened as ``jac[(2 i + c) N + j]``, and the velocity-product accelerations
     ``dJ_i/dt dq = sum_{j,l} d^2 r_i / dq_j dq_l dq_j dq_l`` into ``acc`` (M, 2),
-    as ``acc[2 i + c]``. Returns ``(n, N, M, k)``, ``p[k + i]`` the mass of row ``i``.
+    as ``acc[2 i + c]``, for the chain of ``n`` links, ``free`` its base (else a
+    pivot). Returns ``(n, N, M, k)``, ``p[k + i]`` the mass of row ``i``.
 
     The kinematics of :func:`pendubot_gym.models.chains.jacobians`: link ``k`` at
     the absolute angle ``phi_k = q_0 + ... + q_k`` moves every mass beyond it, so
@@ -128,8 +159,6 @@ def _jacobians(x, p, jac, acc):  # pragma: no cover - compiled
     sits at the start of link 1, and every mass is taken relative to the centre of
     mass ``(x_c, y_c)``, the last two coordinates.
     """
-    n = int(p[0])
-    free = p[1] != 0.0
     N = n + 2 if free else n
     M = n + 1 if free else n
     k0 = 4 + n if free else 5 + n
@@ -178,8 +207,8 @@ def _jacobians(x, p, jac, acc):  # pragma: no cover - compiled
     return n, N, M, k0
 
 
-@register_jitable
-def state_derivative(x, u, p, out):  # pragma: no cover - compiled
+@_shaped
+def state_derivative(x, u, p, out, n=None, free=None):  # pragma: no cover - compiled
     """Kernel form for the simulator: writes ``dx/dt = (dq, ddq)`` of the state ``x``
     (2 N,) into ``out`` (2 N,), the paper's (2) solved for ``ddq``.
 
@@ -189,14 +218,17 @@ def state_derivative(x, u, p, out):  # pragma: no cover - compiled
     :func:`pendubot_gym.models.chains.dynamics` (``D = sum m_i J_i^T J_i``,
     ``C dq = sum m_i J_i^T (dJ_i/dt dq)``, ``G = g sum m_i J_{i,y} + Ks q_0 e_0``,
     ``B = [0; I_{n-1}; 0]``); the tests keep the two equal. ``D`` is solved by
-    Cholesky (it is symmetric positive definite).
+    Cholesky (it is symmetric positive definite). ``n``, ``free``: the chain's shape
+    (module docstring), None to read it from ``p``.
     """
+    if n is None:  # (a branch numba prunes: the shape is read or given)
+        n, free = int(p[0]), p[1] != 0.0
     buf = numba.carray(_stack_buffer(_SCRATCH), _SCRATCH)
     jac = buf[: 2 * MAX_DOF * MAX_DOF]
     acc = buf[2 * MAX_DOF * MAX_DOF : _KINEMATICS]
     D = buf[_KINEMATICS : MAX_DOF * (3 * MAX_DOF + 2)]
     rhs = buf[MAX_DOF * (3 * MAX_DOF + 2) : _SCRATCH]
-    n, N, M, k0 = _jacobians(x, p, jac, acc)
+    n, N, M, k0 = _jacobians(x, p, jac, acc, n, free)
     g = p[2]
     # The upper triangle of D, and rhs = B u - C dq - G.
     for j in range(N):
@@ -241,14 +273,15 @@ def state_derivative(x, u, p, out):  # pragma: no cover - compiled
         out[N + i] = rhs[i]
 
 
-@register_jitable
-def _positions(x, p, out):  # pragma: no cover - compiled
+@_shaped
+def _positions(x, p, out, n=None, free=None):  # pragma: no cover - compiled
     """Positions of the point masses into ``out`` (M, 2) (m), from the state (or
     configuration) ``x``: :func:`pendubot_gym.models.chains.positions` (the test
     keeps the two equal). Pivot: ``m_1..m_n`` relative to the pivot; free:
-    ``m_0..m_n`` in the world, about the centre of mass ``(x_c, y_c)``."""
-    n = int(p[0])
-    free = p[1] != 0.0
+    ``m_0..m_n`` in the world, about the centre of mass ``(x_c, y_c)``. ``n``,
+    ``free``: the chain's shape, None to read it from ``p``."""
+    if n is None:
+        n, free = int(p[0]), p[1] != 0.0
     first = 1 if free else 0
     phi = 0.0
     px = 0.0
@@ -276,15 +309,18 @@ def _positions(x, p, out):  # pragma: no cover - compiled
             out[i, 1] += cy
 
 
-@register_jitable
-def _momentum(x, p):  # pragma: no cover - compiled
+@_shaped
+def _momentum(x, p, n=None, free=None):  # pragma: no cover - compiled
     """The momentum conjugate to ``q_0``, ``sigma = sum_k d_{0,k} dq_k`` (9), of the
     state ``x`` (2 N,) (kg m^2/s): :func:`pendubot_gym.models.chains.momentum` (the
-    test keeps the two equal)."""
+    test keeps the two equal). ``n``, ``free``: the chain's shape, None to read it
+    from ``p``."""
+    if n is None:
+        n, free = int(p[0]), p[1] != 0.0
     buf = numba.carray(_stack_buffer(_KINEMATICS), _KINEMATICS)
     jac = buf[: 2 * MAX_DOF * MAX_DOF]
     acc = buf[2 * MAX_DOF * MAX_DOF :]
-    n, N, M, k0 = _jacobians(x, p, jac, acc)
+    n, N, M, k0 = _jacobians(x, p, jac, acc, n, free)
     sigma = 0.0
     for l in range(N):
         d = 0.0
@@ -297,13 +333,15 @@ def _momentum(x, p):  # pragma: no cover - compiled
     return sigma
 
 
-@register_jitable
-def _center_of_mass(x, p):  # pragma: no cover - compiled
+@_shaped
+def _center_of_mass(x, p, n=None, free=None):  # pragma: no cover - compiled
     """Centre of mass ``(x, y)`` of all point masses (m), of the state (or
     configuration) ``x``: :func:`pendubot_gym.models.chains.center_of_mass` (the test
-    keeps the two equal). A free chain's is its coordinates ``(x_c, y_c)``."""
-    n = int(p[0])
-    if p[1] != 0.0:
+    keeps the two equal). A free chain's is its coordinates ``(x_c, y_c)``. ``n``,
+    ``free``: the chain's shape, None to read it from ``p``."""
+    if n is None:
+        n, free = int(p[0]), p[1] != 0.0
+    if free:
         return x[n], x[n + 1]
     phi, px, py, total, cx, cy = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     for k in range(n):
@@ -323,3 +361,50 @@ def _center_of_mass(x, p):  # pragma: no cover - compiled
 positions = numba.njit(_positions)
 momentum = numba.njit(_momentum)
 center_of_mass = numba.njit(_center_of_mass)
+
+
+class SpecialisedChain(NamedTuple):
+    """The kernels of chains of one shape (:func:`specialised`)."""
+
+    #: ``state_derivative(x, u, p, out)``, for :func:`pendubot_gym.sim.rk4_integrator`
+    #: (a ``register_jitable`` function, as :func:`state_derivative`).
+    state_derivative: Callable
+    #: Compiled ``positions(x, p, out)``, ``momentum(x, p)`` and ``center_of_mass(x, p)``.
+    positions: Callable
+    momentum: Callable
+    center_of_mass: Callable
+
+
+@cache
+def specialised(n_links: int, base: str) -> SpecialisedChain:
+    """:func:`state_derivative`, :func:`positions`, :func:`momentum` and
+    :func:`center_of_mass` of the chains of ``n_links`` links on ``base`` (``"pivot"``
+    or ``"free"``) only, the shape compiled in (module docstring): the same numbers bit
+    for bit, faster. ``p`` must be of such a chain (not checked). One set per shape
+    (cached, compiled at its first call); ValueError for a shape the kernels do not
+    handle."""
+    if base not in ("pivot", "free"):
+        raise ValueError(f'base must be "pivot" or "free", got {base!r}')
+    n, free = int(n_links), base == "free"
+    if n != n_links or n < 2 or (n + 2 if free else n) > MAX_DOF:
+        raise ValueError(
+            f"the compiled chain kernel handles chains of 2 or more links and at most "
+            f"{MAX_DOF} configuration coordinates, got {n_links!r} links on a {base} base"
+        )
+
+    @register_jitable
+    def derivative(x, u, p, out):  # pragma: no cover - compiled
+        state_derivative(x, u, p, out, n, free)
+
+    def positions_(x, p, out):  # pragma: no cover - compiled
+        _positions(x, p, out, n, free)
+
+    def momentum_(x, p):  # pragma: no cover - compiled
+        return _momentum(x, p, n, free)
+
+    def center_of_mass_(x, p):  # pragma: no cover - compiled
+        return _center_of_mass(x, p, n, free)
+
+    return SpecialisedChain(
+        derivative, numba.njit(positions_), numba.njit(momentum_), numba.njit(center_of_mass_)
+    )

@@ -6,17 +6,19 @@ call.
 (:func:`_step_batch`) steps every env as the single env
 (:class:`~pendubot_gym.envs.flip.TwoLinkFlipEnv`) steps: the action's clip, the RK4
 steps of the compiled chain kernel (:func:`pendubot_gym.sim.rk4_integrator` on
-:func:`pendubot_gym.models.chain_kernel.state_derivative`, the very function the
-single env calls), the divergence check, the first contact of a mass with the ground
-found by Brent's method (:func:`_brentq`, scipy's ``brentq`` operation for operation,
-on the single env's function: the height after one RK4 step of the trial length from
-the step's start), the landing, the reward, the observation and the momentum, in the
-single env's order of operations, so that a vector env of N and N single envs seeded
-alike give the same numbers bit for bit (``tests/test_vector_flip.py``). Python runs
-only per episode: each env's plant, lift-off, delay and noise level, drawn from its
-own generators as the single env and its condition's wrappers draw them, the lift-off
-state by the single env's own :func:`~pendubot_gym.models.flight.liftoff_state`
-(numpy). ``num_threads`` splits the envs over threads running the same kernel.
+:func:`pendubot_gym.models.chain_kernel.state_derivative`, the single env's
+function, with the two-link free chain's shape compiled in:
+:func:`~pendubot_gym.models.chain_kernel.specialised`), the divergence check, the
+first contact of a mass with the ground found by Brent's method (:func:`_brentq`,
+scipy's ``brentq`` operation for operation, on the single env's function: the height
+after one RK4 step of the trial length from the step's start), the landing, the
+reward, the observation and the momentum, in the single env's order of operations,
+so that a vector env of N and N single envs seeded alike give the same numbers bit
+for bit (``tests/test_vector_flip.py``). Python runs only per episode: each env's
+plant, lift-off, delay and noise level, drawn from its own generators as the single
+env and its condition's wrappers draw them, the lift-off state by the single env's
+own :func:`~pendubot_gym.models.flight.liftoff_state` (numpy). ``num_threads``
+splits the envs over threads running the same kernel.
 """
 
 from __future__ import annotations
@@ -38,8 +40,11 @@ from pendubot_gym.vector.swingup import _action
 __all__ = ["TwoLinkFlipVectorEnv"]
 
 ID = "TwoLinkFlip-v0"
-#: The single env's integrator (``rk4_integrator`` is cached: the same compiled function).
-_INTEGRATE = rk4_integrator(chain_kernel.state_derivative)
+#: The chain kernel for the flip's chain (two links, a free base): the single env's
+#: functions with that shape compiled in (the same numbers, bit for bit), and its RK4.
+_CHAIN = chain_kernel.specialised(2, "free")
+_INTEGRATE = rk4_integrator(_CHAIN.state_derivative)
+_POSITIONS, _MOMENTUM = _CHAIN.positions, _CHAIN.momentum
 #: The single env's shaping potential, compiled.
 _PHI = numba.njit(fl._phi)
 #: ``scipy.optimize.brentq``'s defaults that the single env keeps: ``rtol`` (4 eps) and
@@ -134,7 +139,7 @@ def _height_above(s, args):  # pragma: no cover - compiled
     work, pos, k, level)``, ``x`` (8,) and ``pos`` (3, 2) scratch."""
     x_start, x, u, p, work, pos, k, level = args
     _advance(x, x_start, u, p, s, np.int64(1), work)
-    chain_kernel.positions(x, p, pos)
+    _POSITIONS(x, p, pos)
     return pos[k, 1] - level
 
 
@@ -164,7 +169,7 @@ def _step_env(
     for k in range(8):
         xs[k] = x[k]
     _INTEGRATE(x, u, p, h, n_sub, work)
-    chain_kernel.positions(x, p, pos)
+    _POSITIONS(x, p, pos)
     crossed = (
         pos[0, 1] < -fl.CONTACT_SLACK,
         pos[1, 1] < -fl.CONTACT_SLACK,
@@ -221,7 +226,7 @@ def _step_env(
     truncated[i] = trunc
     rewards[i] = reward
     _observe(obs, i, x, t[i], lo, hi)
-    momentum[i] = chain_kernel.momentum(x, p)
+    momentum[i] = _MOMENTUM(x, p)
 
 
 @numba.njit(nogil=True)
@@ -235,7 +240,7 @@ def _step_batch(
     period.
 
     ``X`` (N, 8) states (rad, m, rad/s, m/s), ``P`` (N, 9) each env's chain parameters
-    (:attr:`~pendubot_gym.models.chains.ChainParams.vector`, read only), ``actions``
+    (:attr:`~pendubot_gym.models.chains.ChainParams.vector`), ``actions``
     (N, 1) normalised torques (float64, finite), ``h`` the RK4 step (s), ``n_sub`` the
     steps per period ``dt`` (s), ``limit`` the torque limit (N m), ``max_steps`` the
     episode's steps (the env's truncation, -10), ``(lo, hi)`` (7,) the observation's
@@ -282,7 +287,7 @@ def _start_batch(
         contact[i] = -1
         error[i, :] = math.nan
         _observe(obs, i, X[i], 0.0, lo, hi)
-        momentum[i] = chain_kernel.momentum(X[i], P[i])
+        momentum[i] = _MOMENTUM(X[i], P[i])
 
 
 class TwoLinkFlipVectorEnv(NativeBatch):
@@ -358,7 +363,7 @@ class TwoLinkFlipVectorEnv(NativeBatch):
     @property
     def plant_params(self) -> np.ndarray:
         """Each env's chain parameter vector (N, 9), a read-only view (read only as
-        ``ChainParams.vector`` is: the kernels are the single env's specialisations)."""
+        ``ChainParams.vector`` is; the batch sets each env's per episode)."""
         view = self._params.view()
         view.flags.writeable = False
         return view
@@ -403,7 +408,7 @@ class TwoLinkFlipVectorEnv(NativeBatch):
 
     def _begin(self, mask: np.ndarray) -> None:
         _start_batch(
-            self.states, self.plant_params, mask, self._lo, self._hi, self._steps,
+            self.states, self._params, mask, self._lo, self._hi, self._steps,
             self._t, self._torque, self._obs, self._diverged, self._contact, self._error,
             self._success, self._momentum,
         )  # fmt: skip
@@ -413,7 +418,7 @@ class TwoLinkFlipVectorEnv(NativeBatch):
         """:func:`_step_batch` over the ranges of envs, the first on the calling thread,
         the others on the pool's; a failed touchdown is the single env's error."""
         head = (
-            self.states, self.plant_params, actions, active, self._h, self.substeps, self.dt,
+            self.states, self._params, actions, active, self._h, self.substeps, self.dt,
             self.torque_limit, self._max_steps, self._lo, self._hi, 2.0,
             self._steps, self._t, self._torque, self._applied, self._obs, self._rewards,
             self._terminated, self._truncated, self._diverged, self._contact, self._error,
