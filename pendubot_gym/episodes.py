@@ -305,9 +305,9 @@ def native_batch(env: gym.Env) -> tuple[gym.envs.registration.EnvSpec, dict] | N
     without a ``render_mode`` or a step limit of Gymnasium's (TimeLimit). Any other
     wrapper (a residual, an agent's ``env_wrapper``, a condition's wrapper built by
     hand) has no batch here (a residual's batch is its vector form over the batch of
-    the env it wraps: :func:`vector_forms`). The batch is built from the spec's kwargs: an env changed
-    after ``make`` (an attribute set) is not seen (evaluate such an env with
-    ``batch=False``).
+    the env it wraps: :func:`vector_forms`). The batch is built from the spec's
+    kwargs: an env changed after ``make`` (an attribute set) is not seen (evaluate
+    such an env with ``batch=False``).
     """
     base = env.unwrapped
     spec = base.spec
@@ -367,14 +367,19 @@ def _sb3_predictor(model) -> Callable | None:
     import torch as th
 
     space = policy.action_space
+    mode = _sb3_mode(policy)
 
     def predict(observation, state=None, episode_start=None, deterministic=True):
         # SB3's BasePolicy.predict, with its forward pass row by row.
-        policy.set_training_mode(False)
+        if policy.training:  # (SB3's predict sets it every call; once is enough)
+            policy.set_training_mode(False)
         obs_tensor, _ = policy.obs_to_tensor(np.asarray(observation))
+        act = mode if deterministic and mode is not None else None
         with th.no_grad():
             rows = [
-                policy._predict(obs_tensor[i : i + 1], deterministic=deterministic)
+                act(obs_tensor[i : i + 1])
+                if act is not None
+                else policy._predict(obs_tensor[i : i + 1], deterministic=deterministic)
                 for i in range(obs_tensor.shape[0])
             ]
         actions = th.cat(rows).cpu().numpy().reshape((-1, *space.shape))
@@ -386,6 +391,52 @@ def _sb3_predictor(model) -> Callable | None:
         return actions, state
 
     return predict
+
+
+def _sb3_mode(policy) -> Callable | None:
+    """The deterministic action of a stable-baselines3 PPO / A2C (diagonal Gaussian) or
+    SAC policy on a batch of observation tensors, as its ``_predict(obs, True)`` computes
+    it but without building the action distribution it takes the mode of (most of the
+    time of a one-row forward pass): the mean of the Gaussian, for SAC squashed by
+    ``tanh``, the same tensor operations, so the same bits. None for any other policy
+    (or one that overrides those steps): its ``_predict`` then."""
+    from stable_baselines3.common.distributions import (
+        DiagGaussianDistribution,
+        SquashedDiagGaussianDistribution,
+    )
+    from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
+    from stable_baselines3.sac.policies import Actor, SACPolicy
+
+    kind = type(policy)
+    if (
+        isinstance(policy, ActorCriticPolicy)
+        and kind._predict is ActorCriticPolicy._predict
+        and kind.get_distribution is ActorCriticPolicy.get_distribution
+        and kind._get_action_dist_from_latent is ActorCriticPolicy._get_action_dist_from_latent
+        and type(policy.action_dist) is DiagGaussianDistribution
+    ):
+
+        def gaussian_mean(obs):
+            features = BasePolicy.extract_features(policy, obs, policy.pi_features_extractor)
+            return policy.action_net(policy.mlp_extractor.forward_actor(features))
+
+        return gaussian_mean
+    actor = getattr(policy, "actor", None)
+    if (
+        isinstance(policy, SACPolicy)
+        and kind._predict is SACPolicy._predict
+        and type(actor) is Actor
+        and not actor.use_sde
+        and type(actor.action_dist) is SquashedDiagGaussianDistribution
+    ):
+        import torch as th
+
+        def squashed_mean(obs):
+            features = actor.extract_features(obs, actor.features_extractor)
+            return th.tanh(actor.mu(actor.latent_pi(features)))
+
+        return squashed_mean
+    return None
 
 
 def evaluate_policy(

@@ -26,13 +26,13 @@ import math
 from collections.abc import Callable
 from functools import partial
 
-import numba
 import numpy as np
 from numba.extending import register_jitable
 
 from pendubot_gym.control.jets import TimeJets
 from pendubot_gym.control.policy import Controller, mid_step_hold
 from pendubot_gym.models import chain_kernel, chains
+from pendubot_gym.sim import cached_jit
 
 __all__ = [
     "PAPER_GAINS",
@@ -157,8 +157,8 @@ def error_gains(pole: float) -> np.ndarray:
 # tests (tests/test_demo_speed_pivot.py) keep it equal to the numpy form to
 # round-off. The mechanics run in complex arithmetic only (the jets' nodes are
 # complex times; a real state is taken with zero imaginary parts, which gives its
-# real results exactly), so numba compiles each helper once. Cached (cache=True):
-# the kernel calls nothing outside this module.
+# real results exactly), so numba compiles each helper once. Cached on disk
+# (pendubot_gym.sim.cached_jit).
 # --------------------------------------------------------------------------
 
 
@@ -514,7 +514,7 @@ def _solve(A, b):  # pragma: no cover - compiled
         b[i] = t / A[i, i]
 
 
-@numba.njit(cache=True, error_model="numpy")
+@partial(cached_jit, error_model="numpy")
 def _cyclic_output_law(p, q_e, K, gains, x, v_ext, R, roots, u, w):  # pragma: no cover
     """:meth:`CyclicOutputBalance.law` compiled: the torques into ``u`` (n - 1,) (N m)
     and ``w`` (n - 1,) into ``w``, for the state ``x`` (2 n,), the extension ``v_ext``
@@ -538,9 +538,9 @@ def _cyclic_output_law(p, q_e, K, gains, x, v_ext, R, roots, u, w):  # pragma: n
 
 #: :func:`output_derivatives` compiled, ``(p, q_e, K, x, v_ext, roots, Y, M)`` filling
 #: ``Y`` and ``M`` (the tests keep it equal to the numpy form to round-off).
-compiled_output_derivatives = numba.njit(cache=True, error_model="numpy")(_output_derivatives)
+compiled_output_derivatives = cached_jit(_output_derivatives, error_model="numpy")
 #: :func:`normal_form_torque` compiled for a pivot chain, ``(p, x, v, u)`` filling ``u``.
-compiled_normal_form = numba.njit(cache=True, error_model="numpy")(_normal_form)
+compiled_normal_form = cached_jit(_normal_form, error_model="numpy")
 
 
 def _leading_state(obs, k: int) -> np.ndarray:
