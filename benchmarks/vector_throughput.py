@@ -21,8 +21,8 @@ default kwargs, episodes that end reset by the batch's autoreset, of:
   integrated stage by stage (``pendubot_gym.vector.swingup``), and ``bare_loop``,
   the single env's integrator over the envs one at a time; the chain envs (the
   flip, the pivots): the single env's integrator on
-  ``pendubot_gym.models.chain_kernel``, over the envs one at a time, as their batch
-  runs it;
+  ``pendubot_gym.models.chain_kernel`` with the chain's shape compiled in
+  (``chain_kernel.specialised``), over the envs one at a time, as their batch runs it;
 
 and per size once, Gymnasium's own native ``CartPoleVectorEnv`` (one Euler step,
 numpy), the field's reference batch. Each figure is timed for ``--seconds`` (at least
@@ -50,6 +50,7 @@ figures with ``--json`` to a file (written atomically).
 from __future__ import annotations
 
 import argparse
+import functools
 import itertools
 import math
 import os
@@ -158,9 +159,17 @@ def _loop_kernel(integrate):
     return loop
 
 
-#: The single envs' integrators (rk4_integrator is cached: the batches' own functions).
+#: The single env's integrator (rk4_integrator is cached: the batches' own function).
 _PENDUBOT_LOOP = _loop_kernel(rk4_integrator(pb.state_derivative))
-_CHAIN_LOOP = _loop_kernel(rk4_integrator(chain_kernel.state_derivative))
+
+
+@functools.cache
+def _chain_loop(n_links: int, base: str):
+    """The chain batches' integrator over their envs, one at a time: the chain kernel
+    with its shape compiled in (:func:`pendubot_gym.models.chain_kernel.specialised`),
+    as the batches run it."""
+    derivative = chain_kernel.specialised(n_links, base).state_derivative
+    return _loop_kernel(rk4_integrator(derivative))
 
 
 @numba.njit
@@ -207,7 +216,9 @@ def bare_kernels(env_id: str, n: int, seed: int = 0) -> dict[str, Callable[[], N
     work = np.zeros((5, X.shape[1]))
     if not pendubot:
         U = limit * rng.uniform(-1.0, 1.0, (n, k))
-        return {"bare_kernel": lambda: _CHAIN_LOOP(X, X0, U, P, h, n_sub, work)}
+        params = batch.template.unwrapped.params
+        loop = _chain_loop(params.n_links, params.base)
+        return {"bare_kernel": lambda: loop(X, X0, U, P, h, n_sub, work)}
     U = limit * rng.uniform(-1.0, 1.0, n)
     chunks = (n + vs._LANES - 1) // vs._LANES
     W, tmp = np.zeros((chunks, vs._ROWS * vs._LANES)), np.zeros((chunks, 4))
