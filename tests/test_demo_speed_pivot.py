@@ -124,3 +124,20 @@ def test_compiled_law_refuses_bad_shapes():
         ctrl.compiled_law(np.r_[QC, 0.0, 0.0, 0.0], [0.0], 0.0)
     with pytest.raises(ValueError, match="need x"):
         ctrl.compiled_law(np.zeros(4), [0.0], 0.0)
+
+
+@pytest.mark.parametrize("name", ["flip_two_link", "spring_two_link", "three_link"])
+def test_the_normal_form_takes_mass_and_gravity_from_one_pass_bit_for_bit(name):
+    """normal_form_torque (the flip's torque too) as (73)-(75) from the three separate
+    model functions, to the bit: mass_matrix_and_gravity shares their kinematics."""
+    params = ch.PRESETS[name]
+    rng = np.random.default_rng(5)
+    n = params.n_links
+    for _ in range(200):
+        x = rng.normal(0.0, 2.0, 2 * params.n_dof)
+        v = rng.normal(0.0, 3.0, params.n_inputs)
+        D = ch.mass_matrix(params, x)[:n, :n]
+        F = (ch.bias_vector(params, x) + ch.gravity_vector(params, x))[:n]
+        ddq0 = -(D[0, 1:] @ v + F[0]) / D[0, 0]
+        want = D[1:, 0] * ddq0 + D[1:, 1:] @ v + F[1:]
+        assert np.array_equal(pv.normal_form_torque(params, x, v), want)

@@ -62,8 +62,9 @@ def normal_form_torque(params: chains.ChainParams, x, v) -> np.ndarray:
     n = params.n_links
     if v.shape != (params.n_inputs,):
         raise ValueError(f"v must hold {params.n_inputs} accelerations, got shape {v.shape}")
-    D = chains.mass_matrix(params, x)[:n, :n]
-    F = (chains.bias_vector(params, x) + chains.gravity_vector(params, x))[:n]
+    D, G = chains.mass_matrix_and_gravity(params, x)  # (one pass of the kinematics)
+    D = D[:n, :n]
+    F = (chains.bias_vector(params, x) + G)[:n]
     ddq0 = -(D[0, 1:] @ v + F[0]) / D[0, 0]
     return D[1:, 0] * ddq0 + D[1:, 1:] @ v + F[1:]
 
