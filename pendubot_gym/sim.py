@@ -68,8 +68,8 @@ def cached_jit(py_func: Callable, variant: str = "", **options):
     """
     dispatcher = numba.njit(**options)(py_func)
     try:
-        identity = (variant, _describe_cells(py_func))
-        dispatcher._cache = _KernelCache(py_func, identity, _sources_digest(py_func))
+        identity = (variant, _describe_cells(py_func), _sources_digest(py_func))
+        dispatcher._cache = _KernelCache(py_func, identity)
     except (AttributeError, OSError, RuntimeError, TypeError):
         pass  # no cache: compiled in every process
     return dispatcher
@@ -164,16 +164,19 @@ def _locked(path: str):
 
 
 class _KernelCache(numba.core.caching.FunctionCache):
-    """numba's per-function cache, with :func:`cached_jit`'s key, stamp and lock."""
+    """numba's per-function cache with :func:`cached_jit`'s key (``identity``: the
+    variant, the closure and the sources' digest) and a lock on its index.
 
-    def __init__(self, py_func, identity: tuple, digest: str) -> None:
+    Functions of one file and name (a factory's closures) share numba's index file, an
+    entry per key. Saving drops the entries of this kernel compiled from other sources
+    (the same variant and closure, another digest): their data files are numbered anew,
+    so the cache does not grow as the sources change."""
+
+    def __init__(self, py_func, identity: tuple) -> None:
         super().__init__(py_func)
         self._identity = identity
-        # The index is numba's, stamped with the defining file's contents; stamped
-        # with the package sources' too, an index of other sources reads as empty
-        # (and is written over: the data files are numbered anew).
-        stamp = self._cache_file._source_stamp
-        self._cache_file._source_stamp = (stamp, digest)
+        for name in ("_load_index", "_save_index"):  # (numba's, used on saving)
+            getattr(self._cache_file, name)
 
     def _index_key(self, sig, codegen):
         return (sig, codegen.magic_tuple(), self._identity)
@@ -181,6 +184,17 @@ class _KernelCache(numba.core.caching.FunctionCache):
     def save_overload(self, sig, data):
         lock = os.path.join(self.cache_path, self._impl.filename_base + ".lock")
         with _locked(lock):  # numba reads the index, picks a data file, writes both
+            index = self._cache_file._load_index()
+            mine = self._index_key(sig, data.codegen)
+            stale = [
+                key
+                for key in index
+                if key[:2] == mine[:2] and key[2][:2] == mine[2][:2] and key[2] != mine[2]
+            ]
+            if stale:
+                for key in stale:
+                    del index[key]
+                self._cache_file._save_index(index)
             super().save_overload(sig, data)
 
 

@@ -36,11 +36,21 @@ def g(x):
     return x * 10.0
 """
 
+OTHER = """
+from numba.extending import register_jitable
+
+
+@register_jitable
+def h(x):
+    return x - 5.0
+"""
+
 KERNELS = """
 import numba
 import numpy as np
 
 from kpkg.dep import f, g
+from kpkg.other import h
 from pendubot_gym.sim import cached_jit
 from pendubot_gym.vector.batch import compiled_twice
 
@@ -61,7 +71,7 @@ def closing(h, c):
     return cached_jit(k)
 
 
-F2, G2, F3 = closing(f, 2.0), closing(g, 2.0), closing(f, 3.0)
+F2, G2, F3, H2 = closing(f, 2.0), closing(g, 2.0), closing(f, 3.0), closing(h, 2.0)
 
 
 def doubled(out):
@@ -98,6 +108,7 @@ def write_package(root, step=1.0):
     pkg.mkdir(exist_ok=True)
     (pkg / "__init__.py").write_text("")
     (pkg / "dep.py").write_text(DEP.format(step=step))
+    (pkg / "other.py").write_text(OTHER)
     (pkg / "kernels.py").write_text(KERNELS)
 
 
@@ -117,6 +128,15 @@ def run(root, *names, extra="", wait=True):
     return json.loads(out.decode().strip().splitlines()[-1])
 
 
+def index_entries(root, prefix: str) -> dict:
+    """The entries (key: data file) of numba's index file of the kernels ``prefix*``."""
+    (index,) = (root / "kpkg" / "__pycache__").glob(f"{prefix}*.nbi")
+    with open(index, "rb") as f:
+        pickle.load(f)  # numba's version
+        _, overloads = pickle.loads(f.read())
+    return overloads
+
+
 def test_the_next_process_loads_and_a_changed_dependency_recompiles(tmp_path):
     write_package(tmp_path)
     assert run(tmp_path, "TWICE") == {"TWICE": [4.0, 0, 1]}  # compiled
@@ -126,14 +146,18 @@ def test_the_next_process_loads_and_a_changed_dependency_recompiles(tmp_path):
     (tmp_path / "kpkg" / "dep.py").write_text(DEP.format(step=2.0))
     assert run(tmp_path, "TWICE") == {"TWICE": [6.0, 0, 1]}
     assert run(tmp_path, "TWICE") == {"TWICE": [6.0, 1, 0]}
+    assert len(index_entries(tmp_path, "kernels.twice-")) == 1  # the old one dropped
 
 
 def test_closures_are_cached_by_what_they_close_over(tmp_path):
+    """Four closures of one factory share numba's index file, over functions of two
+    modules (two digests of their sources): each keeps its own entry."""
     write_package(tmp_path)
-    first = run(tmp_path, "F2", "G2", "F3")
-    assert first == {"F2": [4.0, 0, 1], "G2": [20.0, 0, 1], "F3": [6.0, 0, 1]}
-    second = run(tmp_path, "F2", "G2", "F3")
-    assert second == {"F2": [4.0, 1, 0], "G2": [20.0, 1, 0], "F3": [6.0, 1, 0]}
+    names = ("F2", "G2", "F3", "H2")
+    values = {"F2": 4.0, "G2": 20.0, "F3": 6.0, "H2": -8.0}
+    assert run(tmp_path, *names) == {k: [v, 0, 1] for k, v in values.items()}
+    assert run(tmp_path, *names) == {k: [v, 1, 0] for k, v in values.items()}
+    assert len(index_entries(tmp_path, "kernels.closing.locals.k-")) == 4
 
 
 def test_the_serial_and_the_threaded_kernel_are_cached_apart(tmp_path):
@@ -144,10 +168,7 @@ def test_the_serial_and_the_threaded_kernel_are_cached_apart(tmp_path):
     for hits in (0, 1):  # compiled, then loaded
         out = run(tmp_path, "SERIAL", "THREADED")
         assert out == {"SERIAL": [total, hits, 1 - hits], "THREADED": [total, hits, 1 - hits]}
-    (index,) = (tmp_path / "kpkg" / "__pycache__").glob("kernels.doubled-*.nbi")
-    with open(index, "rb") as f:
-        pickle.load(f)  # numba's version
-        _, overloads = pickle.loads(f.read())
+    overloads = index_entries(tmp_path, "kernels.doubled-")
     assert sorted(key[2][0] for key in overloads) == ["", "threads"]
     assert len(set(overloads.values())) == 2
 
