@@ -307,12 +307,14 @@ class ResidualActionBatch(VectorWrapper):
                 self._seen[rows, d:] = self._seen[rows, :-d]
                 self._seen[rows, :d] = obs[rows]
             seen = self._seen
-        memory = None if start else self._memory[rows]
+        memory = None if start or self._memory is None else self._memory[rows]
         starts = np.full(len(rows), start)
         base, memory = self._predict(seen[rows], state=memory, episode_start=starts)
-        if self._memory is None:
-            self._memory = np.zeros((obs.shape[0], *np.shape(memory)[1:]))
-        self._memory[rows] = memory
+        if memory is not None:  # (a reference without memory returns None)
+            memory = np.asarray(memory)
+            if self._memory is None:
+                self._memory = np.zeros((obs.shape[0], *memory.shape[1:]), memory.dtype)
+            self._memory[rows] = memory
         self._base[rows] = np.asarray(base, dtype=np.float32).reshape(len(rows), self._k)
         observation = np.concatenate(
             [np.asarray(seen[rows], dtype=np.float32), self._base[rows]], 1
@@ -332,7 +334,7 @@ class ResidualActionBatch(VectorWrapper):
         return self._obs.copy(), info
 
     def step(self, actions):
-        if self._memory is None:
+        if self._obs is None:
             raise RuntimeError("ResidualActionBatch: call reset() before step()")
         a = np.clip(_batch_actions(actions, self.num_envs, self._k), -1.0, 1.0)
         a[~self.gate_open()] = 0.0
