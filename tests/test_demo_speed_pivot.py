@@ -45,6 +45,17 @@ def near(rng, q_e, n: int, spread: float) -> np.ndarray:
 CASES = [("IV-B", B, QB, 4.0, 1.3), ("IV-C", C, QC, 5.0, 1.0)]
 
 
+def compiled(params, q_e, K, x, v_ext, pole=1.0, R=None):
+    """The compiled law's ``(u, w, Y, M)`` at ``x``, ``v_ext`` and references ``R``."""
+    m = params.n_inputs
+    out = [np.full(m, np.nan), np.full(m, np.nan), np.full((m, 4), np.nan)]
+    out.append(np.full((m, m), np.nan))
+    R = np.zeros((m, 4)) if R is None else R
+    gains = pv.error_gains(pole)
+    pv._cyclic_output_law(params.vector, q_e, K, gains, x, v_ext, R, pv._ROOTS, *out)
+    return out
+
+
 @pytest.mark.parametrize("name, params, q_e, K, pole", CASES, ids=[c[0] for c in CASES])
 def test_compiled_output_derivatives_and_law_equal_the_numpy_form(name, params, q_e, K, pole):
     rng = np.random.default_rng(len(name))
@@ -54,8 +65,7 @@ def test_compiled_output_derivatives_and_law_equal_the_numpy_form(name, params, 
         x = near(rng, q_e, n, 0.5)
         v_ext = rng.normal(0.0, 1.0, m - 1)
         Y0, M0 = pv.output_derivatives(params, q_e, K, x, v_ext)
-        Y, M = np.full((m, 4), np.nan), np.full((m, m), np.nan)
-        pv.compiled_output_derivatives(params.vector, q_e, K, x, v_ext, pv._ROOTS, Y, M)
+        _, _, Y, M = compiled(params, q_e, K, x, v_ext, pole)
         # The jets' own round-off, eps |y| / r^3 (r about 0.03 here), bounds the gap.
         np.testing.assert_allclose(Y, Y0, rtol=1e-8, atol=1e-8)
         np.testing.assert_allclose(M, M0, rtol=1e-8, atol=1e-8)
@@ -78,6 +88,8 @@ def test_compiled_law_tracks_the_knee_bend_references_as_the_numpy_law():
 
 @pytest.mark.parametrize("n_links", [2, 3, 4])
 def test_random_pivot_chains_and_the_normal_form(n_links):
+    """The outputs' derivatives, and the torque as the numpy normal form's for the
+    accelerations the law asks (``w_1`` and the extension)."""
     rng = np.random.default_rng(10 + n_links)
     for _ in range(8):
         params = random_pivot_chain(rng, n_links)
@@ -87,15 +99,10 @@ def test_random_pivot_chains_and_the_normal_form(n_links):
             x = near(rng, q_e, n_links, 0.4)
             v_ext = rng.normal(0.0, 1.0, m - 1)
             Y0, M0 = pv.output_derivatives(params, q_e, 3.0, x, v_ext)
-            Y, M = np.full((m, 4), np.nan), np.full((m, m), np.nan)
-            pv.compiled_output_derivatives(params.vector, q_e, 3.0, x, v_ext, pv._ROOTS, Y, M)
-            scale = 1.0 + np.abs(Y0).max()
-            assert np.abs(Y - Y0).max() < 1e-8 * scale
+            u, w, Y, M = compiled(params, q_e, 3.0, x, v_ext)
+            assert np.abs(Y - Y0).max() < 1e-8 * (1.0 + np.abs(Y0).max())
             assert np.abs(M - M0).max() < 1e-8 * (1.0 + np.abs(M0).max())
-            v = rng.normal(0.0, 2.0, m)
-            u = np.full(m, np.nan)
-            pv.compiled_normal_form(params.vector, x, v, u)
-            ref = pv.normal_form_torque(params, x, v)
+            ref = pv.normal_form_torque(params, x, np.concatenate([w[:1], v_ext]))
             assert np.abs(u - ref).max() < 1e-12 * (1.0 + np.abs(ref).max())
 
 

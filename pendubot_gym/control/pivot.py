@@ -516,32 +516,25 @@ def _solve(A, b):  # pragma: no cover - compiled
 
 
 @partial(cached_jit, error_model="numpy")
-def _cyclic_output_law(p, q_e, K, gains, x, v_ext, R, roots, u, w):  # pragma: no cover
-    """:meth:`CyclicOutputBalance.law` compiled: the torques into ``u`` (n - 1,) (N m)
-    and ``w`` (n - 1,) into ``w``, for the state ``x`` (2 n,), the extension ``v_ext``
-    (n - 2,) and the references ``R`` (n - 1, 4); ``p`` the chain's parameter vector,
-    ``gains`` :func:`error_gains`', ``roots`` the jets' nodes on the unit circle."""
+def _cyclic_output_law(p, q_e, K, gains, x, v_ext, R, roots, u, w, Y, Md):  # pragma: no cover
+    """:meth:`CyclicOutputBalance.law` compiled: the torques into ``u`` (n - 1,) (N m),
+    ``w`` (n - 1,) into ``w`` and :func:`output_derivatives`' ``Y`` (n - 1, 4) and ``M``
+    into ``Y`` and ``Md``, for the state ``x`` (2 n,), the extension ``v_ext`` (n - 2,)
+    and the references ``R`` (n - 1, 4); ``p`` the chain's parameter vector, ``gains``
+    :func:`error_gains`', ``roots`` the jets' nodes on the unit circle."""
     m = int(p[0]) - 1
-    Y = np.empty((m, 4))
-    Md = np.empty((m, m))
     _output_derivatives(p, q_e, K, x, v_ext, roots, Y, Md)
     k0, k1, k2 = gains[0], gains[1], gains[2]
     for i in range(m):
         e0, e1, e2 = R[i, 0] - Y[i, 0], R[i, 1] - Y[i, 1], R[i, 2] - Y[i, 2]
         w[i] = R[i, 3] - Y[i, 3] + k2 * e2 + k1 * e1 + k0 * e0
-    _solve(Md, w)
+    A = Md.copy()
+    _solve(A, w)
     v = np.empty(m)
     v[0] = w[0]
     for k in range(1, m):
         v[k] = v_ext[k - 1]
     _normal_form(p, x, v, u)
-
-
-#: :func:`output_derivatives` compiled, ``(p, q_e, K, x, v_ext, roots, Y, M)`` filling
-#: ``Y`` and ``M`` (the tests keep it equal to the numpy form to round-off).
-compiled_output_derivatives = cached_jit(_output_derivatives, error_model="numpy")
-#: :func:`normal_form_torque` compiled for a pivot chain, ``(p, x, v, u)`` filling ``u``.
-compiled_normal_form = cached_jit(_normal_form, error_model="numpy")
 
 
 def _leading_state(obs, k: int) -> np.ndarray:
@@ -628,18 +621,22 @@ class CyclicOutputBalance(Controller):
         n, m = self.params.n_links, self.params.n_inputs
         if self._vector is None or self.params.base != "pivot":
             return self.law(x, v_ext, t)  # (which refuses a free chain)
-        x = np.asarray(x, dtype=np.float64)
-        v_ext = np.asarray(v_ext, dtype=np.float64)
+        # Writable C copies: one signature of the kernel whatever the caller's arrays.
+        x = np.array(x, dtype=np.float64)
+        v_ext = np.array(v_ext, dtype=np.float64)
         R = self._no_reference
         if self.reference is not None:
-            R = np.asarray(self.reference(t), dtype=np.float64)
+            R = np.array(self.reference(t), dtype=np.float64)
         if x.shape != (2 * n,) or v_ext.shape != (m - 1,) or R.shape != (m, 4):
             raise ValueError(
                 f"need x ({2 * n},), v_ext ({m - 1},) and references ({m}, 4); got "
                 f"{x.shape}, {v_ext.shape}, {R.shape}"
             )
         u, w = np.empty(m), np.empty(m)
-        _cyclic_output_law(self._vector, self.q_e, self.K, self.gains, x, v_ext, R, _ROOTS, u, w)
+        Y, M = np.empty((m, 4)), np.empty((m, m))
+        _cyclic_output_law(
+            self._vector, self.q_e, self.K, self.gains, x, v_ext, R, _ROOTS, u, w, Y, M
+        )
         return u, w
 
     def torque(self, x: np.ndarray, memory: np.ndarray) -> np.ndarray:
