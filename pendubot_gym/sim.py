@@ -9,198 +9,17 @@ after each step (the Pendubot's Coulomb friction,
 :func:`pendubot_gym.models.pendubot.coulomb_impulse`). The kernel advances the
 state in place and allocates nothing; the caller owns a work array of shape
 (5, n).
-
-:func:`cached_jit` compiles the package's kernels with an on-disk cache (numba's
-``cache=True``, keyed also by the package sources a kernel runs and safe for
-processes that compile at once); the integrator is one of them.
 """
 
 from __future__ import annotations
 
-import contextlib
-import hashlib
-import os
-import sys
-import types
 from collections.abc import Callable
 from functools import cache
 
 import numba
 import numpy as np
 
-try:  # a lock on the cache's index while it is written (POSIX)
-    import fcntl
-except ImportError:  # pragma: no cover - not POSIX: numba's own atomic writes only
-    fcntl = None
-
-__all__ = ["Simulator", "ballistic_flight", "cached_jit", "rk4", "rk4_integrator"]
-
-
-# --------------------------------------------------------------------------
-# The kernels' on-disk cache.
-# --------------------------------------------------------------------------
-
-
-def cached_jit(py_func: Callable, variant: str = "", **options):
-    """``numba.njit(**options)(py_func)`` whose compiled code is kept on disk, as numba's
-    ``cache=True`` keeps it (``__pycache__`` beside the source, or ``NUMBA_CACHE_DIR``),
-    so that a process loads it instead of compiling (a kernel of the batches takes
-    2-10 s to compile, under 0.1 s to load).
-
-    Unlike ``cache=True`` alone:
-
-    * the cache is valid only for the package sources it was compiled from: the
-      source files of ``py_func``'s module and of every ``pendubot_gym`` module it and
-      the functions and kernels it closes over import, transitively (numba checks the
-      defining file only, so a change in a model would leave a stale kernel);
-    * a closure is cached too: its cells are keyed by what they are (functions and
-      kernels by module and name, numbers, strings and arrays by value), not by
-      numba's pickles of them (whose kernels carry a fresh id in every process);
-    * the cache index is written under a file lock, so that processes compiling
-      other signatures at once (pytest-xdist's workers) cannot hand one signature's
-      code to another (numba picks the data file's number from the index it read);
-    * ``variant`` tells apart kernels compiled from one ``py_func`` with other
-      options (the serial and the threaded batch kernels).
-
-    A closure over anything else, or no writable cache directory: the kernel is
-    compiled in each process, as without a cache. The results are the same bits
-    either way (numba's object code, saved and loaded).
-    """
-    dispatcher = numba.njit(**options)(py_func)
-    try:
-        identity = (variant, _describe_cells(py_func), _sources_digest(py_func))
-        dispatcher._cache = _KernelCache(py_func, identity)
-    except (AttributeError, OSError, RuntimeError, TypeError):
-        pass  # no cache: compiled in every process
-    return dispatcher
-
-
-def _describe(value):
-    """A closure cell's content as the cache key takes it (a TypeError if it cannot)."""
-    if isinstance(value, numba.core.dispatcher.Dispatcher):
-        f = value.py_func
-        options = repr(sorted(value.targetoptions.items()))
-        return ("kernel", f.__module__, f.__qualname__, _describe_cells(f), options)
-    if isinstance(value, types.FunctionType):
-        return ("function", value.__module__, value.__qualname__, _describe_cells(value))
-    if value is None or isinstance(value, (bool, int, float, complex, str)):
-        return ("value", repr(value))
-    if isinstance(value, tuple):
-        return ("tuple", tuple(_describe(v) for v in value))
-    if isinstance(value, np.ndarray) and value.dtype.kind in "biufc":
-        digest = hashlib.sha256(np.ascontiguousarray(value).tobytes()).hexdigest()
-        return ("array", value.dtype.str, value.shape, digest)
-    raise TypeError(f"no cache key for a closure over a {type(value).__name__}")
-
-
-def _describe_cells(f) -> tuple:
-    return tuple(_describe(c.cell_contents) for c in (f.__closure__ or ()))
-
-
-def _closure_modules(f) -> set[str]:
-    """``f``'s module and those of the functions and kernels it closes over, transitively."""
-    out = {f.__module__}
-    for cell in f.__closure__ or ():
-        value = cell.cell_contents
-        inner = value.py_func if isinstance(value, numba.core.dispatcher.Dispatcher) else value
-        if isinstance(inner, types.FunctionType):
-            out |= _closure_modules(inner)
-    return out
-
-
-#: The packages whose sources :func:`cached_jit` follows (the tests add their own).
-_PACKAGES = ("pendubot_gym",)
-
-
-def _package_files(modules) -> list[str]:
-    """The source files of the ``pendubot_gym`` modules among ``modules`` and of those
-    their globals come from (modules, functions, classes, kernels), transitively."""
-    seen: dict[str, str | None] = {}
-    todo = list(modules)
-    while todo:
-        name = todo.pop()
-        if name in seen or name.split(".")[0] not in _PACKAGES:
-            continue
-        module = sys.modules.get(name)
-        seen[name] = getattr(module, "__file__", None)
-        for value in list(vars(module).values()) if module is not None else ():
-            ref = value.__name__ if isinstance(value, types.ModuleType) else None
-            if ref is None:
-                ref = getattr(value, "__module__", None)
-            if isinstance(ref, str):
-                todo.append(ref)
-    return sorted(path for path in seen.values() if path)
-
-
-@cache
-def _file_digest(path: str, mtime_ns: int, size: int) -> str:
-    with open(path, "rb") as f:
-        return hashlib.sha256(f.read()).hexdigest()
-
-
-def _sources_digest(py_func) -> str:
-    """A digest of the contents of the package's sources ``py_func`` runs."""
-    h = hashlib.sha256()
-    for path in _package_files(_closure_modules(py_func)):
-        st = os.stat(path)
-        h.update(
-            f"{os.path.basename(path)}:{_file_digest(path, st.st_mtime_ns, st.st_size)};".encode()
-        )
-    return h.hexdigest()
-
-
-@contextlib.contextmanager
-def _locked(path: str):
-    """An exclusive lock on the file ``path`` (created) while the block runs (POSIX)."""
-    if fcntl is None:  # pragma: no cover - not POSIX
-        yield
-        return
-    with open(path, "a") as f:
-        fcntl.flock(f, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(f, fcntl.LOCK_UN)
-
-
-class _KernelCache(numba.core.caching.FunctionCache):
-    """numba's per-function cache with :func:`cached_jit`'s key (``identity``: the
-    variant, the closure and the sources' digest) and a lock on its index.
-
-    Functions of one file and name (a factory's closures) share numba's index file, an
-    entry per key. Saving drops the entries of this kernel compiled from other sources
-    (the same variant and closure, another digest): their data files are numbered anew,
-    so the cache does not grow as the sources change."""
-
-    def __init__(self, py_func, identity: tuple) -> None:
-        super().__init__(py_func)
-        self._identity = identity
-        for name in ("_load_index", "_save_index"):  # (numba's, used on saving)
-            getattr(self._cache_file, name)
-
-    def _index_key(self, sig, codegen):
-        return (sig, codegen.magic_tuple(), self._identity)
-
-    def save_overload(self, sig, data):
-        lock = os.path.join(self.cache_path, self._impl.filename_base + ".lock")
-        with _locked(lock):  # numba reads the index, picks a data file, writes both
-            index = self._cache_file._load_index()
-            mine = self._index_key(sig, data.codegen)
-            stale = [
-                key
-                for key in index
-                if key[:2] == mine[:2] and key[2][:2] == mine[2][:2] and key[2] != mine[2]
-            ]
-            if stale:
-                for key in stale:
-                    del index[key]
-                self._cache_file._save_index(index)
-            super().save_overload(sig, data)
-
-
-# --------------------------------------------------------------------------
-# RK4.
-# --------------------------------------------------------------------------
+__all__ = ["Simulator", "ballistic_flight", "rk4", "rk4_integrator"]
 
 
 def rk4(deriv: Callable[[np.ndarray], np.ndarray], x, h: float, n_sub: int = 1) -> np.ndarray:
@@ -234,12 +53,12 @@ def rk4_integrator(state_derivative: Callable) -> Callable:
     on ``x`` in place after each RK4 step: forces that the step cannot integrate,
     such as the Pendubot's Coulomb friction
     (:func:`pendubot_gym.models.pendubot.coulomb_impulse`). The model declares it
-    once, so no simulator of the model can leave it out. Cached on disk
-    (:func:`cached_jit`).
+    once, so no simulator of the model can leave it out.
     """
     deriv = numba.njit(state_derivative)
     kick = numba.njit(getattr(state_derivative, "impulse", _no_impulse))
 
+    @numba.njit
     def integrate(x, u, p, h, n_sub, work):  # pragma: no cover - compiled
         k1, k2, k3, k4, xt = work[0], work[1], work[2], work[3], work[4]
         n = x.shape[0]
@@ -258,7 +77,7 @@ def rk4_integrator(state_derivative: Callable) -> Callable:
                 x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
             kick(x, p, h)
 
-    return cached_jit(integrate)
+    return integrate
 
 
 def _no_impulse(x, p, h):  # pragma: no cover - compiled

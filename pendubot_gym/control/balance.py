@@ -5,13 +5,14 @@ from __future__ import annotations
 import math
 from functools import cache
 
+import numba
 import numpy as np
 
 from pendubot_gym.checks import positive_quantity
 from pendubot_gym.control.lqr import lqr_gain, lqrd_gain
 from pendubot_gym.control.policy import Controller
 from pendubot_gym.models import pendubot as pb
-from pendubot_gym.sim import cached_jit, rk4_integrator
+from pendubot_gym.sim import rk4_integrator
 
 __all__ = [
     "BALANCE_Q",
@@ -227,12 +228,12 @@ class StictionBalance(Controller):
 
 @cache
 def _closed_loop():
-    """The compiled saturated-LQR rollout of :class:`LQRBasin` (built once, cached on
-    disk: :func:`~pendubot_gym.sim.cached_jit`)."""
+    """The compiled saturated-LQR rollout of :class:`LQRBasin` (built once)."""
 
     integrate = rk4_integrator(pb.state_derivative)
     two_pi = 2.0 * math.pi
 
+    @numba.njit
     def run(x, x_eq, u_eq, K, limit, p, h, n_sub, n_steps, w1, w2, tol_q, tol_dq, work):
         # pragma: no cover - compiled
         for _ in range(n_steps + 1):
@@ -248,7 +249,7 @@ def _closed_loop():
             integrate(x, u, p, h, n_sub, work)
         return abs(e0) < tol_q and abs(e1) < tol_q and abs(e2) < tol_dq and abs(e3) < tol_dq
 
-    return cached_jit(run)
+    return run
 
 
 #: The errors (rad, rad/s) below which a rollout of :class:`LQRBasin` ends held.

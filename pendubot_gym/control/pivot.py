@@ -26,13 +26,13 @@ import math
 from collections.abc import Callable
 from functools import partial
 
+import numba
 import numpy as np
 from numba.extending import register_jitable
 
 from pendubot_gym.control.jets import TimeJets
 from pendubot_gym.control.policy import Controller, mid_step_hold
 from pendubot_gym.models import chain_kernel, chains
-from pendubot_gym.sim import cached_jit
 
 __all__ = [
     "PAPER_GAINS",
@@ -158,8 +158,7 @@ def error_gains(pole: float) -> np.ndarray:
 # tests (tests/test_demo_speed_pivot.py) keep it equal to the numpy form to
 # round-off. The mechanics run in complex arithmetic only (the jets' nodes are
 # complex times; a real state is taken with zero imaginary parts, which gives its
-# real results exactly), so numba compiles each helper once. Cached on disk
-# (pendubot_gym.sim.cached_jit).
+# real results exactly), so numba compiles each helper once.
 # --------------------------------------------------------------------------
 
 
@@ -515,7 +514,7 @@ def _solve(A, b):  # pragma: no cover - compiled
         b[i] = t / A[i, i]
 
 
-@partial(cached_jit, error_model="numpy")
+@numba.njit(error_model="numpy")
 def _cyclic_output_law(p, q_e, K, gains, x, v_ext, R, roots, u, w, Y, Md):  # pragma: no cover
     """:meth:`CyclicOutputBalance.law` compiled: the torques into ``u`` (n - 1,) (N m),
     ``w`` (n - 1,) into ``w`` and :func:`output_derivatives`' ``Y`` (n - 1, 4) and ``M``

@@ -26,7 +26,6 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from pendubot_gym.checks import finite_vector, positive_integer
-from pendubot_gym.sim import cached_jit
 from pendubot_gym.vector.streams import NormalStreams
 from pendubot_gym.wrappers import ActionDelay, ActionNoise, PlantPerturbation, make_condition_env
 
@@ -72,14 +71,11 @@ def _option_array(name: str, value, k: int, n: int) -> np.ndarray:
     return finite_vector(f'options["{name}"]', value, k)
 
 
-def compiled_twice(impl, cache: bool = True):
+def compiled_twice(impl):
     """A batch kernel ``impl`` (its envs in a ``numba.prange`` loop) compiled twice:
     serial, and with the loop over numba's threads (``parallel=True``), for
-    :meth:`NativeBatch._run`; each cached on disk (:func:`~pendubot_gym.sim.cached_jit`,
-    apart: ``variant``) unless ``cache`` is False."""
-    if not cache:
-        return numba.njit(impl), numba.njit(parallel=True)(impl)
-    return cached_jit(impl), cached_jit(impl, variant="threads", parallel=True)
+    :meth:`NativeBatch._run`."""
+    return numba.njit(impl), numba.njit(parallel=True)(impl)
 
 
 def _read_only(mask: np.ndarray) -> np.ndarray:

@@ -37,7 +37,7 @@ from pendubot_gym.envs import swingup as su
 from pendubot_gym.envs.hardware import EncoderSensor
 from pendubot_gym.models import pendubot as pb
 from pendubot_gym.models import trig
-from pendubot_gym.sim import cached_jit, rk4_integrator
+from pendubot_gym.sim import rk4_integrator
 from pendubot_gym.vector.batch import NativeBatch, compiled_twice
 
 __all__ = ["PendubotSwingUpVectorEnv"]
@@ -425,12 +425,10 @@ def _step_batch_impl(
             in_region[i] = inside
 
 
-# Not cached yet: tests/test_vector_swingup.py inspects the assembly of _derive_chunk,
-# which a step kernel loaded from the cache leaves uncompiled.
-_step_batch, _step_batch_threads = compiled_twice(_step_batch_impl, cache=False)
+_step_batch, _step_batch_threads = compiled_twice(_step_batch_impl)
 
 
-@cached_jit
+@numba.njit
 def _start_batch(
     X, mask, target, entered, steps, torque, command, obs, in_region, v1, v2,
     lag_queue, lag_k, encoder, enc_step, enc_last, enc_diffs, enc_k,

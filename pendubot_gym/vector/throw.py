@@ -33,7 +33,6 @@ import numpy as np
 from pendubot_gym.envs import throw as th
 from pendubot_gym.models import pendubot as pb
 from pendubot_gym.models import trig
-from pendubot_gym.sim import cached_jit
 from pendubot_gym.vector.batch import compiled_twice
 from pendubot_gym.vector.swingup import (
     _INTEGRATE,
@@ -244,7 +243,7 @@ def _step_batch_impl(
 _step_batch, _step_batch_threads = compiled_twice(_step_batch_impl)
 
 
-@cached_jit
+@numba.njit
 def _start_throw(
     mask, X, M, held, diverged, success, R, obs, encoder, enc_last
 ):  # pragma: no cover - compiled
