@@ -81,6 +81,7 @@ def test_reset_state_option_starts_exactly_there(env_id, kw):
         ("SpringAcrobotBalance-v0", {"dt": 0.0}, "dt"),
         ("SpringAcrobotBalance-v0", {"params": "three_link", "start_noise": -1}, "start_noise"),
         ("SpringAcrobotBalance-v0", {"params": {"masses": (7.0, -1.0)}}, "masses"),
+        ("SpringAcrobotBalance-v0", {"params": "three_link"}, "2 links, got params with 3"),
         ("ThreeLinkBalance-v0", {"task": "cartwheel"}, "task"),
         ("ThreeLinkBalance-v0", {"params": "spring_two_link"}, "three links"),
         ("TwoLinkFlip-v0", {"case": "D7"}, "case"),

@@ -112,6 +112,11 @@ class PivotBalanceEnv(EpisodeGuard, ChainPlant, RenderedChain, gym.Env):
         max_steps = episode_steps(dt, episode_time)
         positive_integer("substeps", substeps)
         check_render_mode(render_mode, self.metadata["render_modes"])
+        if np.shape(q_e) != (params.n_links,):
+            raise ValueError(
+                f"{self.env_id} balances a chain of {np.shape(q_e)[0]} links, got params "
+                f"with {params.n_links}"
+            )
         n = params.n_links
         #: The plant's parameters, and those a model-based controller is given.
         self.params = self.nominal_params = params
