@@ -138,6 +138,14 @@ class ResidualAction(gym.Wrapper):
             return True
         return bool(_gate_open(self.reference, self.gate, self._memory[:1])[0])
 
+    @staticmethod
+    def applied(base: np.ndarray, residual: np.ndarray, scale: float) -> np.ndarray:
+        """The normalised action the env gets: ``clip(base + scale * residual, -1, 1)``
+        as float32, of the reference's ``base`` (float32) and the clipped ``residual``
+        (float64), one env's (k,) or a batch's (N, k). With a zero residual it is
+        ``base`` exactly (float32 -> float64 -> float32 round-trips)."""
+        return np.clip(base + scale * residual, -1.0, 1.0).astype(np.float32)
+
     def vector_form(self) -> tuple[gym.Env, Callable[[VectorEnv], VectorEnv]] | None:
         """How a native vector env plays this env: ``(inner, build)``, ``inner`` the env
         under this wrapper (under its :class:`ObservationHistory`, if it wraps one) and
@@ -156,9 +164,7 @@ class ResidualAction(gym.Wrapper):
         if not self.gate_open():
             a = np.zeros_like(a)
         base = self._base
-        # With a = 0 this is base exactly (float32 -> float64 -> float32 round-trips).
-        u = np.clip(base + self.scale * a, -1.0, 1.0).astype(np.float32)
-        obs, reward, terminated, truncated, info = self.env.step(u)
+        obs, reward, terminated, truncated, info = self.env.step(self.applied(base, a, self.scale))
         info = dict(info, base_action=base.copy(), residual=a)
         return self._observe(obs, start=False), reward, terminated, truncated, info
 
@@ -207,6 +213,18 @@ class SwitchResidual(gym.Wrapper):
         self._latched = False
         return self.env.reset(**kwargs)
 
+    @staticmethod
+    def switched(settings, switch, latched, gate_open):
+        """``(opened, latched)`` after a step's switch entry ``switch``: whether the
+        residual acts (``switch > open_above`` and not latched) and the latch, closed
+        by a step that does not open while the gate is open (with ``latch``), of
+        ``settings``' ``open_above`` and ``latch``; one env's bools or a batch's (N,)
+        arrays."""
+        opened = (switch > settings.open_above) & ~np.asarray(latched)
+        if settings.latch:
+            latched = latched | (~opened & gate_open)
+        return opened, latched
+
     def vector_form(self) -> tuple[gym.Env, Callable[[VectorEnv], VectorEnv]]:
         """``(inner, build)`` as :meth:`ResidualAction.vector_form`: ``inner`` the
         :class:`ResidualAction` under this wrapper, ``build(venv)`` this wrapper over
@@ -215,10 +233,8 @@ class SwitchResidual(gym.Wrapper):
 
     def step(self, action):
         a = _finite(action, self.action_space.shape)
-        residual, switch = a[:-1], a[-1]
-        opened = switch > self.open_above and not self._latched
-        if self.latch and not opened and self.env.gate_open():
-            self._latched = True
+        opened, latched = self.switched(self, a[-1], self._latched, self.env.gate_open())
+        self._latched, residual = bool(latched), a[:-1]
         obs, reward, terminated, truncated, info = self.env.step(
             residual if opened else np.zeros_like(residual)
         )
@@ -339,8 +355,7 @@ class ResidualActionBatch(VectorWrapper):
         a = np.clip(_batch_actions(actions, self.num_envs, self._k), -1.0, 1.0)
         a[~self.gate_open()] = 0.0
         base = self._base.copy()
-        # With a = 0 this is base exactly (float32 -> float64 -> float32 round-trips).
-        u = np.clip(base + self.scale * a, -1.0, 1.0).astype(np.float32)
+        u = ResidualAction.applied(base, a, self.scale)
         obs, rewards, terminated, truncated, info = self.env.step(u)
         info = dict(info, base_action=base, _base_action=self._every)
         info.update(residual=a, _residual=self._every)
@@ -376,10 +391,10 @@ class SwitchResidualBatch(VectorWrapper):
 
     def step(self, actions):
         a = _batch_actions(actions, self.num_envs, self._k)
-        residual, switch = a[:, :-1], a[:, -1]
-        opened = (switch > self.open_above) & ~self._latched
-        if self.latch:
-            self._latched |= ~opened & self.env.gate_open()
+        residual = a[:, :-1]
+        opened, self._latched = SwitchResidual.switched(
+            self, a[:, -1], self._latched, self.env.gate_open()
+        )
         obs, rewards, terminated, truncated, info = self.env.step(
             np.where(opened[:, None], residual, 0.0)
         )
